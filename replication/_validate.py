@@ -28,8 +28,11 @@ def number(name: str, value, *, low=None, high=None, low_open=False, high_open=F
 
 
 def integer(name: str, value, *, low: int) -> int:
-    if isinstance(value, bool) or int(value) != value:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    if int(value) < low:
+    """Return ``value`` as int, or raise naming ``name`` and the allowed range."""
+    try:
+        ok = not isinstance(value, bool) and int(value) == value and int(value) >= low
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
         raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
     return int(value)

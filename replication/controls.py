@@ -256,6 +256,12 @@ class Weighted(_Control):
     def __post_init__(self):
         if not callable(self.psi):
             raise ValueError(f"psi must be callable, got {self.psi!r}")
+        r = np.linspace(0.0, 100.0, 2001)
+        w = np.asarray(self.psi(r), dtype=float)
+        if w.shape != r.shape or not np.all((w >= 0) & (w <= 1)):
+            raise ValueError("psi must map distances elementwise into [0, 1] (section 5, (i))")
+        if np.any(np.diff(w) > 1e-12):
+            raise ValueError("psi must be non-increasing (section 5, requirement (i))")
         object.__setattr__(self, "gamma", _validate.number("gamma", self.gamma, low=0.0))
 
     def u(self, x, v, r):

@@ -28,7 +28,11 @@ def initial_conditions(seed, batch, N: int, d: int, X0, V0):
     B = 1 if single else _validate.integer("batch", batch, low=1)
     targets = []
     for name, value in (("X0", X0), ("V0", V0)):
-        a = np.broadcast_to(np.asarray(value, dtype=float), (B,))
+        try:
+            a = np.broadcast_to(np.asarray(value, dtype=float), (B,))
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a number >= 0 or an array of shape ({B},), "
+                             f"got {value!r}") from None
         if not np.all(np.isfinite(a)) or np.any(a < 0):
             raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
         targets.append(a)

@@ -201,7 +201,8 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     if progress is None:
         progress = work > 2e9 and sys.stderr.isatty()
     n_chunks = min(nsave - 1, 100) if progress else 1
-    bounds = np.linspace(0, nsave - 1, n_chunks + 1).round().astype(int) if nsave > 1 else [0]
+    bounds = (np.linspace(0, nsave - 1, n_chunks + 1).round().astype(int) if nsave > 1
+              else [0, 0])  # t_end = 0: one empty chunk still records the initial state
     bar = None
     if progress:
         from tqdm import tqdm

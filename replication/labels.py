@@ -63,7 +63,9 @@ def _local_params(control):
     if isinstance(control, C.Uncontrolled):
         return 0.0, 0.0, False
     if isinstance(control, C.Local):
-        return control.gamma, control.R, control.form == "mean"
+        # the true local mean is only covered while the flock fits in the ball,
+        # except for R = 0 where it vanishes (the uncontrolled model)
+        return control.gamma, control.R, control.form == "mean" and control.R > 0
     return None
 
 

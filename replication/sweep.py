@@ -242,7 +242,7 @@ def _dask_map(address, spec, work):
         raise ValueError("--dask needs the optional dependency 'distributed' "
                          "(pip install 'replication[dask]')") from exc
     try:
-        client = Client(address, timeout="5s", set_as_default=False)
+        client = Client(address, timeout="5s", set_as_default=True)
     except (OSError, TimeoutError) as exc:
         raise ValueError(f"dask scheduler at {address!r} is unreachable: {exc}") from None
     try:

@@ -1,0 +1,167 @@
+"""Section 6, consensus regions under local feedback (figures 6, 7 and 8).
+
+For each radius R, the empirical probability of consensus over an (X0, V0)
+grid, 20 seeded initial conditions per point (paper), labelled by
+``V(T) <= 1e-5`` (paper) with the proven early decisions of ``labels.py``.
+One sweep log per panel: ``data/<name>-<form>-R<R>.mcap``.  A validation log
+``data/<name>-validation.mcap`` re-runs, without early stopping, the runs of
+the grid points whose probability is closest to 1/2 in each panel, and
+records both labels.  For two agents each row also carries the exact
+criterion (``theory.two_agent_consensus``) of its initial condition.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .. import kernels as K, logs, theory
+from ..controls import Local
+from ..initial import initial_conditions
+from ..sweep import SweepSpec, probability_table, run_points, run_sweep
+from ._common import config_hash, up_to_date
+
+
+@dataclass(frozen=True)
+class RegionConfig:
+    """Grid, radii and horizon of a region experiment (times in time units).
+
+    ``X0_max``/``V0_max`` are per radius (same order as ``radii``): the grid is
+    ``n_X`` by ``n_V`` points, linear from a small positive value to the max.
+    """
+
+    name: str
+    N: int
+    radii: tuple
+    X0_max: tuple
+    V0_max: tuple
+    forms: tuple = ("mean",)
+    n_X: int = 20
+    n_V: int = 20
+    per_point: int = 20
+    seed: int = 0
+    gamma: float = 1.0
+    dt: float = 0.05
+    t_end: float = 2000.0
+    threshold: float = 1e-5
+    validation_points: int = 3
+
+    def with_seed(self, seed: int) -> "RegionConfig":
+        return replace(self, seed=seed)
+
+    def panels(self):
+        """(form, R, SweepSpec) for every panel."""
+        out = []
+        for form in self.forms:
+            for k, R in enumerate(self.radii):
+                X0 = np.linspace(self.X0_max[k] / self.n_X, self.X0_max[k], self.n_X)
+                V0 = np.linspace(self.V0_max[k] / self.n_V, self.V0_max[k], self.n_V)
+                spec = SweepSpec(Local(R=R, gamma=self.gamma, form=form), N=self.N,
+                                 X0=X0.tolist(), V0=V0.tolist(), kernel=K.CuckerSmale(1.0),
+                                 per_point=self.per_point, seed=self.seed + 1000 * k,
+                                 dt=self.dt, t_end=self.t_end, threshold=self.threshold)
+                out.append((form, R, spec))
+        return out
+
+
+def panel_path(config: RegionConfig, data_dir: Path, form: str, R: float) -> Path:
+    return Path(data_dir) / f"{config.name}-{form}-R{R:g}.mcap"
+
+
+def validation_path(config: RegionConfig, data_dir: Path) -> Path:
+    return Path(data_dir) / f"{config.name}-validation.mcap"
+
+
+def paths(config: RegionConfig, data_dir: Path) -> list[Path]:
+    return [panel_path(config, data_dir, f, R) for f, R, _ in config.panels()] + [
+        validation_path(config, data_dir)]
+
+
+def _exact_two_agent(spec: SweepSpec, frame: pd.DataFrame) -> np.ndarray:
+    """The exact two-agent criterion for every run's initial condition (same seeds)."""
+    out = np.zeros(len(frame), bool)
+    for (i, j), rows in frame.groupby(["ix", "iv"], sort=False).groups.items():
+        ss = np.random.SeedSequence(spec.seed, spawn_key=(int(i), int(j)))
+        x, v = initial_conditions(ss, spec.per_point, 2, spec.d, spec.X0[i], spec.V0[j])
+        ok = theory.two_agent_consensus(x[:, 0] - x[:, 1], v[:, 0] - v[:, 1], kernel_delta=1.0,
+                                        R=spec.control.R, gamma=spec.control.gamma)
+        out[np.asarray(list(rows))] = ok[frame.loc[list(rows), "rep"].to_numpy()]
+    return out
+
+
+def run(config: RegionConfig, data_dir: Path, *, force: bool = False,
+        checkpoint_dir: Path | None = None, dask_address: str | None = None,
+        progress: bool | None = None) -> list[Path]:
+    """Run every panel (reusing current logs), then the validation re-runs."""
+    out = paths(config, data_dir)
+    if not force and up_to_date(out, config):
+        return out
+    Path(data_dir).mkdir(parents=True, exist_ok=True)
+    h = config_hash(config)
+    validation = []
+    for form, R, spec in config.panels():
+        path = panel_path(config, data_dir, form, R)
+        if force or not up_to_date([path], config):
+            frame = run_sweep(spec, checkpoint_dir=str(checkpoint_dir) if checkpoint_dir else None,
+                              dask_address=dask_address, progress=progress)
+            if config.N == 2:
+                frame["exact"] = _exact_two_agent(spec, frame)
+            logs.write_sweep(str(path), frame, meta={
+                "experiment": config.name, "form": form, "R": R, "config_hash": h,
+                "sweep": spec.config()})
+        frame = logs.load_sweep(str(path))
+        table = probability_table(frame)
+        mixed = table[(table.p > 0) & (table.p < 1)]
+        pick = mixed.iloc[np.argsort(np.abs(mixed.p.to_numpy() - 0.5), kind="stable")]
+        pts = [(int(a), int(b)) for a, b in pick[["ix", "iv"]].to_numpy()[:config.validation_points]]
+        if pts:
+            plain = pd.DataFrame(run_points(replace(spec, early_stop=False), pts))
+            early = frame.set_index(["ix", "iv", "rep"]).loc[
+                list(map(tuple, plain[["ix", "iv", "rep"]].to_numpy()))]
+            validation.append(pd.DataFrame({
+                "form": form, "R": float(R), "ix": plain.ix, "iv": plain.iv, "rep": plain.rep,
+                "X0": plain.X0, "V0": plain.V0, "V_T": plain.V_decided,
+                "consensus_plain": plain.consensus,
+                "consensus_early": early.consensus.to_numpy(),
+                "reason_early": early.reason.to_numpy()}))
+    cols = ["form", "R", "ix", "iv", "rep", "X0", "V0", "V_T", "consensus_plain",
+            "consensus_early", "reason_early"]
+    val = pd.concat(validation, ignore_index=True) if validation else pd.DataFrame(
+        {c: pd.Series(dtype=t) for c, t in zip(cols, [str, float, int, int, int, float, float,
+                                                       float, bool, bool, str])})
+    logs.write_sweep(str(validation_path(config, data_dir)), val,
+                     meta={"experiment": config.name, "config_hash": h})
+    return out
+
+
+def load(config: RegionConfig, data_dir: Path) -> dict:
+    """(form, R) -> sweep DataFrame, plus key "validation"."""
+    out = {(f, R): logs.load_sweep(str(panel_path(config, data_dir, f, R)))
+           for f, R, _ in config.panels()}
+    out["validation"] = logs.load_sweep(str(validation_path(config, data_dir)))
+    return out
+
+
+TWO = RegionConfig(
+    name="regions2", N=2, radii=(0.0, 0.5, 1.0, 2.0),
+    X0_max=(1.0, 1.0, 1.0, 2.0), V0_max=(1.5, 2.0, 2.5, 5.0), seed=10)
+"""Figure 6.  Two agents, four radii.  The grid reaches past the exact worst-case
+boundary (theory.two_agent_v0_max_worst; V0 = 0.62 at X0 -> 0 for R = 0, 3.2
+for R = 2) so that both the sharp bound and the direction-averaged transition
+are visible.  seed 10."""
+
+MANY = RegionConfig(
+    name="regions20", N=20, radii=(0.0, 0.5, 1.0, 1.5, 2.0, 3.0),
+    X0_max=(1.0, 1.0, 1.0, 1.5, 2.0, 2.0), V0_max=(0.3, 0.6, 1.2, 2.0, 3.0, 6.0),
+    forms=("mean", "symmetric"), seed=20)
+"""Figure 7 (and 8).  N = 20, six radii, both local controllers (the true local
+mean of the figures and the symmetrised one of Theorem HaHaKimExtended).
+Grid maxima were chosen from a coarse pilot sweep so the empirical 80 % contour
+lies inside each panel while the theoretical boundary (theory.local_v0_max) is
+visible near the origin.  seed 20."""
+
+TWO_QUICK = replace(TWO, n_X=4, n_V=4, per_point=4, t_end=200.0, validation_points=1)
+MANY_QUICK = replace(MANY, N=5, radii=(0.0, 1.0), X0_max=(1.0, 1.0), V0_max=(0.5, 1.0),
+                     n_X=3, n_V=3, per_point=3, t_end=100.0, validation_points=1)
