@@ -96,12 +96,18 @@ def _check_times(dt, t_end):
     return [round(s / dt) for s in times] + [round(t_end / dt)]
 
 
+def point_initial_conditions(spec: SweepSpec, i: int, j: int):
+    """The ``per_point`` initial conditions ``(x, v)`` of grid point ``(X0[i], V0[j])``;
+    run ``rep`` of a sweep row is ``x[rep], v[rep]``."""
+    ss = np.random.SeedSequence(spec.seed, spawn_key=(int(i), int(j)))
+    return initial_conditions(ss, spec.per_point, spec.N, spec.d, spec.X0[i], spec.V0[j])
+
+
 def run_points(spec: SweepSpec, points: Sequence[tuple[int, int]]) -> list[dict]:
     """Integrate and label every run of the given grid points; one dict per run."""
     xs, vs, meta = [], [], []
     for i, j in points:
-        ss = np.random.SeedSequence(spec.seed, spawn_key=(i, j))
-        x, v = initial_conditions(ss, spec.per_point, spec.N, spec.d, spec.X0[i], spec.V0[j])
+        x, v = point_initial_conditions(spec, i, j)
         xs.append(x)
         vs.append(v)
         meta += [(i, j, k) for k in range(spec.per_point)]
@@ -140,7 +146,8 @@ def run_points(spec: SweepSpec, points: Sequence[tuple[int, int]]) -> list[dict]
         t_dec[idx] = stop * spec.dt
         V_dec[idx], X_dec[idx] = _V(v[idx]), _X(x[idx])
         active = active[~fin]
-    return [{"ix": i, "iv": j, "rep": k, "X0": spec.X0[i], "V0": spec.V0[j],
+    # run (i, j, k) is draw k of SeedSequence(seed, spawn_key=(i, j)): seed + indices rebuild it
+    return [{"ix": i, "iv": j, "rep": k, "seed": spec.seed, "X0": spec.X0[i], "V0": spec.V0[j],
              "consensus": bool(status[r] == labels.CONSENSUS), "reason": str(reason[r]),
              "t_decided": float(t_dec[r]), "V_decided": float(V_dec[r]),
              "X_decided": float(X_dec[r])}

@@ -273,20 +273,9 @@ def extended_integral_psi_eps(X0, N, eps, gamma=1.0):
     return _out(_gain_times(gamma, val))
 
 
-def extended_integral_psi_R_theta(X0, N, R, theta, gamma=1.0):
-    """Control term of eq. (HaHaKimLarge) for ``psi_{R,theta}`` (corrected), ``||eta||_inf <= N``.
-
-    ``psi_{R,theta}(r) = 1`` for ``r <= R`` and ``(r - R + 1)^-theta`` for ``r > R``
-    (section 5, last example), ``theta > 1``.  With ``u0 = sqrt(2 N X0)``:
-
-    * ``u0 <= R``: ``R/sqrt(2N) - sqrt(X0) + 1/(sqrt(2N) (theta - 1))``;
-    * ``u0 >  R``: ``1 / (sqrt(2N) (theta - 1) (u0 - R + 1)^(theta - 1))``,
-
-    times ``gamma``.  The printed paper lacks the ``1/sqrt(2N)`` in the
-    ``theta`` terms (and has a stray "11"): see
-    :func:`paper_psi_R_theta_integral_as_printed`.  ``theta = inf`` gives
-    :func:`extended_integral_chi`; ``R = inf`` gives ``inf``.  Units: velocity.
-    """
+def _psi_R_theta(X0, N, R, theta, gamma, as_printed):
+    """Both cases of the psi_{R,theta} integral; ``as_printed`` reproduces the
+    paper's formula (theta terms without the 1/sqrt(2N) factor)."""
     X0 = _array("X0", X0)
     N = _N(N)
     R = _R(R)
@@ -301,8 +290,28 @@ def extended_integral_psi_R_theta(X0, N, R, theta, gamma=1.0):
     base = np.maximum(u0 - R, 0.0) + 1.0  # >= 1, equals u0 - R + 1 in the outer case
     inner = (R - u0) + 1.0 / (theta - 1.0)
     outer = base ** (1.0 - theta) / (theta - 1.0)
-    val = np.where(u0 <= R, inner, outer) / c
+    if as_printed:
+        val = np.where(u0 <= R, inner / c + (1.0 - 1.0 / c) / (theta - 1.0), outer)
+    else:
+        val = np.where(u0 <= R, inner, outer) / c
     return _out(_gain_times(gamma, val))
+
+
+def extended_integral_psi_R_theta(X0, N, R, theta, gamma=1.0):
+    """Control term of eq. (HaHaKimLarge) for ``psi_{R,theta}`` (corrected), ``||eta||_inf <= N``.
+
+    ``psi_{R,theta}(r) = 1`` for ``r <= R`` and ``(r - R + 1)^-theta`` for ``r > R``
+    (section 5, last example), ``theta > 1``.  With ``u0 = sqrt(2 N X0)``:
+
+    * ``u0 <= R``: ``R/sqrt(2N) - sqrt(X0) + 1/(sqrt(2N) (theta - 1))``;
+    * ``u0 >  R``: ``1 / (sqrt(2N) (theta - 1) (u0 - R + 1)^(theta - 1))``,
+
+    times ``gamma``.  The printed paper lacks the ``1/sqrt(2N)`` in the
+    ``theta`` terms (and has a stray "11"): see
+    :func:`paper_psi_R_theta_integral_as_printed`.  ``theta = inf`` gives
+    :func:`extended_integral_chi`; ``R = inf`` gives ``inf``.  Units: velocity.
+    """
+    return _psi_R_theta(X0, N, R, theta, gamma, as_printed=False)
 
 
 def paper_psi_R_theta_integral_as_printed(X0, N, R, theta, gamma=1.0):
@@ -314,21 +323,7 @@ def paper_psi_R_theta_integral_as_printed(X0, N, R, theta, gamma=1.0):
     ``1/sqrt(2N)`` (compare :func:`extended_integral_psi_R_theta` and quadrature);
     kept only to show the erratum in the replication report.
     """
-    X0 = _array("X0", X0)
-    N = _N(N)
-    R = _R(R)
-    theta = _theta(theta)
-    gamma = _gamma(gamma)
-    if np.isinf(theta):
-        return extended_integral_chi(X0, N, R, gamma)
-    if np.isinf(R):
-        return _out(_gain_times(gamma, np.full(X0.shape, np.inf)))
-    c = math.sqrt(2.0 * N)
-    u0 = c * np.sqrt(X0)
-    base = np.maximum(u0 - R, 0.0) + 1.0
-    inner = R / c - np.sqrt(X0) + 1.0 / (theta - 1.0)
-    outer = 1.0 / ((theta - 1.0) * base ** (theta - 1.0))
-    return _out(_gain_times(gamma, np.where(u0 <= R, inner, outer)))
+    return _psi_R_theta(X0, N, R, theta, gamma, as_printed=True)
 
 
 # ----------------------------------------------------------------------------

@@ -19,8 +19,8 @@ import pandas as pd
 
 from .. import kernels as K, logs, theory
 from ..controls import Local
-from ..initial import initial_conditions
-from ..sweep import SweepSpec, probability_table, run_points, run_sweep
+from ..sweep import (SweepSpec, point_initial_conditions, probability_table, run_points,
+                     run_sweep)
 from ._common import config_hash, up_to_date
 
 
@@ -83,8 +83,7 @@ def _exact_two_agent(spec: SweepSpec, frame: pd.DataFrame) -> np.ndarray:
     """The exact two-agent criterion for every run's initial condition (same seeds)."""
     out = np.zeros(len(frame), bool)
     for (i, j), rows in frame.groupby(["ix", "iv"], sort=False).groups.items():
-        ss = np.random.SeedSequence(spec.seed, spawn_key=(int(i), int(j)))
-        x, v = initial_conditions(ss, spec.per_point, 2, spec.d, spec.X0[i], spec.V0[j])
+        x, v = point_initial_conditions(spec, i, j)
         ok = theory.two_agent_consensus(x[:, 0] - x[:, 1], v[:, 0] - v[:, 1], kernel_delta=1.0,
                                         R=spec.control.R, gamma=spec.control.gamma)
         out[np.asarray(list(rows))] = ok[frame.loc[list(rows), "rep"].to_numpy()]

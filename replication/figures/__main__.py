@@ -1,0 +1,22 @@
+"""``python -m replication.figures [--quick] [N ...]``: render figures from recorded data."""
+import argparse
+import sys
+
+from . import NUMBERS, render
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m replication.figures",
+                                description="Render figures 1-8 from the recorded logs "
+                                            "(never simulates).")
+    p.add_argument("numbers", nargs="*", type=int, metavar="N",
+                   help=f"figure numbers (default: all of {list(NUMBERS)})")
+    p.add_argument("--quick", action="store_true", help="use the quick (test) data")
+    args = p.parse_args(argv)
+    for path in render(args.numbers or list(NUMBERS), quick=args.quick):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,31 @@
+"""Figure 1 [fig:1]: leader-based feedback, agent trajectories for four leader weights q.
+
+``u_i = -(v_i - vbar_i)``, ``vbar_i = (1 - q) v_i + q v_1`` (agent 1 is the leader);
+one panel per q, all from the same initial condition.  Recorded data only:
+``data/leader-q*.mcap`` (experiment ``leader``).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import _panels as P, _style as S
+
+NAME = "figure1"
+EXPERIMENT = "leader"
+
+
+def main(quick: bool = False) -> list[Path]:
+    cfg, data = S.load(EXPERIMENT, quick)
+    fig = P.trajectory_figure(
+        cfg, data,
+        title=lambda c: rf"leader weight $q = {S.fmt(c.q)}$",
+        highlight=lambda c: int(c.leader),
+        highlight_label=f"leader (agent {int(cfg.runs[0][1].leader) + 1}) path",
+        suptitle=(r"Leader-based feedback $u_i = -(v_i - \bar v_i)$, "
+                  r"$\bar v_i = (1-q)\,v_i + q\,v_1$:  "
+                  rf"$N = {cfg.N}$, $X_0 = {S.fmt(cfg.X0)}$, $V_0 = {S.fmt(cfg.V0)}$"))
+    return S.save(fig, NAME, quick)
+
+
+if __name__ == "__main__":
+    raise SystemExit(S.cli(main))

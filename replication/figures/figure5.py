@@ -1,0 +1,34 @@
+"""Figure 5 [fig:3]: local feedback of radius R, trajectories of N = 40 agents for six radii.
+
+The control is the true local mean over the ball of radius R (eq.
+truncated_perturbation, gamma = 1); R = 0 is the uncontrolled Cucker-Smale model.
+Each panel marks the ball of radius R around the final position of the agent
+with the most neighbours in it (the reach of its control).  Recorded data only: ``data/local-R*.mcap`` (experiment ``local``).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import _panels as P, _style as S
+
+NAME = "figure5"
+EXPERIMENT = "local"
+
+
+def main(quick: bool = False) -> list[Path]:
+    cfg, data = S.load(EXPERIMENT, quick)
+    c0 = cfg.runs[0][1]
+    fig = P.trajectory_figure(
+        cfg, data,
+        title=lambda c: S.radius_label(c.R),
+        ball=lambda c: float(c.R) if float(c.R) > 0 else None,
+        panel_size=(3.5, 3.3),
+        suptitle=(r"Local feedback $u_i = \gamma(\bar v_{R,i} - v_i)$, "
+                  r"$\bar v_{R,i}$ = mean velocity within distance $R$ of agent $i$" "\n"
+                  rf"$\gamma = {S.fmt(c0.gamma)}$, $N = {cfg.N}$, $X_0 = {S.fmt(cfg.X0)}$, "
+                  rf"$V_0 = {S.fmt(cfg.V0)}$"))
+    return S.save(fig, NAME, quick)
+
+
+if __name__ == "__main__":
+    raise SystemExit(S.cli(main))
