@@ -30,6 +30,11 @@ class RegionConfig:
 
     ``X0_max``/``V0_max`` are per radius (same order as ``radii``): the grid is
     ``n_X`` by ``n_V`` points, linear from a small positive value to the max.
+    The theoretical regions are thin (for N = 20 they lie below the first grid
+    row), so each panel also gets points inside them: ``X0 = f X0_max`` for f in
+    ``inside_X0`` and ``V0 = g V0_max(X0)`` for g in ``inside_V0``, with
+    ``V0_max(X0) = theory.local_v0_max`` (eq. HaHaKimLarge, chi family; for two
+    agents it is the exact worst-direction criterion).
     """
 
     name: str
@@ -47,6 +52,8 @@ class RegionConfig:
     t_end: float = 2000.0
     threshold: float = 1e-5
     validation_points: int = 3
+    inside_X0: tuple = (0.01, 0.05, 0.2, 0.5)
+    inside_V0: tuple = (0.3, 0.6, 0.9)
 
     def with_seed(self, seed: int) -> "RegionConfig":
         return replace(self, seed=seed)
@@ -74,9 +81,32 @@ def validation_path(config: RegionConfig, data_dir: Path) -> Path:
     return Path(data_dir) / f"{config.name}-validation.mcap"
 
 
+def inside_path(config: RegionConfig, data_dir: Path) -> Path:
+    return Path(data_dir) / f"{config.name}-inside.mcap"
+
+
 def paths(config: RegionConfig, data_dir: Path) -> list[Path]:
     return [panel_path(config, data_dir, f, R) for f, R, _ in config.panels()] + [
-        validation_path(config, data_dir)]
+        validation_path(config, data_dir), inside_path(config, data_dir)]
+
+
+def _inside(config: RegionConfig, form: str, R: float, spec: SweepSpec) -> pd.DataFrame:
+    """Runs strictly inside the theoretical region of one panel (see RegionConfig)."""
+    k = config.radii.index(R)
+    frames = []
+    for m, f in enumerate(config.inside_X0):
+        X0 = f * config.X0_max[k]
+        vmax = float(theory.local_v0_max(X0, config.N, R, config.gamma))
+        sub = replace(spec, X0=[X0], V0=[g * vmax for g in config.inside_V0],
+                      seed=spec.seed + 100 + m)
+        frame = run_sweep(sub, progress=False)
+        if config.N == 2:
+            frame["exact"] = _exact_two_agent(sub, frame)
+        frame.insert(0, "form", form)
+        frame.insert(1, "R", float(R))
+        frame["ix"] = m
+        frames.append(frame)
+    return pd.concat(frames, ignore_index=True)
 
 
 def _exact_two_agent(spec: SweepSpec, frame: pd.DataFrame) -> np.ndarray:
@@ -99,8 +129,9 @@ def run(config: RegionConfig, data_dir: Path, *, force: bool = False,
         return out
     Path(data_dir).mkdir(parents=True, exist_ok=True)
     h = config_hash(config)
-    validation = []
+    validation, inside = [], []
     for form, R, spec in config.panels():
+        inside.append(_inside(config, form, R, spec))
         path = panel_path(config, data_dir, form, R)
         if force or not up_to_date([path], config):
             frame = run_sweep(spec, checkpoint_dir=str(checkpoint_dir) if checkpoint_dir else None,
@@ -132,14 +163,18 @@ def run(config: RegionConfig, data_dir: Path, *, force: bool = False,
                                                        float, bool, bool, str])})
     logs.write_sweep(str(validation_path(config, data_dir)), val,
                      meta={"experiment": config.name, "config_hash": h})
+    logs.write_sweep(str(inside_path(config, data_dir)), pd.concat(inside, ignore_index=True),
+                     meta={"experiment": config.name, "config_hash": h})
     return out
 
 
 def load(config: RegionConfig, data_dir: Path) -> dict:
-    """(form, R) -> sweep DataFrame, plus key "validation"."""
+    """(form, R) -> sweep DataFrame, plus keys "validation" (plain-RK4 re-runs) and
+    "inside" (runs inside the theoretical regions, with form and R columns)."""
     out = {(f, R): logs.load_sweep(str(panel_path(config, data_dir, f, R)))
            for f, R, _ in config.panels()}
     out["validation"] = logs.load_sweep(str(validation_path(config, data_dir)))
+    out["inside"] = logs.load_sweep(str(inside_path(config, data_dir)))
     return out
 
 
@@ -153,13 +188,13 @@ are visible.  seed 10."""
 
 MANY = RegionConfig(
     name="regions20", N=20, radii=(0.0, 0.5, 1.0, 1.5, 2.0, 3.0),
-    X0_max=(1.0, 1.0, 1.0, 1.5, 2.0, 2.0), V0_max=(0.3, 0.6, 1.2, 2.0, 3.0, 6.0),
+    X0_max=(1.0, 1.0, 1.0, 1.5, 2.0, 2.0), V0_max=(0.5, 0.8, 1.5, 2.0, 3.0, 6.0),
     forms=("mean", "symmetric"), seed=20)
 """Figure 7 (and 8).  N = 20, six radii, both local controllers (the true local
 mean of the figures and the symmetrised one of Theorem HaHaKimExtended).
-Grid maxima were chosen from a coarse pilot sweep so the empirical 80 % contour
-lies inside each panel while the theoretical boundary (theory.local_v0_max) is
-visible near the origin.  seed 20."""
+Grid maxima were chosen from a coarse pilot sweep (8 x 8 points, 8 runs each)
+so that the empirical 80 % contour lies inside each panel, while the theoretical
+boundary (theory.local_v0_max) stays visible near the origin.  seed 20."""
 
 TWO_QUICK = replace(TWO, n_X=4, n_V=4, per_point=4, t_end=200.0, validation_points=1)
 MANY_QUICK = replace(MANY, N=5, radii=(0.0, 1.0), X0_max=(1.0, 1.0), V0_max=(0.5, 1.0),

@@ -30,7 +30,7 @@ MIN_LOOP_CELLS = 3.0
 
 def panels(data):
     """(form, R) keys of the sweep panels, by radius."""
-    return sorted((k for k in data if k != "validation"), key=lambda k: (float(k[1]), k[0]))
+    return sorted((k for k in data if isinstance(k, tuple)), key=lambda k: (float(k[1]), k[0]))
 
 
 def main(quick: bool = False) -> list[Path]:

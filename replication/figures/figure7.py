@@ -30,9 +30,9 @@ PAIRS_PER_ROW = 2
 
 def main(quick: bool = False) -> list[Path]:
     cfg, data = S.load(EXPERIMENT, quick)
-    radii = sorted({float(k[1]) for k in data if k != "validation"})
+    radii = sorted({float(k[1]) for k in data if isinstance(k, tuple)})
     forms = [f for f in FORMS if any((f, R) in data for R in radii)] + sorted(
-        {k[0] for k in data if k != "validation"} - set(FORMS))
+        {k[0] for k in data if isinstance(k, tuple)} - set(FORMS))
     N, gamma = int(cfg.N), float(cfg.gamma)
     per_row = max(1, min(PAIRS_PER_ROW, len(radii)))
     nrows = max(1, math.ceil(len(radii) / per_row))
@@ -78,7 +78,7 @@ def main(quick: bool = False) -> list[Path]:
                label=f"empirical {100 * LEVEL:.0f} % consensus contour")]
     fig.legend(handles=handles, loc="outside lower center", ncols=4, frameon=False,
                handlelength=3)
-    per = max([S.runs_per_point(data[k]) for k in data if k != "validation"] or [0])
+    per = max([S.runs_per_point(data[k]) for k in data if isinstance(k, tuple)] or [0])
     fig.suptitle(rf"$N = {N}$ agents, local feedback of radius $R$ ($\gamma = {S.fmt(gamma)}$): "
                  rf"empirical consensus probability ({per} runs per grid point) "
                  r"and the theoretical estimate")

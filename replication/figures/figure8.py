@@ -38,7 +38,7 @@ def radius_color(k: int, n: int):
 def main(quick: bool = False) -> list[Path]:
     cfg, data = S.load(EXPERIMENT, quick)
     N, gamma = int(cfg.N), float(cfg.gamma)
-    keys = [k for k in data if k != "validation"]
+    keys = [k for k in data if isinstance(k, tuple)]
     radii = sorted({float(R) for _, R in keys})
     forms = [f for f in STYLES if any(k[0] == f for k in keys)] + sorted(
         {f for f, _ in keys} - set(STYLES))

@@ -1,0 +1,988 @@
+"""Verdicts on the paper's claims, each a pure function of recorded data.
+
+Every number that decides a verdict lives in :data:`THRESHOLDS` (with the reason
+for its value); nothing below hides another cut-off.  A check returns a
+:class:`Verdict`: ``status`` is ``"reproduced"``, ``"partial"`` or ``"not
+reproduced"``, ``measured`` holds the numbers the status was decided from, and
+``check`` states the rule in words (the report prints it).
+
+Inputs are what :func:`replication.experiments.load` returns: for trajectory
+experiments a dict ``label -> RunLog`` (anything with ``t``, ``V`` and, where
+needed, ``x``, ``v``, ``x_final``, ``v_final``) plus the parameter each label
+stands for; for region experiments a dict ``(form, R) -> sweep DataFrame``
+(columns ``ix, iv, rep, X0, V0, consensus, reason, V_decided`` and, for two
+agents, ``exact``).  The tests feed synthetic data with known answers.
+
+Grid convention of the region maps (``RegionConfig.panels``): the grid points
+are ``X0_i = (i + 1) dX``, ``V0_j = (j + 1) dV`` with ``dX = X0_max / n_X`` and
+``dV = V0_max / n_V``; point ``(i, j)`` stands for the cell
+``[i dX, (i + 1) dX] x [j dV, (j + 1) dV]``, so the cells tile
+``[0, X0_max] x [0, V0_max]`` and an area is a number of cells times ``dX dV``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Mapping
+
+import numpy as np
+import pandas as pd
+from scipy import integrate as _integrate
+from scipy.sparse.csgraph import connected_components
+
+from . import controls as C, kernels as K, theory
+from .dynamics import acceleration, distances
+
+REPRODUCED, PARTIAL, NOT_REPRODUCED = "reproduced", "partial", "not reproduced"
+STATUSES = (REPRODUCED, PARTIAL, NOT_REPRODUCED)
+
+#: Every threshold a verdict depends on, with the reason for its value.
+THRESHOLDS = {
+    # Section 6: "consensus has been achieved if the final value of V is lower or
+    # equal to 1e-5".  The paper's operational label, used everywhere.
+    "consensus_V": 1e-5,
+    # Decay rates are fitted to log V from t = 0 up to the first saved frame with
+    # V below this floor.  V is computed from velocities of size O(1), so its
+    # absolute round-off is ~1e-16 sqrt(V): above 1e-12 the relative error of
+    # log V is < 1e-9, below ~1e-28 V is pure round-off (figures 2 and 4 level off).
+    "rate_floor": 1e-12,
+    # Absolute tolerance (1/time) when a measured rate is compared with a proven
+    # one.  RK4 at dt = 0.05 with rates <= 3 has a relative one-step error
+    # (3 dt)^5 / 120 ~ 6e-7, i.e. a rate error ~ 1e-5; 1e-3 leaves two orders of
+    # margin for the O(dt^4) drift but is far below the gaps we test (>= 1e-2).
+    "rate_tol": 1e-3,
+    # Figure 5: flocks at T are the connected components of the graph
+    # r_ij(T) <= cut (single linkage).  In a flock the spacing stays O(1) (the
+    # initial typical distance is sqrt(2 X0) = 1.4 at X0 = 1), while flocks that
+    # never align drift apart at relative speeds O(0.1 - 1) and are O(10 - 100)
+    # apart at T = 100; 2.0 sits between, in length units of the paper.
+    "cluster_cut": 2.0,
+    # A theorem certifies every initial condition in its region: all runs inside
+    # must reach consensus (share 1), no slack.
+    "inside_share": 1.0,
+    # Two agents, "the region predicted by the theorem coincides with the
+    # numerically observed one": in every X0 column the lowest grid V0 with
+    # empirical probability < 1 must lie at most this many V0 grid steps above the
+    # boundary.  The boundary lies between two grid rows, so the first row above
+    # it is at most one step away: 1 step means "the first row above already fails".
+    "sharp_steps": 1.0,
+    # Share of columns that must be sharp for a "partial" (a majority) instead of
+    # "not reproduced".
+    "majority": 0.5,
+    # Agreement of simulated two-agent labels with the exact criterion
+    # theory.two_agent_consensus; same standard as the early-decision validation.
+    "exact_agreement": 0.99,
+    # Issue "The replication report": early decisions must give the plain RK4
+    # label in >= 99 % of the validation re-runs.
+    "validation_agreement": 0.99,
+    # "100 % region": cells where every run reached consensus.
+    "level_full": 1.0,
+    # Figure 8 and the paper's text: the 80 % consensus-probability contour.
+    "level_contour": 0.8,
+}
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """``status`` in :data:`STATUSES`; ``measured``: numbers; ``check``: the rule in words."""
+
+    status: str
+    measured: dict
+    check: str
+    note: str = ""
+
+    def __post_init__(self):
+        if self.status not in STATUSES:
+            raise ValueError(f"status must be one of {STATUSES}, got {self.status!r}")
+
+
+def combine(*verdicts: Verdict) -> str:
+    """All reproduced -> reproduced; all not reproduced -> not reproduced; else partial."""
+    st = [v.status for v in verdicts]
+    if all(s == REPRODUCED for s in st):
+        return REPRODUCED
+    if all(s == NOT_REPRODUCED for s in st):
+        return NOT_REPRODUCED
+    return PARTIAL
+
+
+def _thr(key: str, thresholds: Mapping | None) -> float:
+    return (thresholds or THRESHOLDS)[key]
+
+
+# =========================================================================== trajectories
+
+def consensus_time(run, threshold: float) -> float:
+    """First saved time with ``V <= threshold``, ``inf`` if never."""
+    V = np.asarray(run.V, float)
+    hit = np.nonzero(V <= threshold)[0]
+    return float(np.asarray(run.t, float)[hit[0]]) if hit.size else math.inf
+
+
+def _ordered(values: Mapping[str, float]) -> list[str]:
+    return sorted(values, key=lambda k: (float(values[k]), k))
+
+
+def all_reach_consensus(runs: Mapping, thresholds: Mapping | None = None) -> Verdict:
+    """Every run ends with ``V(T) <= consensus_V`` (the paper's label)."""
+    thr = _thr("consensus_V", thresholds)
+    VT = {k: float(np.asarray(r.V, float)[-1]) for k, r in runs.items()}
+    ok = {k: v <= thr for k, v in VT.items()}
+    n_ok = sum(ok.values())
+    status = REPRODUCED if n_ok == len(ok) else (NOT_REPRODUCED if n_ok == 0 else PARTIAL)
+    measured = {f"V_T[{k}]": VT[k] for k in sorted(VT)}
+    measured["runs"] = len(VT)
+    measured["runs_in_consensus"] = n_ok
+    return Verdict(status, measured,
+                   f"V(T) <= {thr:g} for every run (all runs: reproduced; none: not reproduced)")
+
+
+def faster_with(runs: Mapping, values: Mapping[str, float], what: str,
+                thresholds: Mapping | None = None) -> Verdict:
+    """Consensus time (first saved ``V <= consensus_V``) strictly decreasing in ``values``.
+
+    ``values[label]`` is the parameter of each run (q, alpha).  Ties (equal times
+    at the save resolution) give "partial"; any increase gives "not reproduced".
+    A run that never reaches consensus has time ``inf``.
+    """
+    thr = _thr("consensus_V", thresholds)
+    order = _ordered(values)
+    times = [consensus_time(runs[k], thr) for k in order]
+    strict = all(a > b for a, b in zip(times, times[1:]))
+    weak = all(a >= b for a, b in zip(times, times[1:])) and not (
+        any(math.isinf(a) and math.isinf(b) for a, b in zip(times, times[1:])))
+    status = REPRODUCED if strict else (PARTIAL if weak else NOT_REPRODUCED)
+    measured = {f"t_consensus[{what}={values[k]:g}]": t for k, t in zip(order, times)}
+    return Verdict(status, measured,
+                   f"first saved time with V <= {thr:g} strictly decreasing as {what} grows "
+                   "(ties: partial; any increase: not reproduced)")
+
+
+def _rate_window(run, floor: float):
+    t = np.asarray(run.t, float)
+    V = np.asarray(run.V, float)
+    below = np.nonzero(~(V >= floor))[0]
+    k = int(below[0]) if below.size else len(V)
+    return t[:k], V[:k]
+
+
+def decay_rate(run, floor: float) -> dict:
+    """Least-squares rate ``-d log V / dt`` and the smallest frame-to-frame rate, over
+    the frames from t = 0 up to the first ``V < floor``."""
+    t, V = _rate_window(run, floor)
+    if len(t) < 2 or np.any(V <= 0):
+        return {"fit": math.nan, "min_local": math.nan, "frames": int(len(t)),
+                "t_window": float(t[-1]) if len(t) else 0.0}
+    lv = np.log(V)
+    slope = np.polyfit(t, lv, 1)[0]
+    local = -np.diff(lv) / np.diff(t)
+    return {"fit": float(-slope), "min_local": float(local.min()), "frames": int(len(t)),
+            "t_window": float(t[-1])}
+
+
+def proven_rate_respected(runs: Mapping, values: Mapping[str, float], what: str,
+                          gain: float = 2.0, thresholds: Mapping | None = None,
+                          bound_name: str = "proven") -> Verdict:
+    """Measured decay of V against the rate ``gain * value`` (leader: ``2 q``).
+
+    The bound ``V(t) <= V(s) exp(-2 q (t - s))`` holds from every state (the system
+    is autonomous), so it must hold between any two saved frames: the smallest
+    frame-to-frame rate must be ``>= 2 q - rate_tol`` (reproduced).  If only the
+    least-squares rate respects it: partial.  Otherwise: not reproduced.
+    """
+    floor, tol = _thr("rate_floor", thresholds), _thr("rate_tol", thresholds)
+    measured, ok_local, ok_fit = {}, [], []
+    for k in _ordered(values):
+        r = decay_rate(runs[k], floor)
+        bound = gain * float(values[k])
+        tag = f"{what}={values[k]:g}"
+        measured[f"rate_fit[{tag}]"] = r["fit"]
+        measured[f"rate_min_local[{tag}]"] = r["min_local"]
+        measured[f"rate_{bound_name}[{tag}]"] = bound
+        ok_local.append(r["min_local"] >= bound - tol)
+        ok_fit.append(r["fit"] >= bound - tol)
+    status = REPRODUCED if all(ok_local) else (PARTIAL if all(ok_fit) else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   f"-d log V/dt over the frames with V >= {floor:g}: smallest frame-to-frame "
+                   f"rate >= {gain:g} {what} - {tol:g} for every run (only the least-squares "
+                   "rate: partial)")
+
+
+def perturbation_stats(run, control, floor: float) -> dict:
+    """Size of the structured perturbation along a recorded run.
+
+    Over the saved frames with ``V >= floor`` (below that v_perp is round-off):
+    ``ell`` = max over frames and agents of ``|Delta_i| / |v_i^perp|`` (the
+    hypothesis of the last theorem of section 3), ``norm_ratio`` = max over frames
+    of ``|Delta| / |v^perp|`` (all agents), and ``phi`` = max over frames of
+    ``-sum <Delta_i, v_i^perp> / sum |v_i^perp|^2`` (eq. smallerror with the
+    section 6 sign ``-beta Delta``; negative means the perturbation helps).
+    """
+    t, V = _rate_window(run, floor)
+    x = np.asarray(run.x, float)[: len(t)]
+    v = np.asarray(run.v, float)[: len(t)]
+    D = control.perturbation(x, v, distances(x))
+    vp = v - v.mean(axis=-2, keepdims=True)
+    nvp = np.linalg.norm(vp, axis=-1)
+    nD = np.linalg.norm(D, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per = np.where(nvp > 0, nD / np.where(nvp > 0, nvp, 1.0), 0.0)
+    norm_ratio = np.linalg.norm(D.reshape(len(t), -1), axis=1) / np.linalg.norm(
+        vp.reshape(len(t), -1), axis=1)
+    phi = -np.einsum("tik,tik->t", D, vp) / np.einsum("tik,tik->t", vp, vp)
+    return {"ell": float(per.max()), "norm_ratio": float(norm_ratio.max()),
+            "phi": float(phi.max()), "phi_abs": float(np.abs(phi).max()), "frames": int(len(t))}
+
+
+def perturbed_rates(runs: Mapping, controls: Mapping[str, C.Perturbed],
+                    thresholds: Mapping | None = None) -> Verdict:
+    """Measured decay rate against ``2 alpha`` (total feedback with gain alpha).
+
+    Section 6 has no proven rate for this control (its weights are not symmetric);
+    at eps = 1e-5 the perturbation is small, so the expectation is the total
+    feedback rate ``2 alpha``.  Beside it we report the rate that the last theorem
+    of section 3 / Theorem perpbound_convergence would give with the measured
+    perturbation, ``2 (alpha - beta max(phi, 0))`` (valid if ``phi < alpha/beta``
+    at all times; we only see the saved frames).  Status: smallest frame-to-frame
+    rate ``>= 2 alpha - rate_tol`` for every alpha: reproduced; only
+    ``>= 2 (alpha - beta phi) - rate_tol``: partial; else not reproduced.
+    """
+    floor, tol = _thr("rate_floor", thresholds), _thr("rate_tol", thresholds)
+    measured, ok_total, ok_theorem = {}, [], []
+    values = {k: c.alpha for k, c in controls.items()}
+    for k in _ordered(values):
+        ctl = controls[k]
+        r = decay_rate(runs[k], floor)
+        p = perturbation_stats(runs[k], ctl, floor)
+        tag = f"alpha={ctl.alpha:g}"
+        proven = 2.0 * (ctl.alpha - ctl.beta * max(p["phi"], 0.0))
+        measured[f"rate_fit[{tag}]"] = r["fit"]
+        measured[f"rate_min_local[{tag}]"] = r["min_local"]
+        measured[f"rate_total_feedback[{tag}]"] = 2.0 * ctl.alpha
+        measured[f"rate_theorem_with_measured_phi[{tag}]"] = proven
+        measured[f"ell_max[{tag}]"] = p["ell"]
+        measured[f"norm_ratio_max[{tag}]"] = p["norm_ratio"]
+        measured[f"phi_max[{tag}]"] = p["phi"]
+        measured[f"abs_phi_max[{tag}]"] = p["phi_abs"]
+        measured[f"alpha_over_beta[{tag}]"] = ctl.alpha / ctl.beta if ctl.beta else math.inf
+        ok_total.append(r["min_local"] >= 2.0 * ctl.alpha - tol)
+        ok_theorem.append(r["min_local"] >= proven - tol)
+    status = REPRODUCED if all(ok_total) else (PARTIAL if all(ok_theorem) else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   f"smallest frame-to-frame rate of V (frames with V >= {floor:g}) >= "
+                   f"2 alpha - {tol:g} for every alpha (only >= 2 (alpha - beta phi): partial)")
+
+
+def clusters(x_final, cut: float) -> tuple[int, np.ndarray]:
+    """Single-linkage flocks: connected components of ``r_ij <= cut``; (count, labels)."""
+    r = distances(np.asarray(x_final, float))
+    n, lab = connected_components(r <= cut, directed=False)
+    return int(n), lab
+
+
+def local_transition(runs: Mapping, radii: Mapping[str, float],
+                     thresholds: Mapping | None = None) -> Verdict:
+    """Figure 5: no consensus at the smallest R, partial flocking in between, full
+    consensus at the largest R.
+
+    * none at R_min: ``V(T) > consensus_V``;
+    * full at R_max: ``V(T) <= consensus_V`` and one flock;
+    * partial flocking at some intermediate R: ``V(T) > consensus_V`` and
+      ``1 < #flocks < #flocks(R_min)`` (flocks: :func:`clusters` with ``cluster_cut``);
+    * monotone: the number of flocks never grows with R.
+
+    All four: reproduced.  Both ends right but no partial regime or not monotone:
+    partial.  Otherwise not reproduced.
+    """
+    thr, cut = _thr("consensus_V", thresholds), _thr("cluster_cut", thresholds)
+    order = _ordered(radii)
+    info = {}
+    for k in order:
+        r = runs[k]
+        n, lab = clusters(r.x_final, cut)
+        vf = np.asarray(r.v_final, float)
+        within = max(float(((vf[lab == c] - vf[lab == c].mean(0)) ** 2).sum(-1).mean())
+                     for c in range(n))
+        info[k] = {"V_T": float(np.asarray(r.V, float)[-1]), "flocks": n,
+                   "largest": float(np.bincount(lab).max() / len(lab)), "within": within}
+    lo, hi = order[0], order[-1]
+    none_lo = info[lo]["V_T"] > thr
+    full_hi = info[hi]["V_T"] <= thr and info[hi]["flocks"] == 1
+    partial = [k for k in order[1:-1]
+               if info[k]["V_T"] > thr and 1 < info[k]["flocks"] < info[lo]["flocks"]]
+    counts = [info[k]["flocks"] for k in order]
+    mono = all(a >= b for a, b in zip(counts, counts[1:]))
+    if none_lo and full_hi and partial and mono:
+        status = REPRODUCED
+    elif none_lo and full_hi:
+        status = PARTIAL
+    else:
+        status = NOT_REPRODUCED
+    measured = {}
+    for k in order:
+        tag = f"R={radii[k]:g}"
+        measured[f"V_T[{tag}]"] = info[k]["V_T"]
+        measured[f"flocks[{tag}]"] = info[k]["flocks"]
+        measured[f"largest_flock_share[{tag}]"] = info[k]["largest"]
+        measured[f"max_V_within_flock[{tag}]"] = info[k]["within"]
+    measured["partial_flocking_radii"] = len(partial)
+    measured["flock_count_monotone"] = bool(mono)
+    return Verdict(status, measured,
+                   f"R_min: V(T) > {thr:g}; some intermediate R: V(T) > {thr:g} with "
+                   f"1 < #flocks < #flocks(R_min) (flocks = components of r_ij(T) <= {cut:g}); "
+                   f"R_max: V(T) <= {thr:g} and one flock; #flocks non-increasing in R")
+
+
+# =========================================================================== region maps
+
+@dataclass(frozen=True)
+class Grid:
+    """Probability grid of one sweep panel (see the module docstring for cells)."""
+
+    X0: np.ndarray          # (nX,) grid values
+    V0: np.ndarray          # (nV,)
+    P: np.ndarray           # (nX, nV) empirical probability
+    n: np.ndarray           # (nX, nV) runs per point
+    dX: float = field(default=0.0)
+    dV: float = field(default=0.0)
+
+    @property
+    def X0_max(self) -> float:
+        return float(self.X0[-1])
+
+    @property
+    def V0_max(self) -> float:
+        return float(self.V0[-1])
+
+
+def grid(frame: pd.DataFrame, column: str = "consensus") -> Grid:
+    """The (X0, V0) probability grid of a sweep frame (``column`` averaged per point)."""
+    f = frame.assign(_y=frame[column].astype(float))
+    t = f.groupby(["ix", "iv"], sort=True).agg(X0=("X0", "first"), V0=("V0", "first"),
+                                              p=("_y", "mean"), n=("_y", "size")).reset_index()
+    nX, nV = int(t.ix.max()) + 1, int(t.iv.max()) + 1
+    P = np.full((nX, nV), np.nan)
+    n = np.zeros((nX, nV), int)
+    P[t.ix.to_numpy(), t.iv.to_numpy()] = t.p.to_numpy()
+    n[t.ix.to_numpy(), t.iv.to_numpy()] = t.n.to_numpy()
+    X0 = t.groupby("ix").X0.first().to_numpy(float)
+    V0 = t.groupby("iv").V0.first().to_numpy(float)
+    return Grid(X0, V0, P, n, float(X0[-1] / nX), float(V0[-1] / nV))
+
+
+def _bound_on(bound: Callable, X0, R):
+    return np.asarray(bound(np.asarray(X0, float), float(R)), float)
+
+
+def _panels(frames: Mapping):
+    """(form, R) keys of the sweep panels, ordered by form then R."""
+    return sorted((k for k in frames if isinstance(k, tuple)), key=lambda k: (k[0], float(k[1])))
+
+
+def inside_share(frames: Mapping, bound: Callable, thresholds: Mapping | None = None,
+                 use_exact: bool = False) -> Verdict:
+    """Share of runs with ``V0 <= bound(X0, R)`` that reached consensus (must be 1).
+
+    ``bound(X0, R)``: the theorem's largest certified V0.  A failing run is
+    *explained by the horizon* when no proof decided it (``reason == "horizon"``:
+    it was integrated to T and only missed ``V(T) <= consensus_V``) and, for two
+    agents (``use_exact``), the exact criterion says it converges.  Status: share
+    = 1: reproduced; every failure explained by the horizon: partial; no run
+    inside any panel: partial (untested); otherwise not reproduced.
+    """
+    need = _thr("inside_share", thresholds)
+    thr = _thr("consensus_V", thresholds)
+    measured, tot_in, tot_ok, tot_unexplained = {}, 0, 0, 0
+    for key in _panels(frames):
+        f = frames[key]
+        b = _bound_on(bound, f.X0.to_numpy(), key[1])
+        ins = f.V0.to_numpy() <= b
+        fails = ins & ~f.consensus.to_numpy(bool)
+        explained = fails & (f.reason.to_numpy() == "horizon")
+        if use_exact:
+            explained &= f.exact.to_numpy(bool)
+        tag = f"{key[0]},R={float(key[1]):g}"
+        n_in, n_fail = int(ins.sum()), int(fails.sum())
+        measured[f"inside_runs[{tag}]"] = n_in
+        measured[f"inside_share[{tag}]"] = (n_in - n_fail) / n_in if n_in else math.nan
+        # how far the theoretical region reaches into the grid: its largest V0 over
+        # the grid's X0 values, in units of the lowest grid V0
+        measured[f"max_bound_over_lowest_V0[{tag}]"] = float(
+            _bound_on(bound, np.unique(f.X0.to_numpy()), key[1]).max() / f.V0.min())
+        if n_fail:
+            measured[f"inside_failures[{tag}]"] = n_fail
+            measured[f"inside_failures_horizon[{tag}]"] = int(explained.sum())
+            measured[f"fail_max_V0_over_bound[{tag}]"] = float((f.V0.to_numpy() / b)[fails].max())
+            measured[f"fail_max_V_T_over_threshold[{tag}]"] = float(
+                f.V_decided.to_numpy()[fails].max() / thr)
+        tot_in += n_in
+        tot_ok += n_in - n_fail
+        tot_unexplained += n_fail - int(explained.sum())
+    share = tot_ok / tot_in if tot_in else math.nan
+    measured["inside_runs"] = tot_in
+    measured["inside_share"] = share
+    if tot_in == 0:
+        status = PARTIAL
+    elif share >= need:
+        status = REPRODUCED
+    elif tot_unexplained == 0:
+        status = PARTIAL
+    else:
+        status = NOT_REPRODUCED
+    return Verdict(status, measured,
+                   f"share of runs with V0 <= theoretical bound reaching V(T) <= {thr:g} "
+                   f">= {need:g} (failures all undecided until T"
+                   + (" and predicted convergent by the exact criterion" if use_exact else "")
+                   + ": partial; no run inside: partial, untested)",
+                   note="" if tot_in else "no recorded run lies inside the theoretical region")
+
+
+def first_failure(g: Grid, level: float = 1.0) -> np.ndarray:
+    """Per X0 column, the lowest grid V0 with probability < level (inf if none)."""
+    out = np.full(len(g.X0), math.inf)
+    for i in range(len(g.X0)):
+        bad = np.nonzero(g.P[i] < level - 1e-12)[0]
+        if bad.size:
+            out[i] = g.V0[bad[0]]
+    return out
+
+
+def sharpness(frames: Mapping, bound: Callable, thresholds: Mapping | None = None) -> Verdict:
+    """Two agents: does empirical failure start right above the theoretical boundary?
+
+    For every X0 column whose boundary lies inside the grid (``bound < V0_max``),
+    ``gap = (lowest V0 with p < 1 - bound) / dV`` in V0 grid steps; the column is
+    sharp when ``gap <= sharp_steps``.  (A negative gap is a failure inside the
+    region, judged by :func:`inside_share`.)  All columns sharp: reproduced; a
+    majority: partial; otherwise not reproduced.
+    """
+    steps, maj = _thr("sharp_steps", thresholds), _thr("majority", thresholds)
+    measured, n_col, n_sharp, gaps_all = {}, 0, 0, []
+    for key in _panels(frames):
+        g = grid(frames[key])
+        b = _bound_on(bound, g.X0, key[1])
+        ff = first_failure(g, 1.0)
+        use = b < g.V0_max
+        gaps = (ff[use] - b[use]) / g.dV
+        tag = f"{key[0]},R={float(key[1]):g}"
+        measured[f"columns[{tag}]"] = int(use.sum())
+        measured[f"sharp_columns[{tag}]"] = int((gaps <= steps).sum())
+        measured[f"max_gap_steps[{tag}]"] = float(gaps.max()) if gaps.size else math.nan
+        measured[f"min_gap_steps[{tag}]"] = float(gaps.min()) if gaps.size else math.nan
+        n_col += int(use.sum())
+        n_sharp += int((gaps <= steps).sum())
+        gaps_all.extend(gaps.tolist())
+    measured["columns"] = n_col
+    measured["sharp_columns"] = n_sharp
+    measured["max_gap_steps"] = float(max(gaps_all)) if gaps_all else math.nan
+    share = n_sharp / n_col if n_col else 0.0
+    if n_col and n_sharp == n_col:
+        status = REPRODUCED
+    else:
+        status = PARTIAL if share >= maj else NOT_REPRODUCED
+    return Verdict(status, measured,
+                   f"in every X0 column the lowest grid V0 with empirical probability < 1 lies "
+                   f"at most {steps:g} V0 grid step(s) above the theoretical boundary "
+                   f"(a majority >= {maj:g} of the columns: partial)")
+
+
+def exact_agreement(frames: Mapping, thresholds: Mapping | None = None) -> Verdict:
+    """Two agents: simulated label == exact criterion (column ``exact``) for >= exact_agreement."""
+    need = _thr("exact_agreement", thresholds)
+    measured, n, agree = {}, 0, 0
+    for key in _panels(frames):
+        f = frames[key]
+        same = f.exact.to_numpy(bool) == f.consensus.to_numpy(bool)
+        tag = f"{key[0]},R={float(key[1]):g}"
+        measured[f"agreement[{tag}]"] = float(same.mean()) if len(f) else math.nan
+        mism = ~same
+        measured[f"mismatches[{tag}]"] = int(mism.sum())
+        measured[f"mismatches_horizon_exact_true[{tag}]"] = int(
+            (mism & (f.reason.to_numpy() == "horizon") & f.exact.to_numpy(bool)).sum())
+        # the other direction: simulated consensus although the exact criterion predicts a
+        # positive limit of V (a label that a longer horizon cannot explain)
+        measured[f"mismatches_sim_consensus_exact_not[{tag}]"] = int(
+            (mism & ~f.exact.to_numpy(bool)).sum())
+        n += len(f)
+        agree += int(same.sum())
+    measured["runs"] = n
+    measured["agreement"] = agree / n if n else math.nan
+    status = REPRODUCED if n and agree / n >= need else NOT_REPRODUCED
+    return Verdict(status, measured,
+                   f"simulated label (V(T) <= 1e-5) equals the exact two-agent criterion in "
+                   f">= {100 * need:g} % of the runs")
+
+
+def theory_area(bound: Callable, R: float, X0_max: float, V0_max: float = math.inf,
+                kinks=()) -> float:
+    """``int_0^{X0_max} min(bound(X0, R), V0_max) dX0`` (quadrature split at ``kinks``)."""
+    pts = sorted({0.0, float(X0_max), *[float(k) for k in kinks if 0 < k < X0_max]})
+
+    def f(x):
+        return min(float(_bound_on(bound, x, R)), V0_max)
+
+    return float(sum(_integrate.quad(f, a, b, limit=400, epsabs=1e-13, epsrel=1e-10)[0]
+                     for a, b in zip(pts[:-1], pts[1:])))
+
+
+def conservative(frames: Mapping, bound: Callable, form: str, kink: Callable = lambda R: (),
+                 thresholds: Mapping | None = None) -> Verdict:
+    """Figure 7: the theoretical region is contained in and smaller than the empirical one.
+
+    Per panel of ``form``: ``area_theory`` = :func:`theory_area` clipped to the grid;
+    ``area_100`` / ``area_80`` = (number of cells with p = 1 / p >= 0.8) x dX dV;
+    ratios to ``area_theory``; ``contained``: in every X0 column the lowest grid
+    V0 with p < 1 lies above ``bound(X0_i)``.  Conservative panel: contained and
+    ``area_100 / area_theory > 1``.  All panels: reproduced; some: partial; none:
+    not reproduced.
+    """
+    full, lev = _thr("level_full", thresholds), _thr("level_contour", thresholds)
+    measured, good, keys = {}, 0, [k for k in _panels(frames) if k[0] == form]
+    for key in keys:
+        R = float(key[1])
+        g = grid(frames[key])
+        cell = g.dX * g.dV
+        a_th = theory_area(bound, R, g.X0_max, g.V0_max, kink(R))
+        a100 = float((g.P >= full - 1e-12).sum() * cell)
+        a80 = float((g.P >= lev - 1e-12).sum() * cell)
+        b = _bound_on(bound, g.X0, R)
+        contained = bool(np.all(first_failure(g, full) > b))
+        tag = f"{form},R={R:g}"
+        measured[f"area_theory[{tag}]"] = a_th
+        measured[f"area_100[{tag}]"] = a100
+        measured[f"area_80[{tag}]"] = a80
+        measured[f"ratio_100[{tag}]"] = a100 / a_th if a_th > 0 else math.inf
+        measured[f"ratio_80[{tag}]"] = a80 / a_th if a_th > 0 else math.inf
+        measured[f"contained[{tag}]"] = contained
+        good += contained and a100 > a_th
+    measured["conservative_panels"] = good
+    measured["panels"] = len(keys)
+    status = REPRODUCED if keys and good == len(keys) else (PARTIAL if good else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   "every panel: the lowest grid V0 with p < 1 in each X0 column lies above "
+                   "the theoretical boundary, and the p = 1 cells cover more area than the "
+                   "theoretical region within the grid (some panels: partial)")
+
+
+def theory_grows(radii, bound: Callable, X0_common: float,
+                 kink: Callable = lambda R: ()) -> Verdict:
+    """The theoretical region's area over ``[0, X0_common]`` strictly increases with R."""
+    rs = sorted(float(R) for R in radii)
+    areas = [theory_area(bound, R, X0_common, math.inf, kink(R)) for R in rs]
+    ok = all(b > a for a, b in zip(areas, areas[1:]))
+    measured = {f"area_theory[R={R:g}]": a for R, a in zip(rs, areas)}
+    measured["X0_common"] = float(X0_common)
+    return Verdict(REPRODUCED if ok else NOT_REPRODUCED, measured,
+                   f"int_0^{X0_common:g} V0_max(X0, R) dX0 strictly increasing in R")
+
+
+def contour_heights(g: Grid, level: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per X0 column, the V0 where the empirical probability first drops below ``level``.
+
+    Walking up the column from ``(V0 = 0, p = 1)`` (no velocity spread is
+    consensus), the crossing is linearly interpolated between the last point with
+    ``p >= level`` and the first with ``p < level``.  Columns that never drop
+    below ``level`` are censored at ``V0_max``.  Returns (heights, censored).
+    """
+    h = np.empty(len(g.X0))
+    cens = np.zeros(len(g.X0), bool)
+    for i in range(len(g.X0)):
+        vs = np.concatenate([[0.0], g.V0])
+        ps = np.concatenate([[1.0], g.P[i]])
+        bad = np.nonzero(ps < level - 1e-12)[0]
+        if not bad.size:
+            h[i], cens[i] = g.V0_max, True
+            continue
+        j = bad[0]
+        p0, p1 = ps[j - 1], ps[j]
+        h[i] = vs[j - 1] + (p0 - level) / (p0 - p1) * (vs[j] - vs[j - 1])
+    return h, cens
+
+
+def _steps(g: Grid, values: np.ndarray, X0_common: float):
+    """Piecewise-constant function on the column cells ``[i dX, (i+1) dX]`` cut at
+    ``X0_common``: list of (a, b, value)."""
+    out = []
+    for i in range(len(g.X0)):
+        a, b = i * g.dX, min((i + 1) * g.dX, X0_common)
+        if b > a:
+            out.append((a, b, values[i]))
+    return out
+
+
+def _at(steps, x):
+    for a, b, val in steps:
+        if a <= x < b:
+            return val
+    return steps[-1][2]
+
+
+def contour_area(g: Grid, level: float, X0_common: float) -> tuple[float, int]:
+    """``int_0^{X0_common}`` of the piecewise-constant contour height (columns are cells
+    ``[i dX, (i+1) dX]``) and the number of censored columns it used; with censored
+    columns the area is a lower bound."""
+    h, cens = contour_heights(g, level)
+    st = _steps(g, h, X0_common)
+    return float(sum((b - a) * val for a, b, val in st)), int(cens[: len(st)].sum())
+
+
+def contour_pair(g_small: Grid, g_big: Grid, level: float, X0_common: float) -> dict:
+    """Compare the contour areas of two panels (smaller R first) where that is conclusive.
+
+    A censored column of the smaller-R panel only gives a lower bound, so the
+    comparison is restricted to the set S of X0 in [0, X0_common] where the
+    smaller-R column is not censored.  Over S: ``big > small`` with the
+    larger-R heights (a lower bound where censored) is a conclusive increase;
+    ``big <= small`` with no censored larger-R column in S is a conclusive
+    decrease; anything else (or S empty) is inconclusive.
+    """
+    hs, cs = contour_heights(g_small, level)
+    hb, cb = contour_heights(g_big, level)
+    ss, sb = _steps(g_small, np.c_[hs, cs], X0_common), _steps(g_big, np.c_[hb, cb], X0_common)
+    cuts = sorted({0.0, float(X0_common), *[a for a, _, _ in ss + sb], *[b for _, b, _ in ss + sb]})
+    measure = a_small = a_big = 0.0
+    big_censored = False
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        if b <= a:
+            continue
+        m = 0.5 * (a + b)
+        h_s, c_s = _at(ss, m)
+        h_b, c_b = _at(sb, m)
+        if c_s:
+            continue
+        measure += b - a
+        a_small += (b - a) * h_s
+        a_big += (b - a) * h_b
+        big_censored |= bool(c_b)
+    if measure <= 0:
+        verdict = "inconclusive"
+    elif a_big > a_small:
+        verdict = "increase"
+    elif not big_censored:
+        verdict = "decrease"
+    else:
+        verdict = "inconclusive"
+    return {"measure": measure, "area_small": a_small, "area_big": a_big, "verdict": verdict}
+
+
+def contour_outward(frames: Mapping, form: str, thresholds: Mapping | None = None) -> Verdict:
+    """Figure 8: the 80 % contour moves away from the origin as R grows.
+
+    Heights of the 80 % contour per X0 column (:func:`contour_heights`), in
+    absolute (X0, V0) units, over the X0 range common to all panels
+    ``[0, min X0_max]``.  For each pair of consecutive radii the areas under the
+    two contours are compared by :func:`contour_pair` on the X0 set where the
+    smaller-R contour is inside its panel (not censored).  Every pair a
+    conclusive increase: reproduced; some conclusive decrease: not reproduced;
+    otherwise (some inconclusive): partial.  The whole-range areas are reported
+    too (lower bounds where columns are censored).
+    """
+    lev = _thr("level_contour", thresholds)
+    keys = sorted((k for k in _panels(frames) if k[0] == form), key=lambda k: float(k[1]))
+    grids = {k: grid(frames[k]) for k in keys}
+    xc = min(g.X0_max for g in grids.values()) if grids else 0.0
+    measured = {"X0_common": xc}
+    for k in keys:
+        area, n_cens = contour_area(grids[k], lev, xc)
+        measured[f"area_80[{form},R={float(k[1]):g}]"] = area
+        measured[f"censored_columns[{form},R={float(k[1]):g}]"] = n_cens
+    verdicts = []
+    for a, b in zip(keys, keys[1:]):
+        res = contour_pair(grids[a], grids[b], lev, xc)
+        tag = f"{form},R={float(a[1]):g}->{float(b[1]):g}"
+        measured[f"compared_X0_length[{tag}]"] = res["measure"]
+        measured[f"area_80_smaller_R[{tag}]"] = res["area_small"]
+        measured[f"area_80_larger_R[{tag}]"] = res["area_big"]
+        measured[f"increase[{tag}]"] = res["verdict"] == "increase"
+        verdicts.append(res["verdict"])
+    measured["pairs"] = len(verdicts)
+    measured["conclusive_increases"] = verdicts.count("increase")
+    if verdicts and all(v == "increase" for v in verdicts):
+        status = REPRODUCED
+    elif "decrease" in verdicts or not verdicts:
+        status = NOT_REPRODUCED
+    else:
+        status = PARTIAL
+    return Verdict(status, measured,
+                   f"for each pair of consecutive R: area under the {100 * lev:g} % contour "
+                   f"over the X0 in [0, {xc:g}] where the smaller-R contour stays inside its "
+                   "panel is larger for the larger R (all pairs: reproduced; a decrease: not "
+                   "reproduced; only inconclusive otherwise: partial)")
+
+
+def validation(frames: Mapping[str, pd.DataFrame], thresholds: Mapping | None = None) -> Verdict:
+    """Early-decision labels equal the plain RK4 labels in >= validation_agreement of the
+    re-runs of every region experiment (``frames``: name -> validation frame)."""
+    need = _thr("validation_agreement", thresholds)
+    measured, ok, n_tot = {}, True, 0
+    for name in sorted(frames):
+        f = frames[name]
+        n = len(f)
+        agree = int((f.consensus_plain.to_numpy(bool) == f.consensus_early.to_numpy(bool)).sum())
+        measured[f"runs[{name}]"] = n
+        measured[f"agreement[{name}]"] = agree / n if n else math.nan
+        ok &= (agree / n >= need) if n else True
+        n_tot += n
+    measured["runs"] = n_tot
+    status = PARTIAL if n_tot == 0 else (REPRODUCED if ok else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   f"early-decision label == plain RK4 label (integrated to T, no early stop) "
+                   f"in >= {100 * need:g} % of the validation re-runs of each experiment "
+                   "(no re-runs: partial, untested)")
+
+
+# =========================================================================== errata
+
+@dataclass(frozen=True)
+class Erratum:
+    """A suspected erratum with its numeric evidence and the test that pins it."""
+
+    key: str
+    where: str
+    paper: str
+    corrected: str
+    evidence: dict
+    tests: tuple
+    confirmed: bool
+
+
+def _rk_dt(x, v, control, kernel=K.CuckerSmale(1.0)):
+    """(dX/dt, dV/dt, X, V) of the state (x, v) (shape (N, d)) under ``control``."""
+    a = acceleration(kernel, control, x[None], v[None])[0]
+    xp, vp = x - x.mean(0), v - v.mean(0)
+    ap = a - a.mean(0)
+    N = x.shape[0]
+    return (2.0 / N * float((xp * vp).sum()), 2.0 / N * float((vp * ap).sum()),
+            float((xp * xp).sum()) / N, float((vp * vp).sum()) / N)
+
+
+def star_configuration(k: int = 5, R: float = 1.0):
+    """Centre with k leaves at 0.95 R (leaves mutually farther than R) plus two far agents
+    balancing the mean velocity (tests/test_engine.py::test_true_local_mean_can_increase_V)."""
+    cstar = 1.0 / (k + 1) + 0.5
+    ang = 2 * np.pi * np.arange(k) / k
+    leaves = 0.95 * R * np.stack([np.cos(ang), np.sin(ang)], 1)
+    far = np.array([[1000.0, 0.0], [0.0, 1000.0]])
+    x = np.vstack([[0.0, 0.0], leaves, far])
+    vs = np.concatenate([[1.0], np.full(k, cstar), np.full(2, -(1.0 + k * cstar) / 2)])
+    v = np.stack([vs, np.zeros_like(vs)], 1)
+    return x, v
+
+
+def errata(leader_min_rate: Mapping[float, float] | None = None,
+           perturbation_ell: float | None = None, beta: float = 10.0,
+           perturbation_phi: float | None = None) -> list[Erratum]:
+    """Numeric evidence for every suspected erratum of NOTES.md.
+
+    ``leader_min_rate``: q -> smallest measured frame-to-frame rate (recorded
+    leader runs); ``perturbation_ell``: largest measured |Delta_i|/|v_i^perp| and
+    ``perturbation_phi``: largest measured |sum <Delta_i, v_i^perp>| / sum
+    |v_i^perp|^2 of the recorded perturbed runs (all optional, from
+    :func:`proven_rate_respected` and :func:`perturbed_rates`).
+    """
+    out = []
+    c20 = math.sqrt(40.0)
+
+    # --- psi_{R,theta} integral, N = 20, X0 = 0.1 (sqrt(2 N X0) = 2), theta = 2
+    ev = {}
+    for R in (1.0, 2.0, 5.0):
+        ev[f"paper[R={R:g}]"] = float(theory.paper_psi_R_theta_integral_as_printed(0.1, 20, R, 2.0))
+        ev[f"corrected[R={R:g}]"] = float(theory.extended_integral_psi_R_theta(0.1, 20, R, 2.0))
+        ev[f"quadrature[R={R:g}]"] = float(theory.integral(C.PsiRTheta(R=R, theta=2.0),
+                                                           math.sqrt(0.1), 20, breaks=[R]))
+    ev["V0_bound_paper[R=5]"] = float(theory.paper_psi_R_theta_v0_max_as_printed(0.1, 20, 5.0, 2.0))
+    ev["V0_bound_corrected[R=5]"] = float(theory.psi_R_theta_v0_max(0.1, 20, 5.0, 2.0))
+    ok = all(abs(ev[f"corrected[R={R:g}]"] - ev[f"quadrature[R={R:g}]"]) <= 1e-8
+             and ev[f"paper[R={R:g}]"] > ev[f"quadrature[R={R:g}]"] * (1 + 1e-6)
+             for R in (1.0, 2.0, 5.0))
+    out.append(Erratum(
+        "psi_R_theta", "section 5, integral of psi_{R,theta} (last example)",
+        "inner case: R/sqrt(2N) - sqrt(X0) + 1/(theta-1) (integrand printed with a stray 11); "
+        "outer case: 1/((theta-1)(sqrt(2N X0)-R+1)^(theta-1))",
+        "the theta terms carry a factor 1/sqrt(2N): R/sqrt(2N) - sqrt(X0) + 1/(sqrt(2N)(theta-1)), "
+        "resp. 1/(sqrt(2N)(theta-1)(sqrt(2N X0)-R+1)^(theta-1))",
+        ev, ("tests/test_theory.py::test_erratum_concrete_numbers_N20",
+             "tests/test_theory.py::test_printed_psi_R_theta_formula_disagrees_with_quadrature"),
+        ok))
+
+    # --- "in practice not modified by R" (outer case, sqrt(2 N X0) > R)
+    ev = {"sqrt(2 N X0)": c20 * 1.0}
+    for R in (0.0, 6.0):
+        ev[f"integral[R={R:g}]"] = float(theory.extended_integral_psi_R_theta(1.0, 20, R, 2.0))
+        ev[f"V0_bound[R={R:g}]"] = float(theory.psi_R_theta_v0_max(1.0, 20, R, 2.0))
+    ev["integral_ratio_R6_over_R0"] = ev["integral[R=6]"] / ev["integral[R=0]"]
+    ev["V0_bound_ratio_R6_over_R0"] = ev["V0_bound[R=6]"] / ev["V0_bound[R=0]"]
+    ev["V0_bound[R=6,theta=3]"] = float(theory.psi_R_theta_v0_max(1.0, 20, 6.0, 3.0))
+    out.append(Erratum(
+        "not_modified_by_R", "section 5, after the psi_{R,theta} outer case",
+        "if sqrt(2N X0) > R the consensus region is in practice not modified by R",
+        "the bound grows strictly with R (and falls with theta) in both cases",
+        ev, ("tests/test_theory.py::test_psi_R_theta_outer_case_R_matters_substantially",
+             "tests/test_theory.py::test_psi_R_theta_strictly_increasing_in_R_in_both_cases"),
+        ev["V0_bound_ratio_R6_over_R0"] > 1.5))
+
+    # --- psi_eps: Omega_CS and Omega_U swapped
+    ev = {"integral[eps=0]": float(theory.extended_integral_psi_eps(0.1, 20, 0.0)),
+          "integral[eps=inf]": float(theory.extended_integral_psi_eps(0.1, 20, math.inf)),
+          "psi_0(r=10)": float(C.PsiEps(0.0)(10.0)),
+          "psi_inf(r=10)": float(C.PsiEps(math.inf)(10.0))}
+    out.append(Erratum(
+        "psi_eps_omegas", "section 5, first example after Theorem HaHaKimExtended",
+        "Omega_CS = {0}, Omega_U = {inf} for psi_eps = (1 + r^2)^-eps",
+        "Omega_U = {0} (psi_0 = 1: uniform feedback, integral inf), Omega_CS = {inf} "
+        "(psi_inf = chi_{0}: plain Cucker-Smale, integral 0)",
+        ev, ("tests/test_theory.py::test_psi_eps_limits",
+             "tests/test_engine.py::test_weighted_family_limits"),
+        math.isinf(ev["integral[eps=0]"]) and ev["integral[eps=inf]"] == 0.0))
+
+    # --- HaHaDecay factor and changevariable: two agents separating along x_rel
+    x0 = np.array([[0.1, 0.2], [-0.1, 0.0]])
+    e = (x0[0] - x0[1]) / np.linalg.norm(x0[0] - x0[1])
+    v0 = np.array([0.3 + 0.4 * e, 0.3 - 0.4 * e])
+    gamma, R = 0.7, 50.0
+    dX, dV, X, V = _rk_dt(x0, v0, C.Local(R=R, gamma=gamma, form="mean"))
+    a = float(K.CuckerSmale(1.0)(math.sqrt(2 * 2 * X)))
+    dsqrtV = dV / (2 * math.sqrt(V))
+    dsqrtX = dX / (2 * math.sqrt(X))
+    ev = {"X": X, "V": V, "a(sqrt(2NX)) + gamma": a + gamma,
+          "-(d sqrtV/dt) / ((a + gamma) sqrtV)": -dsqrtV / ((a + gamma) * math.sqrt(V)),
+          "(d sqrtX/dt) / sqrtV": dsqrtX / math.sqrt(V),
+          "(dX/dt) / sqrtV": dX / math.sqrt(V)}
+    out.append(Erratum(
+        "HaHaDecay",
+        "proof of Theorem HaHaKimExtended, eqs. HaHaDecay, changevariable, growthbound",
+        "d sqrt(V)/dt <= -2 (a + gamma N/eta psi) sqrt(V); dX/dt <= sqrt(V); X(t) inside the "
+        "time integral",
+        "factor 1: d sqrt(V)/dt <= -(a + ...) sqrt(V); d sqrt(X)/dt <= sqrt(V); X(s) in the "
+        "integral (the final condition eq. HaHaKimLarge is unaffected)",
+        ev, ("tests/test_engine.py::test_hahakim_extended_lyapunov_non_increasing",
+             "tests/test_engine.py::test_two_agents_lyapunov_constant_when_separating"),
+        abs(ev["-(d sqrtV/dt) / ((a + gamma) sqrtV)"] - 1) < 1e-9
+        and abs(ev["(d sqrtX/dt) / sqrtV"] - 1) < 1e-9))
+
+    # --- eq. distance_est: squared norms under the root
+    ev = {}
+    for s in (10.0, 0.1):
+        x = np.array([[s, 0.0], [-s, 0.0]])
+        xp = x - x.mean(0)
+        n = np.linalg.norm(xp, axis=1)
+        ev[f"r_12[s={s:g}]"] = float(np.linalg.norm(x[0] - x[1]))
+        ev[f"printed sqrt(2 sum|x_k|)[s={s:g}]"] = float(math.sqrt(2 * n.sum()))
+        ev[f"corrected sqrt(2 sum|x_k|^2)[s={s:g}]"] = float(math.sqrt(2 * (n * n).sum()))
+        ev[f"sqrt(2 N X)[s={s:g}]"] = float(math.sqrt(2 * 2 * (n * n).sum() / 2))
+    out.append(Erratum(
+        "distance_est", "Lemma bigv_growth, eq. distance_est (and the Cauchy-Schwarz step of "
+        "eq. changevariable)",
+        "|x_i^perp| + |x_j^perp| <= sqrt(2) (sum_k |x_k^perp|)^(1/2) <= sqrt(2 N X)",
+        "sqrt(2) (sum_k |x_k^perp|^2)^(1/2) = sqrt(2 N X)",
+        ev, ("tests/test_engine.py::test_hahakim_extended_decay_inequality",
+             "tests/test_checks.py::test_errata_evidence"),
+        ev["printed sqrt(2 sum|x_k|)[s=10]"] < ev["r_12[s=10]"]
+        and ev["printed sqrt(2 sum|x_k|)[s=0.1]"] > ev["sqrt(2 N X)[s=0.1]"]))
+
+    # --- leader: section 6 q is section 4's 1/q
+    ev = {}
+    for q, rate in sorted((leader_min_rate or {}).items()):
+        ev[f"measured_min_rate[q={q:g}]"] = rate
+        ev[f"2q[q={q:g}]"] = 2 * q
+        ev[f"2/q[q={q:g}]"] = 2 / q
+    out.append(Erratum(
+        "leader_q", "section 4 (leader, conjugate exponents) vs section 6 (leader feedback)",
+        "section 4: mean v_i/p + v_1/q, dV/dt <= -(2 gamma/q) V; section 6: mean "
+        "(1 - q) v_i + q v_1 with the same letter q",
+        "section 6's q is section 4's 1/q: V(t) <= V0 exp(-2 q t) (gamma = 1); the mean velocity "
+        "is not conserved, d vbar/dt = q (v_1 - vbar)",
+        ev, ("tests/test_engine.py::test_leader_V_bound",
+             "tests/test_engine.py::test_leader_V_bound_is_sharp_for_far_agents",
+             "tests/test_engine.py::test_leader_mean_velocity_closed_form"),
+        bool(leader_min_rate)
+        and all(ev[f"measured_min_rate[q={q:g}]"] >= 2 * q - THRESHOLDS["rate_tol"]
+                for q in leader_min_rate)
+        # q = 1 is the same in both conventions; any q < 1 tells them apart
+        and all(ev[f"measured_min_rate[q={q:g}]"] < 2 / q for q in leader_min_rate if q < 1)))
+
+    # --- perturbed: sign of beta Delta
+    rng = np.random.default_rng(40)
+    x = rng.uniform(-1, 1, (5, 2)) * 20.0
+    v = rng.uniform(-1, 1, (5, 2))
+    far = C.Perturbed(alpha=0.05, beta=beta, eps=400.0)
+    plus = C.Perturbed(alpha=0.05, beta=beta, eps=400.0,
+                       delta_fn=lambda xx, vv: -far.perturbation(xx, vv, distances(xx)))
+    _, dVm, _, Vm = _rk_dt(x, v, far)
+    _, dVp, _, _ = _rk_dt(x, v, plus)
+    ev = {"dV/dt / V, section 6 sign (-beta Delta), eps=400, N=5": dVm / Vm,
+          "dV/dt / V, eq. cuckersmale_perturbed sign (+beta Delta)": dVp / Vm,
+          "2 (alpha + N beta) (limit eps -> inf)": 2 * (0.05 + 5 * beta)}
+    if perturbation_ell is not None:
+        ev["max |Delta_i|/|v_i^perp| at eps=1e-5 (recorded runs)"] = perturbation_ell
+    if perturbation_phi is not None:
+        ev["max |phi| of eq. smallerror at eps=1e-5 (recorded runs)"] = perturbation_phi
+        ev["rate change from flipping the sign, 4 beta max|phi|"] = 4 * beta * perturbation_phi
+    out.append(Erratum(
+        "perturbed_sign", "eq. cuckersmale_perturbed vs section 6 (perturbed feedback)",
+        "eq. cuckersmale_perturbed adds + beta Delta_i; section 6 writes u_i = -alpha (v_i - vbar) "
+        "- beta Delta_i",
+        "we simulate section 6 (- beta Delta_i) and test section 4 with the + sign through a "
+        "user Delta; the perturbation adds +2 beta phi V to dV/dt with the section 6 sign and "
+        "-2 beta phi V with the paper's (phi = -sum <Delta_i, v_i^perp> / sum |v_i^perp|^2), "
+        "so at eps = 1e-5 flipping the sign changes the decay rate by at most 4 beta max|phi|",
+        ev, ("tests/test_engine.py::test_perturbed_mean_velocity_drift",
+             "tests/test_engine.py::test_suff_cond_consensus_estimate"),
+        dVm < 0 < dVp))
+
+    # --- true local mean: vbar not conserved, V can increase
+    xs, vs = star_configuration(5, 1.0)
+    mean_ctl = C.Local(R=1.0, gamma=1.0, form="mean")
+    sym_ctl = C.Local(R=1.0, gamma=1.0, form="symmetric")
+    _, dV_mean, _, Vs = _rk_dt(xs, vs, mean_ctl)
+    _, dV_sym, _, _ = _rk_dt(xs, vs, sym_ctl)
+    am = acceleration(K.CuckerSmale(1.0), mean_ctl, xs[None], vs[None])[0].mean(0)
+    asym = acceleration(K.CuckerSmale(1.0), sym_ctl, xs[None], vs[None])[0].mean(0)
+    ev = {"N": xs.shape[0], "V": Vs, "dV/dt true local mean": dV_mean,
+          "dV/dt symmetrised": dV_sym, "|d vbar/dt| true local mean": float(np.linalg.norm(am)),
+          "|d vbar/dt| symmetrised": float(np.linalg.norm(asym))}
+    out.append(Erratum(
+        "local_mean", "section 5, eq. truncated_perturbation vs Theorem HaHaKimExtended",
+        "the figures' true local mean is treated by the theorem proved for the symmetrised "
+        "control (1/eta_R) sum_j chi(r_ij)(v_j - v_i)",
+        "the true local mean does not conserve vbar and can increase V (star cluster beside "
+        "far agents, R = 1, gamma = 1); the theorem covers only the symmetrised form (N > 2)",
+        ev, ("tests/test_engine.py::test_true_local_mean_can_increase_V",
+             "tests/test_engine.py::test_symmetric_local_never_increases_V"),
+        dV_mean > 0 > dV_sym and ev["|d vbar/dt| true local mean"] > 1e-6))
+
+    # --- Corollary phi_consensus: row sums <= 1
+    rng = np.random.default_rng(7)
+    x = rng.uniform(-1, 1, (10, 2)) * 3.0
+    v = rng.uniform(-1, 1, (10, 2))
+    r = distances(x)
+    phi = (1.0 + r * r) ** -1.0
+    omega = phi / phi.sum(1).max()
+    rows = omega.sum(1)
+    vp = v - v.mean(0)
+    Delta = omega @ vp
+    ev = {"N": 10, "min row sum": float(rows.min()), "max row sum": float(rows.max()),
+          "|mean Delta| = |d vbar/dt| / beta": float(np.linalg.norm(Delta.mean(0)))}
+    out.append(Erratum(
+        "phi_rowsums", "Corollary phi_consensus / Remark re:corollary_phi",
+        "the results after Theorem suff_cond_consensus assume sum_j omega_ij = 1, so vbar is "
+        "conserved",
+        "with eta = max_i sum_j phi(r_ij) the row sums are <= 1 (only the fullest row is 1), "
+        "mean Delta != 0 and vbar is not conserved",
+        ev, ("tests/test_checks.py::test_errata_evidence",
+             "tests/test_engine.py::test_suff_cond_consensus_estimate"),
+        ev["min row sum"] < 1 - 1e-6 and abs(ev["max row sum"] - 1) < 1e-12
+        and ev["|mean Delta| = |d vbar/dt| / beta"] > 1e-6))
+
+    # --- notation-only items (no numbers)
+    out.append(Erratum(
+        "cs_rewrite", "section 5, CS-type rewrite of eq. cuckersmale_R and eq. derivationR",
+        "(vbar - v_i) in the rewrite; eq. derivationR sums over i",
+        "(v_j - v_i); the sum in eq. derivationR runs over j", {},
+        ("tests/test_engine.py::test_symmetric_local_never_increases_V",
+         "tests/test_engine.py::test_local_radius_limits"), True))
+    out.append(Erratum(
+        "B_x0_x0", "statements of Theorems hhk and HaHaKimExtended",
+        "X0 = B(x0, x0), V0 = B(v0, v0) written with the states", "X0 = X(0), V0 = V(0)", {},
+        ("tests/test_engine.py::test_initial_conditions_hit_targets",), True))
+    return out

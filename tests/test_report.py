@@ -1,0 +1,93 @@
+"""REPLICATION.md from quick data: deterministic, complete, no machine paths; the README
+status block is replaced in place and nothing else is touched."""
+import pytest
+
+from replication import experiments as E, paths, report
+
+
+@pytest.fixture(scope="module")
+def quick_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("report")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("REPLICATION_ROOT", str(root))
+        for name in E.EXPERIMENTS:
+            E.ensure(name, quick=True)
+        yield root
+
+
+@pytest.fixture
+def in_root(quick_root, monkeypatch):
+    monkeypatch.setenv("REPLICATION_ROOT", str(quick_root))
+    return quick_root
+
+
+def test_report_is_deterministic_and_complete(in_root):
+    first = report.write(quick=True)
+    assert first == paths.report_path(True) and first.is_file()
+    text = first.read_bytes()
+    again = report.write(quick=True)
+    assert again.read_bytes() == text
+    md = text.decode()
+    for n in range(1, 9):
+        assert f"### Figure {n} (`{report.FIGURES[n]['label']}`)" in md
+        assert f"replication/figures/figure{n}.py" in md
+    for _, claim, _, _ in report.CLAIMS:
+        assert claim in md
+    for section in ("## Summary", "## Methods", "## Theory versus simulation",
+                    "## Errata and mismatches", "## Obstacles and deviations", "## Recorded data"):
+        assert section in md
+    # repository-relative paths only, links relative to the report's folder
+    assert str(in_root) not in md and "/tmp" not in md
+    assert "`data/quick/leader-q1.mcap`" in md and "(../../data/quick/leader-q1.mcap)" in md
+    assert "(figure1.png)" in md
+    # every status word is one of the three
+    for n, s in report.collect(quick=True)["figure_status"].items():
+        assert s in ("reproduced", "partial", "not reproduced")
+
+
+def test_quick_report_does_not_touch_the_readme(in_root):
+    readme = in_root / "README.md"
+    readme.write_text(f"# x\n{report.START}\nold\n{report.END}\n")
+    report.write(quick=True)
+    assert readme.read_text() == f"# x\n{report.START}\nold\n{report.END}\n"
+
+
+def test_readme_status_block_is_replaced(in_root):
+    res = report.collect(quick=True)
+    block = report.readme_block(res)
+    assert "(REPLICATION.md)" in block and "| figure | claim | status | key number |" in block
+    readme = in_root / "README.md"
+    head, tail = "# replication\n\nIntro text.\n\n", "\n\n## Usage\n\nmore text\n"
+    readme.write_text(head + report.START + "\nstale table\n" + report.END + tail)
+    assert report.update_readme(block, readme)
+    text = readme.read_text()
+    assert text.startswith(head) and text.endswith(tail)
+    assert "stale table" not in text
+    inner = text[text.index(report.START) + len(report.START):text.index(report.END)]
+    assert inner.strip() == block.strip()
+    for n in range(1, 9):
+        assert f"| {n} (`{report.FIGURES[n]['label']}`)" in inner
+    # idempotent
+    assert report.update_readme(block, readme)
+    assert readme.read_text() == text
+    # default path is root()/README.md
+    readme.write_text(head + report.START + report.END + tail)
+    assert report.update_readme(block)
+    assert readme.read_text() == text
+
+
+def test_readme_without_markers_or_missing_is_left_alone(in_root, tmp_path):
+    plain = tmp_path / "README.md"
+    plain.write_text("# no markers here\n")
+    assert not report.update_readme("block", plain)
+    assert plain.read_text() == "# no markers here\n"
+    assert not report.update_readme("block", tmp_path / "missing.md")
+    assert not (tmp_path / "missing.md").exists()
+
+
+def test_numbers_are_formatted_with_fixed_significant_digits():
+    assert report.fmt(1 / 3) == "0.3333"
+    assert report.fmt(6.63999282317693e-09) == "6.64e-09"
+    assert report.fmt(float("inf")) == "inf" and report.fmt(float("nan")) == "n/a"
+    assert report.fmt(True) == "yes" and report.fmt(7) == "7"
+    assert report.pct(0.9963125) == "99.63 %"
