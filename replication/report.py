@@ -812,8 +812,13 @@ def _obstacles(res: dict, report: Path) -> str:
              "test this; the recorded data contain no step-size study.")
     L.append("")
     ins = {f: V[f"N20_inside_{f}"].measured for f in res["forms"]}
+    r20 = res["data"]["regions20"]
+    grid_only = {f: Ck.inside_share({k: g for k, g in r20.items()
+                                     if isinstance(k, tuple) and k[0] == f},
+                                    lambda X0, R: theory.local_v0_max(X0, many.N, R, many.gamma)
+                                    ).measured for f in res["forms"]}
     reach = ", ".join(f"{t}: {fmt(v)}" for f in res["forms"]
-                      for t, v in _series(ins[f], "max_bound_over_lowest_V0"))
+                      for t, v in _series(grid_only[f], "max_bound_over_lowest_V0"))
     L.append(f"**N = {many.N} theoretical region versus the grid.** The certified region of "
              "Theorem HaHaKimExtended is tiny compared with the empirical one: the largest "
              "certified V0 over each panel's X0 values, in units of the panel's lowest grid "
@@ -823,8 +828,12 @@ def _obstacles(res: dict, report: Path) -> str:
                 "`tests/test_engine.py::test_hahakim_extended_conclusion`); conservativeness is "
                 "judged by the areas and by containment column by column."
                 if all(m["inside_runs"] == 0 for m in ins.values()) else
-                "Runs inside it: " + ", ".join(f"{f}: {fmt(m['inside_runs'])}"
-                                               for f, m in ins.items()) + "."))
+                "So each panel also has runs placed inside it on purpose (`data/"
+                f"{many.name}-inside.mcap`; X0 = f X0_max, f in {list(many.inside_X0)}, "
+                f"V0 = g V0_max(X0), g in {list(many.inside_V0)}): "
+                + ", ".join(f"{f}: {fmt(m['inside_runs'])} runs, "
+                            f"{pct(m['inside_share'])} reach consensus"
+                            for f, m in ins.items()) + "."))
     L.append("")
     cens = ", ".join(f"{t}: {fmt(v)}/{many.n_X}" for f in res["forms"]
                      for t, v in _series(V[f"contour_{f}"].measured, "censored_columns"))
