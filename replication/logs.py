@@ -452,9 +452,14 @@ def _describe_exc(e: BaseException) -> str:
 
 
 def _read_bytes(path) -> bytes:
+    with _open(path) as f:
+        return f.read()
+
+
+def _open(path):
+    """Open a log for binary reading; a missing or unreadable file is a LogError."""
     try:
-        with open(path, "rb") as f:
-            return f.read()
+        return open(path, "rb")
     except FileNotFoundError:
         _fail(path, "no such file")
     except IsADirectoryError:
@@ -508,15 +513,7 @@ def read_index(path) -> FileIndex:
     from mcap.reader import make_reader
 
     path = os.fspath(path)
-    try:
-        f = open(path, "rb")
-    except FileNotFoundError:
-        _fail(path, "no such file")
-    except IsADirectoryError:
-        _fail(path, "is a directory, not a log file")
-    except OSError as e:
-        _fail(path, f"cannot read file ({e.strerror or e})")
-    with f:
+    with _open(path) as f:
         size = os.fstat(f.fileno()).st_size
         head = f.read(8)
         f.seek(max(0, size - 8 - _FOOTER_LEN))

@@ -402,18 +402,13 @@ def test_two_agents_mean_equals_symmetric(R, gamma, seed, d):
 # true local mean versus the symmetrised control (NOTES, "Local radius R")
 # ---------------------------------------------------------------------------
 def _star_configuration(k=5, R=1.0):
-    """A star: centre at 0 and k leaves at 0.95 R on a regular polygon (leaf-leaf
-    distance 2 (0.95 R) sin(pi/k) > R for k = 5), plus two far-away agents that
-    balance the mean velocity.  Velocities along e1: 1 at the centre, c* at the leaves
-    with c* = 1/(k+1) + 1/2 the maximiser of f(c) below."""
-    cstar = 1.0 / (k + 1) + 0.5
-    ang = 2 * np.pi * np.arange(k) / k
-    leaves = 0.95 * R * np.stack([np.cos(ang), np.sin(ang)], 1)
-    far = np.array([[1000.0, 0.0], [0.0, 1000.0]])
-    x = np.vstack([[0.0, 0.0], leaves, far])
-    vs = np.concatenate([[1.0], np.full(k, cstar), np.full(2, -(1.0 + k * cstar) / 2)])
-    v = np.stack([vs, np.zeros_like(vs)], 1)
-    return x, v, cstar
+    """checks.star_configuration: a centre with k leaves at 0.95 R (leaf-leaf distance
+    2 (0.95 R) sin(pi/k) > R for k = 5) plus two far agents balancing the mean velocity;
+    velocities along e1, 1 at the centre and c* = 1/(k+1) + 1/2 (the maximiser of f(c)
+    below) at the leaves."""
+    from replication.checks import star_configuration
+    x, v = star_configuration(k, R)
+    return x, v, 1.0 / (k + 1) + 0.5
 
 
 def test_true_local_mean_can_increase_V():
