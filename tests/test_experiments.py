@@ -81,3 +81,33 @@ def test_bad_command_lines_exit_2_with_one_line(tmp_path, args):
     assert done.returncode == 2
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_interrupted_forced_run_resumes_finished_panels(tmp_path, monkeypatch):
+    """`make data` (a forced run) interrupted after some panels redoes only the rest."""
+    from replication.experiments import regions
+    monkeypatch.setenv("REPLICATION_ROOT", str(tmp_path))
+    cfg = regions.MANY_QUICK
+    calls = []
+    real = regions.run_sweep
+
+    def panels_called():
+        return sum(len(X0) > 1 for X0 in calls)  # inside-region sweeps have one X0
+
+    def flaky(spec, **kw):
+        calls.append(spec.X0)
+        if panels_called() == 2:
+            raise KeyboardInterrupt
+        return real(spec, **kw)
+
+    monkeypatch.setattr(regions, "run_sweep", flaky)
+    with pytest.raises(KeyboardInterrupt):
+        E.ensure("regions20", quick=True, force=True)
+    calls.clear()
+    monkeypatch.setattr(regions, "run_sweep", lambda spec, **kw: calls.append(spec.X0)
+                        or real(spec, **kw))
+    E.ensure("regions20", quick=True, force=True)
+    assert panels_called() == len(cfg.panels()) - 1  # the first panel was not redone
+    assert not list((tmp_path / "data" / "quick" / ".partial").glob("*-forced.json"))
+    for path in regions.paths(cfg, tmp_path / "data" / "quick"):
+        logs.validate(str(path))

@@ -19,8 +19,8 @@ import pandas as pd
 
 from .. import kernels as K, logs, theory
 from ..controls import Local
-from ..sweep import (SweepSpec, point_initial_conditions, probability_table, run_points,
-                     run_sweep)
+from ..sweep import (SweepSpec, _load_checkpoint, _write_json_atomic, point_initial_conditions,
+                     probability_table, run_points, run_sweep)
 from ._common import config_hash, up_to_date
 
 
@@ -123,17 +123,22 @@ def _exact_two_agent(spec: SweepSpec, frame: pd.DataFrame) -> np.ndarray:
 def run(config: RegionConfig, data_dir: Path, *, force: bool = False,
         checkpoint_dir: Path | None = None, dask_address: str | None = None,
         progress: bool | None = None) -> list[Path]:
-    """Run every panel (reusing current logs), then the validation re-runs."""
+    """Run every panel (reusing current logs unless ``force``), then the validation
+    re-runs.  A forced run that is interrupted keeps, in ``checkpoint_dir``, the list
+    of panels it already rewrote, so running it again resumes instead of restarting."""
     out = paths(config, data_dir)
     if not force and up_to_date(out, config):
         return out
     Path(data_dir).mkdir(parents=True, exist_ok=True)
     h = config_hash(config)
+    record = Path(checkpoint_dir) / f"{config.name}-{h}-forced.json" if checkpoint_dir else None
+    redone = set(_load_checkpoint(str(record)) or []) if force and record else set()
     validation, inside = [], []
     for form, R, spec in config.panels():
         inside.append(_inside(config, form, R, spec))
         path = panel_path(config, data_dir, form, R)
-        if force or not up_to_date([path], config):
+        current = up_to_date([path], config)
+        if not current or (force and path.name not in redone):
             frame = run_sweep(spec, checkpoint_dir=str(checkpoint_dir) if checkpoint_dir else None,
                               dask_address=dask_address, progress=progress)
             if config.N == 2:
@@ -141,6 +146,10 @@ def run(config: RegionConfig, data_dir: Path, *, force: bool = False,
             logs.write_sweep(str(path), frame, meta={
                 "experiment": config.name, "form": form, "R": R, "config_hash": h,
                 "sweep": spec.config()})
+            if force and record:
+                redone.add(path.name)
+                record.parent.mkdir(parents=True, exist_ok=True)
+                _write_json_atomic(str(record), sorted(redone))
         frame = logs.load_sweep(str(path))
         table = probability_table(frame)
         mixed = table[(table.p > 0) & (table.p < 1)]
@@ -165,6 +174,8 @@ def run(config: RegionConfig, data_dir: Path, *, force: bool = False,
                      meta={"experiment": config.name, "config_hash": h})
     logs.write_sweep(str(inside_path(config, data_dir)), pd.concat(inside, ignore_index=True),
                      meta={"experiment": config.name, "config_hash": h})
+    if record and record.exists():
+        record.unlink()
     return out
 
 
