@@ -405,10 +405,6 @@ def inside_share(frames: Mapping, bound: Callable, thresholds: Mapping | None = 
         n_in, n_fail = int(ins.sum()), int(fails.sum())
         measured[f"inside_runs[{tag}]"] = n_in
         measured[f"inside_share[{tag}]"] = (n_in - n_fail) / n_in if n_in else math.nan
-        # how far the theoretical region reaches into the grid: its largest V0 over
-        # the grid's X0 values, in units of the lowest grid V0
-        measured[f"max_bound_over_lowest_V0[{tag}]"] = float(
-            _bound_on(bound, np.unique(f.X0.to_numpy()), key[1]).max() / f.V0.min())
         if n_fail:
             measured[f"inside_failures[{tag}]"] = n_fail
             measured[f"inside_failures_horizon[{tag}]"] = int(explained.sum())
@@ -435,6 +431,17 @@ def inside_share(frames: Mapping, bound: Callable, thresholds: Mapping | None = 
                    + (" and predicted convergent by the exact criterion" if use_exact else "")
                    + ": partial; no run inside: partial, untested)",
                    note="" if tot_in else "no recorded run lies inside the theoretical region")
+
+
+def bound_reach(frames: Mapping, bound: Callable) -> dict:
+    """How far the theoretical region reaches into each grid panel: its largest V0 over
+    the panel's X0 values, in units of the panel's lowest V0 (< 1: below every row)."""
+    out = {}
+    for key in _panels(frames):
+        f = frames[key]
+        top = _bound_on(bound, np.unique(f.X0.to_numpy()), key[1]).max()
+        out[f"{key[0]},R={float(key[1]):g}"] = float(top / f.V0.min())
+    return out
 
 
 def first_failure(g: Grid, level: float = 1.0) -> np.ndarray:

@@ -38,7 +38,7 @@ import math
 import numpy as np
 
 from . import controls as C, kernels as K
-from .observables import X as _X, V as _V
+from .observables import X as _X, V as _V, diameter
 from .theory import _cs_tail
 
 UNDECIDED, CONSENSUS, NO_CONSENSUS = 0, 1, 2
@@ -155,9 +155,7 @@ def decide(control, kernel, x, v, t_left, threshold):
         reason[new] = why
 
     if _convex(control):
-        diff = v[:, :, None, :] - v[:, None, :, :]
-        diam2 = np.einsum("bijk,bijk->bij", diff, diff).max(axis=(1, 2))
-        mark(diam2 / 2.0 <= threshold, CONSENSUS, "diameter")
+        mark(diameter(v) ** 2 / 2.0 <= threshold, CONSENSUS, "diameter")
     if _monotone(control):
         mark(V <= threshold, CONSENSUS, "monotone")
     mark(certified(control, kernel, N, _X(x), V, t_left, threshold), CONSENSUS, "certified")

@@ -812,13 +812,9 @@ def _obstacles(res: dict, report: Path) -> str:
              "test this; the recorded data contain no step-size study.")
     L.append("")
     ins = {f: V[f"N20_inside_{f}"].measured for f in res["forms"]}
-    r20 = res["data"]["regions20"]
-    grid_only = {f: Ck.inside_share({k: g for k, g in r20.items()
-                                     if isinstance(k, tuple) and k[0] == f},
-                                    lambda X0, R: theory.local_v0_max(X0, many.N, R, many.gamma)
-                                    ).measured for f in res["forms"]}
-    reach = ", ".join(f"{t}: {fmt(v)}" for f in res["forms"]
-                      for t, v in _series(grid_only[f], "max_bound_over_lowest_V0"))
+    reach = ", ".join(f"{t}: {fmt(v)}" for t, v in Ck.bound_reach(
+        res["data"]["regions20"],
+        lambda X0, R: theory.local_v0_max(X0, many.N, R, many.gamma)).items())
     L.append(f"**N = {many.N} theoretical region versus the grid.** The certified region of "
              "Theorem HaHaKimExtended is tiny compared with the empirical one: the largest "
              "certified V0 over each panel's X0 values, in units of the panel's lowest grid "

@@ -30,6 +30,7 @@ import pandas as pd
 from . import _validate, labels, kernels as K
 from .initial import initial_conditions
 from .integrate import simulate
+from .observables import V, X
 
 CHECK_FIRST = 20.0  # time units before the first early-decision check
 
@@ -134,7 +135,7 @@ def run_points(spec: SweepSpec, points: Sequence[tuple[int, int]]) -> list[dict]
             break
         t_left = (total_steps - stop) * spec.dt
         if stop == total_steps:
-            st = np.where(labels.final_label(_V(v[active]), spec.threshold),
+            st = np.where(labels.final_label(V(v[active]), spec.threshold),
                           labels.CONSENSUS, labels.NO_CONSENSUS)
             why = np.full(active.size, "horizon", dtype=object)
         else:
@@ -144,7 +145,7 @@ def run_points(spec: SweepSpec, points: Sequence[tuple[int, int]]) -> list[dict]
         idx = active[fin]
         status[idx], reason[idx] = st[fin], why[fin]
         t_dec[idx] = stop * spec.dt
-        V_dec[idx], X_dec[idx] = _V(v[idx]), _X(x[idx])
+        V_dec[idx], X_dec[idx] = V(v[idx]), X(x[idx])
         active = active[~fin]
     # run (i, j, k) is draw k of SeedSequence(seed, spawn_key=(i, j)): seed + indices rebuild it
     return [{"ix": i, "iv": j, "rep": k, "seed": spec.seed, "X0": spec.X0[i], "V0": spec.V0[j],
@@ -152,16 +153,6 @@ def run_points(spec: SweepSpec, points: Sequence[tuple[int, int]]) -> list[dict]
              "t_decided": float(t_dec[r]), "V_decided": float(V_dec[r]),
              "X_decided": float(X_dec[r])}
             for r, (i, j, k) in enumerate(meta)]
-
-
-def _V(v):
-    from .observables import V
-    return V(v)
-
-
-def _X(x):
-    from .observables import X
-    return X(x)
 
 
 def _chunks(spec: SweepSpec, runs_per_chunk: int):

@@ -28,8 +28,9 @@ def test_certificate_at_t0_is_the_theorem():
     for R in (0.0, 1.0, 3.0):
         vmax = theory.local_v0_max(X0, 20, R)
         for factor, expect in ((0.98, True), (1.02, False)):
+            # t_left = 0 and threshold = inf: only the theorem's condition decides
             got = labels.certified(C.Local(R, form="symmetric"), CS, 20, X0, factor * vmax,
-                                   np.inf if False else 0.0, np.inf)
+                                   0.0, np.inf)
             assert np.all(got == expect), (R, factor)
 
 
