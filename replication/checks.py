@@ -30,70 +30,105 @@ import pandas as pd
 from scipy import integrate as _integrate
 from scipy.sparse.csgraph import connected_components
 
-from . import controls as C, kernels as K, theory
-from .dynamics import acceleration, distances
+from . import controls as C
+from .dynamics import distances
 
 REPRODUCED, PARTIAL, NOT_REPRODUCED = "reproduced", "partial", "not reproduced"
 STATUSES = (REPRODUCED, PARTIAL, NOT_REPRODUCED)
 
-#: Every threshold a verdict depends on, with the reason for its value.
-THRESHOLDS = {
-    # Section 6: "consensus has been achieved if the final value of V is lower or
-    # equal to 1e-5".  The paper's operational label, used everywhere.
-    "consensus_V": 1e-5,
-    # Decay rates are fitted to log V from t = 0 up to the first saved frame with
-    # V below this floor.  V is computed from velocities of size O(1), so its
-    # absolute round-off is ~1e-16 sqrt(V): above 1e-12 the relative error of
-    # log V is < 1e-9, below ~1e-28 V is pure round-off (figures 2 and 4 level off).
-    "rate_floor": 1e-12,
-    # Absolute tolerance (1/time) when a measured rate is compared with a proven
-    # one.  RK4 at dt = 0.05 with rates <= 3 has a relative one-step error
-    # (3 dt)^5 / 120 ~ 6e-7, i.e. a rate error ~ 1e-5; 1e-3 leaves two orders of
-    # margin for the O(dt^4) drift but is far below the gaps we test (>= 1e-2).
-    "rate_tol": 1e-3,
-    # Figure 5: flocks at T are the connected components of the graph
-    # r_ij(T) <= cut (single linkage).  In a flock the spacing stays O(1) (the
-    # initial typical distance is sqrt(2 X0) = 1.4 at X0 = 1), while flocks that
-    # never align drift apart at relative speeds O(0.1 - 1) and are O(10 - 100)
-    # apart at T = 100; 2.0 sits between, in length units of the paper.
-    "cluster_cut": 2.0,
-    # A theorem certifies every initial condition in its region: all runs inside
-    # must reach consensus (share 1), no slack.
-    "inside_share": 1.0,
-    # Two agents, "the region predicted by the theorem coincides with the
-    # numerically observed one": in every X0 column the lowest grid V0 with
-    # empirical probability < 1 must lie at most this many V0 grid steps above the
-    # boundary.  The boundary lies between two grid rows, so the first row above
-    # it is at most one step away: 1 step means "the first row above already fails".
-    "sharp_steps": 1.0,
-    # Share of columns that must be sharp for a "partial" (a majority) instead of
-    # "not reproduced".
-    "majority": 0.5,
-    # Agreement of simulated two-agent labels with the exact criterion
-    # theory.two_agent_consensus; same standard as the early-decision validation.
-    "exact_agreement": 0.99,
-    # Issue "The replication report": early decisions must give the plain RK4
-    # label in >= 99 % of the validation re-runs.
-    "validation_agreement": 0.99,
-    # "100 % region": cells where every run reached consensus.
-    "level_full": 1.0,
-    # Figure 8 and the paper's text: the 80 % consensus-probability contour.
-    "level_contour": 0.8,
+#: Every threshold a verdict depends on: name -> (value, reason for the value).
+_THRESHOLDS = {
+    "consensus_V": (1e-5, "section 6: \"consensus has been achieved if the final value of V is "
+                    "lower or equal to 1e-5\"; the paper's operational label, used everywhere"),
+    "rate_floor": (1e-12, "decay rates are fitted to log V up to the first frame below it: V of "
+                   "O(1) velocities has absolute round-off ~1e-16 sqrt(V), so above 1e-12 the "
+                   "relative error of log V is < 1e-9 (below ~1e-28 V is pure round-off)"),
+    "rate_tol": (1e-3, "absolute tolerance (1/time) against a proven rate: RK4 at dt = 0.05 with "
+                 "rates <= 3 has a rate error ~1e-5; two orders of margin, far below the gaps "
+                 "tested (>= 1e-2)"),
+    "cluster_cut": (2.0, "flocks at T are the components of r_ij(T) <= cut: inside a flock the "
+                    "spacing stays O(1) (sqrt(2 X0) = 1.4 at X0 = 1), flocks that never align "
+                    "are O(10 - 100) apart at T = 100"),
+    "inside_share": (1.0, "a theorem certifies every initial condition in its region: all runs "
+                     "inside must reach consensus, no slack"),
+    "sharp_steps": (1.0, "the boundary lies between two grid rows, so the first row above it is "
+                    "at most one V0 step away: 1 step means the first row above already fails"),
+    "majority": (0.5, "share of sharp columns for a partial instead of not reproduced"),
+    "exact_agreement": (0.99, "same standard as the early-decision validation"),
+    "validation_agreement": (0.99, "early decisions must give the plain RK4 label in >= 99 % of "
+                             "the validation re-runs"),
+    "level_full": (1.0, "the 100 % region: cells where every run reached consensus"),
+    "level_contour": (0.8, "figure 8 and the paper's text: the 80 % contour"),
 }
+THRESHOLDS = {k: v for k, (v, _) in _THRESHOLDS.items()}
+REASONS = {k: r for k, (_, r) in _THRESHOLDS.items()}
+
+
+class Measured:
+    """Measured values of one check as a tidy table: rows ``(quantity, panel, value)``.
+
+    ``panel`` is the run or panel a value belongs to (``"q=0.1"``, ``"mean,R=1"``),
+    ``""`` for a value of the whole check.  ``m[q] = v`` / ``m[q, panel] = v``
+    set a value, ``m[q]`` / ``m[q, panel]`` read it, :meth:`series` gives one
+    quantity over the panels in insertion order.
+    """
+
+    def __init__(self, rows=()):
+        self._v: dict = {}
+        for q, p, v in rows:
+            self[q, p] = v
+
+    @staticmethod
+    def _key(key):
+        return (key[0], str(key[1])) if isinstance(key, tuple) else (key, "")
+
+    def __setitem__(self, key, value):
+        self._v[self._key(key)] = value
+
+    def __getitem__(self, key):
+        return self._v[self._key(key)]
+
+    def __contains__(self, key):
+        return self._key(key) in self._v
+
+    def __len__(self):
+        return len(self._v)
+
+    def get(self, key, default=None):
+        return self._v.get(self._key(key), default)
+
+    def rows(self) -> list[tuple]:
+        return [(q, p, v) for (q, p), v in self._v.items()]
+
+    def series(self, quantity: str) -> list[tuple[str, object]]:
+        """``(panel, value)`` of ``quantity`` over its panels (``""`` excluded)."""
+        return [(p, v) for (q, p), v in self._v.items() if q == quantity and p]
+
+    def quantities(self) -> list[str]:
+        return list(dict.fromkeys(q for q, _ in self._v))
+
+    def frame(self) -> pd.DataFrame:
+        return pd.DataFrame(self.rows(), columns=["quantity", "panel", "value"])
 
 
 @dataclass(frozen=True)
 class Verdict:
-    """``status`` in :data:`STATUSES`; ``measured``: numbers; ``check``: the rule in words."""
+    """``status`` in :data:`STATUSES`; ``measured``: :class:`Measured` (a dict is
+    converted: keys ``quantity`` or ``(quantity, panel)``); ``check``: the rule in words."""
 
     status: str
-    measured: dict
+    measured: Measured
     check: str
     note: str = ""
 
     def __post_init__(self):
         if self.status not in STATUSES:
             raise ValueError(f"status must be one of {STATUSES}, got {self.status!r}")
+        if not isinstance(self.measured, Measured):
+            m = Measured()
+            for k, v in dict(self.measured).items():
+                m[k] = v
+            object.__setattr__(self, "measured", m)
 
 
 def combine(*verdicts: Verdict) -> str:
@@ -130,7 +165,7 @@ def all_reach_consensus(runs: Mapping, thresholds: Mapping | None = None) -> Ver
     ok = {k: v <= thr for k, v in VT.items()}
     n_ok = sum(ok.values())
     status = REPRODUCED if n_ok == len(ok) else (NOT_REPRODUCED if n_ok == 0 else PARTIAL)
-    measured = {f"V_T[{k}]": VT[k] for k in sorted(VT)}
+    measured = Measured(("V_T", k, VT[k]) for k in sorted(VT))
     measured["runs"] = len(VT)
     measured["runs_in_consensus"] = n_ok
     return Verdict(status, measured,
@@ -152,7 +187,7 @@ def faster_with(runs: Mapping, values: Mapping[str, float], what: str,
     weak = all(a >= b for a, b in zip(times, times[1:])) and not (
         any(math.isinf(a) and math.isinf(b) for a, b in zip(times, times[1:])))
     status = REPRODUCED if strict else (PARTIAL if weak else NOT_REPRODUCED)
-    measured = {f"t_consensus[{what}={values[k]:g}]": t for k, t in zip(order, times)}
+    measured = Measured(("t_consensus", f"{what}={values[k]:g}", t) for k, t in zip(order, times))
     return Verdict(status, measured,
                    f"first saved time with V <= {thr:g} strictly decreasing as {what} grows "
                    "(ties: partial; any increase: not reproduced)")
@@ -191,14 +226,14 @@ def proven_rate_respected(runs: Mapping, values: Mapping[str, float], what: str,
     least-squares rate respects it: partial.  Otherwise: not reproduced.
     """
     floor, tol = _thr("rate_floor", thresholds), _thr("rate_tol", thresholds)
-    measured, ok_local, ok_fit = {}, [], []
+    measured, ok_local, ok_fit = Measured(), [], []
     for k in _ordered(values):
         r = decay_rate(runs[k], floor)
         bound = gain * float(values[k])
         tag = f"{what}={values[k]:g}"
-        measured[f"rate_fit[{tag}]"] = r["fit"]
-        measured[f"rate_min_local[{tag}]"] = r["min_local"]
-        measured[f"rate_{bound_name}[{tag}]"] = bound
+        measured["rate_fit", tag] = r["fit"]
+        measured["rate_min_local", tag] = r["min_local"]
+        measured[f"rate_{bound_name}", tag] = bound
         ok_local.append(r["min_local"] >= bound - tol)
         ok_fit.append(r["fit"] >= bound - tol)
     status = REPRODUCED if all(ok_local) else (PARTIAL if all(ok_fit) else NOT_REPRODUCED)
@@ -248,7 +283,7 @@ def perturbed_rates(runs: Mapping, controls: Mapping[str, C.Perturbed],
     ``>= 2 (alpha - beta phi) - rate_tol``: partial; else not reproduced.
     """
     floor, tol = _thr("rate_floor", thresholds), _thr("rate_tol", thresholds)
-    measured, ok_total, ok_theorem = {}, [], []
+    measured, ok_total, ok_theorem = Measured(), [], []
     values = {k: c.alpha for k, c in controls.items()}
     for k in _ordered(values):
         ctl = controls[k]
@@ -256,15 +291,15 @@ def perturbed_rates(runs: Mapping, controls: Mapping[str, C.Perturbed],
         p = perturbation_stats(runs[k], ctl, floor)
         tag = f"alpha={ctl.alpha:g}"
         proven = 2.0 * (ctl.alpha - ctl.beta * max(p["phi"], 0.0))
-        measured[f"rate_fit[{tag}]"] = r["fit"]
-        measured[f"rate_min_local[{tag}]"] = r["min_local"]
-        measured[f"rate_total_feedback[{tag}]"] = 2.0 * ctl.alpha
-        measured[f"rate_theorem_with_measured_phi[{tag}]"] = proven
-        measured[f"ell_max[{tag}]"] = p["ell"]
-        measured[f"norm_ratio_max[{tag}]"] = p["norm_ratio"]
-        measured[f"phi_max[{tag}]"] = p["phi"]
-        measured[f"abs_phi_max[{tag}]"] = p["phi_abs"]
-        measured[f"alpha_over_beta[{tag}]"] = ctl.alpha / ctl.beta if ctl.beta else math.inf
+        measured["rate_fit", tag] = r["fit"]
+        measured["rate_min_local", tag] = r["min_local"]
+        measured["rate_total_feedback", tag] = 2.0 * ctl.alpha
+        measured["rate_theorem_with_measured_phi", tag] = proven
+        measured["ell_max", tag] = p["ell"]
+        measured["norm_ratio_max", tag] = p["norm_ratio"]
+        measured["phi_max", tag] = p["phi"]
+        measured["abs_phi_max", tag] = p["phi_abs"]
+        measured["alpha_over_beta", tag] = ctl.alpha / ctl.beta if ctl.beta else math.inf
         ok_total.append(r["min_local"] >= 2.0 * ctl.alpha - tol)
         ok_theorem.append(r["min_local"] >= proven - tol)
     status = REPRODUCED if all(ok_total) else (PARTIAL if all(ok_theorem) else NOT_REPRODUCED)
@@ -318,13 +353,13 @@ def local_transition(runs: Mapping, radii: Mapping[str, float],
         status = PARTIAL
     else:
         status = NOT_REPRODUCED
-    measured = {}
+    measured = Measured()
     for k in order:
         tag = f"R={radii[k]:g}"
-        measured[f"V_T[{tag}]"] = info[k]["V_T"]
-        measured[f"flocks[{tag}]"] = info[k]["flocks"]
-        measured[f"largest_flock_share[{tag}]"] = info[k]["largest"]
-        measured[f"max_V_within_flock[{tag}]"] = info[k]["within"]
+        measured["V_T", tag] = info[k]["V_T"]
+        measured["flocks", tag] = info[k]["flocks"]
+        measured["largest_flock_share", tag] = info[k]["largest"]
+        measured["max_V_within_flock", tag] = info[k]["within"]
     measured["partial_flocking_radii"] = len(partial)
     measured["flock_count_monotone"] = bool(mono)
     return Verdict(status, measured,
@@ -392,7 +427,7 @@ def inside_share(frames: Mapping, bound: Callable, thresholds: Mapping | None = 
     """
     need = _thr("inside_share", thresholds)
     thr = _thr("consensus_V", thresholds)
-    measured, tot_in, tot_ok, tot_unexplained = {}, 0, 0, 0
+    measured, tot_in, tot_ok, tot_unexplained = Measured(), 0, 0, 0
     for key in _panels(frames):
         f = frames[key]
         b = _bound_on(bound, f.X0.to_numpy(), key[1])
@@ -403,13 +438,13 @@ def inside_share(frames: Mapping, bound: Callable, thresholds: Mapping | None = 
             explained &= f.exact.to_numpy(bool)
         tag = f"{key[0]},R={float(key[1]):g}"
         n_in, n_fail = int(ins.sum()), int(fails.sum())
-        measured[f"inside_runs[{tag}]"] = n_in
-        measured[f"inside_share[{tag}]"] = (n_in - n_fail) / n_in if n_in else math.nan
+        measured["inside_runs", tag] = n_in
+        measured["inside_share", tag] = (n_in - n_fail) / n_in if n_in else math.nan
         if n_fail:
-            measured[f"inside_failures[{tag}]"] = n_fail
-            measured[f"inside_failures_horizon[{tag}]"] = int(explained.sum())
-            measured[f"fail_max_V0_over_bound[{tag}]"] = float((f.V0.to_numpy() / b)[fails].max())
-            measured[f"fail_max_V_T_over_threshold[{tag}]"] = float(
+            measured["inside_failures", tag] = n_fail
+            measured["inside_failures_horizon", tag] = int(explained.sum())
+            measured["fail_max_V0_over_bound", tag] = float((f.V0.to_numpy() / b)[fails].max())
+            measured["fail_max_V_T_over_threshold", tag] = float(
                 f.V_decided.to_numpy()[fails].max() / thr)
         tot_in += n_in
         tot_ok += n_in - n_fail
@@ -458,30 +493,38 @@ def sharpness(frames: Mapping, bound: Callable, thresholds: Mapping | None = Non
     """Two agents: does empirical failure start right above the theoretical boundary?
 
     For every X0 column whose boundary lies inside the grid (``bound < V0_max``),
-    ``gap = (lowest V0 with p < 1 - bound) / dV`` in V0 grid steps; the column is
-    sharp when ``gap <= sharp_steps``.  (A negative gap is a failure inside the
-    region, judged by :func:`inside_share`.)  All columns sharp: reproduced; a
-    majority: partial; otherwise not reproduced.
+    ``gap = (lowest V0 with p < 1 - bound) / dV`` in V0 grid steps.  The column
+    is sharp when ``0 < gap <= sharp_steps``: no grid point below the boundary
+    fails (from below) and the first one above it already does (from above).
+    All columns sharp: reproduced; a majority: partial; otherwise not reproduced.
     """
     steps, maj = _thr("sharp_steps", thresholds), _thr("majority", thresholds)
-    measured, n_col, n_sharp, gaps_all = {}, 0, 0, []
+    measured, n_col, n_sharp, n_below, n_above, gaps_all = Measured(), 0, 0, 0, 0, []
     for key in _panels(frames):
         g = grid(frames[key])
         b = _bound_on(bound, g.X0, key[1])
         ff = first_failure(g, 1.0)
         use = b < g.V0_max
         gaps = (ff[use] - b[use]) / g.dV
+        below, above = gaps <= 0, gaps > steps
         tag = f"{key[0]},R={float(key[1]):g}"
-        measured[f"columns[{tag}]"] = int(use.sum())
-        measured[f"sharp_columns[{tag}]"] = int((gaps <= steps).sum())
-        measured[f"max_gap_steps[{tag}]"] = float(gaps.max()) if gaps.size else math.nan
-        measured[f"min_gap_steps[{tag}]"] = float(gaps.min()) if gaps.size else math.nan
+        measured["columns", tag] = int(use.sum())
+        measured["sharp_columns", tag] = int((~below & ~above).sum())
+        measured["failing_below", tag] = int(below.sum())
+        measured["late_above", tag] = int(above.sum())
+        measured["max_gap_steps", tag] = float(gaps.max()) if gaps.size else math.nan
+        measured["min_gap_steps", tag] = float(gaps.min()) if gaps.size else math.nan
         n_col += int(use.sum())
-        n_sharp += int((gaps <= steps).sum())
+        n_sharp += int((~below & ~above).sum())
+        n_below += int(below.sum())
+        n_above += int(above.sum())
         gaps_all.extend(gaps.tolist())
     measured["columns"] = n_col
     measured["sharp_columns"] = n_sharp
+    measured["failing_below"] = n_below
+    measured["late_above"] = n_above
     measured["max_gap_steps"] = float(max(gaps_all)) if gaps_all else math.nan
+    measured["min_gap_steps"] = float(min(gaps_all)) if gaps_all else math.nan
     share = n_sharp / n_col if n_col else 0.0
     if n_col and n_sharp == n_col:
         status = REPRODUCED
@@ -489,26 +532,27 @@ def sharpness(frames: Mapping, bound: Callable, thresholds: Mapping | None = Non
         status = PARTIAL if share >= maj else NOT_REPRODUCED
     return Verdict(status, measured,
                    f"in every X0 column the lowest grid V0 with empirical probability < 1 lies "
-                   f"at most {steps:g} V0 grid step(s) above the theoretical boundary "
-                   f"(a majority >= {maj:g} of the columns: partial)")
+                   f"above the theoretical boundary (none fails below it) and at most "
+                   f"{steps:g} V0 grid step(s) above it (a majority >= {maj:g} of the columns: "
+                   "partial)")
 
 
 def exact_agreement(frames: Mapping, thresholds: Mapping | None = None) -> Verdict:
     """Two agents: simulated label == exact criterion (column ``exact``) for >= exact_agreement."""
     need = _thr("exact_agreement", thresholds)
-    measured, n, agree = {}, 0, 0
+    measured, n, agree = Measured(), 0, 0
     for key in _panels(frames):
         f = frames[key]
         same = f.exact.to_numpy(bool) == f.consensus.to_numpy(bool)
         tag = f"{key[0]},R={float(key[1]):g}"
-        measured[f"agreement[{tag}]"] = float(same.mean()) if len(f) else math.nan
+        measured["agreement", tag] = float(same.mean()) if len(f) else math.nan
         mism = ~same
-        measured[f"mismatches[{tag}]"] = int(mism.sum())
-        measured[f"mismatches_horizon_exact_true[{tag}]"] = int(
+        measured["mismatches", tag] = int(mism.sum())
+        measured["mismatches_horizon_exact_true", tag] = int(
             (mism & (f.reason.to_numpy() == "horizon") & f.exact.to_numpy(bool)).sum())
         # the other direction: simulated consensus although the exact criterion predicts a
         # positive limit of V (a label that a longer horizon cannot explain)
-        measured[f"mismatches_sim_consensus_exact_not[{tag}]"] = int(
+        measured["mismatches_sim_consensus_exact_not", tag] = int(
             (mism & ~f.exact.to_numpy(bool)).sum())
         n += len(f)
         agree += int(same.sum())
@@ -544,7 +588,7 @@ def conservative(frames: Mapping, bound: Callable, form: str, kink: Callable = l
     not reproduced.
     """
     full, lev = _thr("level_full", thresholds), _thr("level_contour", thresholds)
-    measured, good, keys = {}, 0, [k for k in _panels(frames) if k[0] == form]
+    measured, good, keys = Measured(), 0, [k for k in _panels(frames) if k[0] == form]
     for key in keys:
         R = float(key[1])
         g = grid(frames[key])
@@ -555,12 +599,12 @@ def conservative(frames: Mapping, bound: Callable, form: str, kink: Callable = l
         b = _bound_on(bound, g.X0, R)
         contained = bool(np.all(first_failure(g, full) > b))
         tag = f"{form},R={R:g}"
-        measured[f"area_theory[{tag}]"] = a_th
-        measured[f"area_100[{tag}]"] = a100
-        measured[f"area_80[{tag}]"] = a80
-        measured[f"ratio_100[{tag}]"] = a100 / a_th if a_th > 0 else math.inf
-        measured[f"ratio_80[{tag}]"] = a80 / a_th if a_th > 0 else math.inf
-        measured[f"contained[{tag}]"] = contained
+        measured["area_theory", tag] = a_th
+        measured["area_100", tag] = a100
+        measured["area_80", tag] = a80
+        measured["ratio_100", tag] = a100 / a_th if a_th > 0 else math.inf
+        measured["ratio_80", tag] = a80 / a_th if a_th > 0 else math.inf
+        measured["contained", tag] = contained
         good += contained and a100 > a_th
     measured["conservative_panels"] = good
     measured["panels"] = len(keys)
@@ -577,7 +621,7 @@ def theory_grows(radii, bound: Callable, X0_common: float,
     rs = sorted(float(R) for R in radii)
     areas = [theory_area(bound, R, X0_common, math.inf, kink(R)) for R in rs]
     ok = all(b > a for a, b in zip(areas, areas[1:]))
-    measured = {f"area_theory[R={R:g}]": a for R, a in zip(rs, areas)}
+    measured = Measured(("area_theory", f"R={R:g}", a) for R, a in zip(rs, areas))
     measured["X0_common"] = float(X0_common)
     return Verdict(REPRODUCED if ok else NOT_REPRODUCED, measured,
                    f"int_0^{X0_common:g} V0_max(X0, R) dX0 strictly increasing in R")
@@ -688,19 +732,19 @@ def contour_outward(frames: Mapping, form: str, thresholds: Mapping | None = Non
     keys = sorted((k for k in _panels(frames) if k[0] == form), key=lambda k: float(k[1]))
     grids = {k: grid(frames[k]) for k in keys}
     xc = min(g.X0_max for g in grids.values()) if grids else 0.0
-    measured = {"X0_common": xc}
+    measured = Measured([("X0_common", "", xc)])
     for k in keys:
         area, n_cens = contour_area(grids[k], lev, xc)
-        measured[f"area_80[{form},R={float(k[1]):g}]"] = area
-        measured[f"censored_columns[{form},R={float(k[1]):g}]"] = n_cens
+        measured["area_80", f"{form},R={float(k[1]):g}"] = area
+        measured["censored_columns", f"{form},R={float(k[1]):g}"] = n_cens
     verdicts = []
     for a, b in zip(keys, keys[1:]):
         res = contour_pair(grids[a], grids[b], lev, xc)
         tag = f"{form},R={float(a[1]):g}->{float(b[1]):g}"
-        measured[f"compared_X0_length[{tag}]"] = res["measure"]
-        measured[f"area_80_smaller_R[{tag}]"] = res["area_small"]
-        measured[f"area_80_larger_R[{tag}]"] = res["area_big"]
-        measured[f"increase[{tag}]"] = res["verdict"] == "increase"
+        measured["compared_X0_length", tag] = res["measure"]
+        measured["area_80_smaller_R", tag] = res["area_small"]
+        measured["area_80_larger_R", tag] = res["area_big"]
+        measured["increase", tag] = res["verdict"] == "increase"
         verdicts.append(res["verdict"])
     measured["pairs"] = len(verdicts)
     measured["conclusive_increases"] = verdicts.count("increase")
@@ -721,13 +765,13 @@ def validation(frames: Mapping[str, pd.DataFrame], thresholds: Mapping | None = 
     """Early-decision labels equal the plain RK4 labels in >= validation_agreement of the
     re-runs of every region experiment (``frames``: name -> validation frame)."""
     need = _thr("validation_agreement", thresholds)
-    measured, ok, n_tot = {}, True, 0
+    measured, ok, n_tot = Measured(), True, 0
     for name in sorted(frames):
         f = frames[name]
         n = len(f)
         agree = int((f.consensus_plain.to_numpy(bool) == f.consensus_early.to_numpy(bool)).sum())
-        measured[f"runs[{name}]"] = n
-        measured[f"agreement[{name}]"] = agree / n if n else math.nan
+        measured["runs", name] = n
+        measured["agreement", name] = agree / n if n else math.nan
         ok &= (agree / n >= need) if n else True
         n_tot += n
     measured["runs"] = n_tot
@@ -738,30 +782,7 @@ def validation(frames: Mapping[str, pd.DataFrame], thresholds: Mapping | None = 
                    "(no re-runs: partial, untested)")
 
 
-# =========================================================================== errata
-
-@dataclass(frozen=True)
-class Erratum:
-    """A suspected erratum with its numeric evidence and the test that pins it."""
-
-    key: str
-    where: str
-    paper: str
-    corrected: str
-    evidence: dict
-    tests: tuple
-    confirmed: bool
-
-
-def _rk_dt(x, v, control, kernel=K.CuckerSmale(1.0)):
-    """(dX/dt, dV/dt, X, V) of the state (x, v) (shape (N, d)) under ``control``."""
-    a = acceleration(kernel, control, x[None], v[None])[0]
-    xp, vp = x - x.mean(0), v - v.mean(0)
-    ap = a - a.mean(0)
-    N = x.shape[0]
-    return (2.0 / N * float((xp * vp).sum()), 2.0 / N * float((vp * ap).sum()),
-            float((xp * xp).sum()) / N, float((vp * vp).sum()) / N)
-
+# =========================================================================== configurations
 
 def star_configuration(k: int = 5, R: float = 1.0):
     """Centre with k leaves at 0.95 R (leaves mutually farther than R) plus two far agents
@@ -774,222 +795,3 @@ def star_configuration(k: int = 5, R: float = 1.0):
     vs = np.concatenate([[1.0], np.full(k, cstar), np.full(2, -(1.0 + k * cstar) / 2)])
     v = np.stack([vs, np.zeros_like(vs)], 1)
     return x, v
-
-
-def errata(leader_min_rate: Mapping[float, float] | None = None,
-           perturbation_ell: float | None = None, beta: float = 10.0,
-           perturbation_phi: float | None = None) -> list[Erratum]:
-    """Numeric evidence for every suspected erratum of NOTES.md.
-
-    ``leader_min_rate``: q -> smallest measured frame-to-frame rate (recorded
-    leader runs); ``perturbation_ell``: largest measured |Delta_i|/|v_i^perp| and
-    ``perturbation_phi``: largest measured |sum <Delta_i, v_i^perp>| / sum
-    |v_i^perp|^2 of the recorded perturbed runs (all optional, from
-    :func:`proven_rate_respected` and :func:`perturbed_rates`).
-    """
-    out = []
-    c20 = math.sqrt(40.0)
-
-    # --- psi_{R,theta} integral, N = 20, X0 = 0.1 (sqrt(2 N X0) = 2), theta = 2
-    ev = {}
-    for R in (1.0, 2.0, 5.0):
-        ev[f"paper[R={R:g}]"] = float(theory.paper_psi_R_theta_integral_as_printed(0.1, 20, R, 2.0))
-        ev[f"corrected[R={R:g}]"] = float(theory.extended_integral_psi_R_theta(0.1, 20, R, 2.0))
-        ev[f"quadrature[R={R:g}]"] = float(theory.integral(C.PsiRTheta(R=R, theta=2.0),
-                                                           math.sqrt(0.1), 20, breaks=[R]))
-    ev["V0_bound_paper[R=5]"] = float(theory.paper_psi_R_theta_v0_max_as_printed(0.1, 20, 5.0, 2.0))
-    ev["V0_bound_corrected[R=5]"] = float(theory.psi_R_theta_v0_max(0.1, 20, 5.0, 2.0))
-    ok = all(abs(ev[f"corrected[R={R:g}]"] - ev[f"quadrature[R={R:g}]"]) <= 1e-8
-             and ev[f"paper[R={R:g}]"] > ev[f"quadrature[R={R:g}]"] * (1 + 1e-6)
-             for R in (1.0, 2.0, 5.0))
-    out.append(Erratum(
-        "psi_R_theta", "section 5, integral of psi_{R,theta} (last example)",
-        "inner case: R/sqrt(2N) - sqrt(X0) + 1/(theta-1) (integrand printed with a stray 11); "
-        "outer case: 1/((theta-1)(sqrt(2N X0)-R+1)^(theta-1))",
-        "the theta terms carry a factor 1/sqrt(2N): R/sqrt(2N) - sqrt(X0) + 1/(sqrt(2N)(theta-1)), "
-        "resp. 1/(sqrt(2N)(theta-1)(sqrt(2N X0)-R+1)^(theta-1))",
-        ev, ("tests/test_theory.py::test_erratum_concrete_numbers_N20",
-             "tests/test_theory.py::test_printed_psi_R_theta_formula_disagrees_with_quadrature"),
-        ok))
-
-    # --- "in practice not modified by R" (outer case, sqrt(2 N X0) > R)
-    ev = {"sqrt(2 N X0)": c20 * 1.0}
-    for R in (0.0, 6.0):
-        ev[f"integral[R={R:g}]"] = float(theory.extended_integral_psi_R_theta(1.0, 20, R, 2.0))
-        ev[f"V0_bound[R={R:g}]"] = float(theory.psi_R_theta_v0_max(1.0, 20, R, 2.0))
-    ev["integral_ratio_R6_over_R0"] = ev["integral[R=6]"] / ev["integral[R=0]"]
-    ev["V0_bound_ratio_R6_over_R0"] = ev["V0_bound[R=6]"] / ev["V0_bound[R=0]"]
-    ev["V0_bound[R=6,theta=3]"] = float(theory.psi_R_theta_v0_max(1.0, 20, 6.0, 3.0))
-    out.append(Erratum(
-        "not_modified_by_R", "section 5, after the psi_{R,theta} outer case",
-        "if sqrt(2N X0) > R the consensus region is in practice not modified by R",
-        "the bound grows strictly with R (and falls with theta) in both cases",
-        ev, ("tests/test_theory.py::test_psi_R_theta_outer_case_R_matters_substantially",
-             "tests/test_theory.py::test_psi_R_theta_strictly_increasing_in_R_in_both_cases"),
-        ev["V0_bound_ratio_R6_over_R0"] > 1.5))
-
-    # --- psi_eps: Omega_CS and Omega_U swapped
-    ev = {"integral[eps=0]": float(theory.extended_integral_psi_eps(0.1, 20, 0.0)),
-          "integral[eps=inf]": float(theory.extended_integral_psi_eps(0.1, 20, math.inf)),
-          "psi_0(r=10)": float(C.PsiEps(0.0)(10.0)),
-          "psi_inf(r=10)": float(C.PsiEps(math.inf)(10.0))}
-    out.append(Erratum(
-        "psi_eps_omegas", "section 5, first example after Theorem HaHaKimExtended",
-        "Omega_CS = {0}, Omega_U = {inf} for psi_eps = (1 + r^2)^-eps",
-        "Omega_U = {0} (psi_0 = 1: uniform feedback, integral inf), Omega_CS = {inf} "
-        "(psi_inf = chi_{0}: plain Cucker-Smale, integral 0)",
-        ev, ("tests/test_theory.py::test_psi_eps_limits",
-             "tests/test_engine.py::test_weighted_family_limits"),
-        math.isinf(ev["integral[eps=0]"]) and ev["integral[eps=inf]"] == 0.0))
-
-    # --- HaHaDecay factor and changevariable: two agents separating along x_rel
-    x0 = np.array([[0.1, 0.2], [-0.1, 0.0]])
-    e = (x0[0] - x0[1]) / np.linalg.norm(x0[0] - x0[1])
-    v0 = np.array([0.3 + 0.4 * e, 0.3 - 0.4 * e])
-    gamma, R = 0.7, 50.0
-    dX, dV, X, V = _rk_dt(x0, v0, C.Local(R=R, gamma=gamma, form="mean"))
-    a = float(K.CuckerSmale(1.0)(math.sqrt(2 * 2 * X)))
-    dsqrtV = dV / (2 * math.sqrt(V))
-    dsqrtX = dX / (2 * math.sqrt(X))
-    ev = {"X": X, "V": V, "a(sqrt(2NX)) + gamma": a + gamma,
-          "-(d sqrtV/dt) / ((a + gamma) sqrtV)": -dsqrtV / ((a + gamma) * math.sqrt(V)),
-          "(d sqrtX/dt) / sqrtV": dsqrtX / math.sqrt(V),
-          "(dX/dt) / sqrtV": dX / math.sqrt(V)}
-    out.append(Erratum(
-        "HaHaDecay",
-        "proof of Theorem HaHaKimExtended, eqs. HaHaDecay, changevariable, growthbound",
-        "d sqrt(V)/dt <= -2 (a + gamma N/eta psi) sqrt(V); dX/dt <= sqrt(V); X(t) inside the "
-        "time integral",
-        "factor 1: d sqrt(V)/dt <= -(a + ...) sqrt(V); d sqrt(X)/dt <= sqrt(V); X(s) in the "
-        "integral (the final condition eq. HaHaKimLarge is unaffected)",
-        ev, ("tests/test_engine.py::test_hahakim_extended_lyapunov_non_increasing",
-             "tests/test_engine.py::test_two_agents_lyapunov_constant_when_separating"),
-        abs(ev["-(d sqrtV/dt) / ((a + gamma) sqrtV)"] - 1) < 1e-9
-        and abs(ev["(d sqrtX/dt) / sqrtV"] - 1) < 1e-9))
-
-    # --- eq. distance_est: squared norms under the root
-    ev = {}
-    for s in (10.0, 0.1):
-        x = np.array([[s, 0.0], [-s, 0.0]])
-        xp = x - x.mean(0)
-        n = np.linalg.norm(xp, axis=1)
-        ev[f"r_12[s={s:g}]"] = float(np.linalg.norm(x[0] - x[1]))
-        ev[f"printed sqrt(2 sum|x_k|)[s={s:g}]"] = float(math.sqrt(2 * n.sum()))
-        ev[f"corrected sqrt(2 sum|x_k|^2)[s={s:g}]"] = float(math.sqrt(2 * (n * n).sum()))
-        ev[f"sqrt(2 N X)[s={s:g}]"] = float(math.sqrt(2 * 2 * (n * n).sum() / 2))
-    out.append(Erratum(
-        "distance_est", "Lemma bigv_growth, eq. distance_est (and the Cauchy-Schwarz step of "
-        "eq. changevariable)",
-        "|x_i^perp| + |x_j^perp| <= sqrt(2) (sum_k |x_k^perp|)^(1/2) <= sqrt(2 N X)",
-        "sqrt(2) (sum_k |x_k^perp|^2)^(1/2) = sqrt(2 N X)",
-        ev, ("tests/test_engine.py::test_hahakim_extended_decay_inequality",
-             "tests/test_checks.py::test_errata_evidence"),
-        ev["printed sqrt(2 sum|x_k|)[s=10]"] < ev["r_12[s=10]"]
-        and ev["printed sqrt(2 sum|x_k|)[s=0.1]"] > ev["sqrt(2 N X)[s=0.1]"]))
-
-    # --- leader: section 6 q is section 4's 1/q
-    ev = {}
-    for q, rate in sorted((leader_min_rate or {}).items()):
-        ev[f"measured_min_rate[q={q:g}]"] = rate
-        ev[f"2q[q={q:g}]"] = 2 * q
-        ev[f"2/q[q={q:g}]"] = 2 / q
-    out.append(Erratum(
-        "leader_q", "section 4 (leader, conjugate exponents) vs section 6 (leader feedback)",
-        "section 4: mean v_i/p + v_1/q, dV/dt <= -(2 gamma/q) V; section 6: mean "
-        "(1 - q) v_i + q v_1 with the same letter q",
-        "section 6's q is section 4's 1/q: V(t) <= V0 exp(-2 q t) (gamma = 1); the mean velocity "
-        "is not conserved, d vbar/dt = q (v_1 - vbar)",
-        ev, ("tests/test_engine.py::test_leader_V_bound",
-             "tests/test_engine.py::test_leader_V_bound_is_sharp_for_far_agents",
-             "tests/test_engine.py::test_leader_mean_velocity_closed_form"),
-        bool(leader_min_rate)
-        and all(ev[f"measured_min_rate[q={q:g}]"] >= 2 * q - THRESHOLDS["rate_tol"]
-                for q in leader_min_rate)
-        # q = 1 is the same in both conventions; any q < 1 tells them apart
-        and all(ev[f"measured_min_rate[q={q:g}]"] < 2 / q for q in leader_min_rate if q < 1)))
-
-    # --- perturbed: sign of beta Delta
-    rng = np.random.default_rng(40)
-    x = rng.uniform(-1, 1, (5, 2)) * 20.0
-    v = rng.uniform(-1, 1, (5, 2))
-    far = C.Perturbed(alpha=0.05, beta=beta, eps=400.0)
-    plus = C.Perturbed(alpha=0.05, beta=beta, eps=400.0,
-                       delta_fn=lambda xx, vv: -far.perturbation(xx, vv, distances(xx)))
-    _, dVm, _, Vm = _rk_dt(x, v, far)
-    _, dVp, _, _ = _rk_dt(x, v, plus)
-    ev = {"dV/dt / V, section 6 sign (-beta Delta), eps=400, N=5": dVm / Vm,
-          "dV/dt / V, eq. cuckersmale_perturbed sign (+beta Delta)": dVp / Vm,
-          "2 (alpha + N beta) (limit eps -> inf)": 2 * (0.05 + 5 * beta)}
-    if perturbation_ell is not None:
-        ev["max |Delta_i|/|v_i^perp| at eps=1e-5 (recorded runs)"] = perturbation_ell
-    if perturbation_phi is not None:
-        ev["max |phi| of eq. smallerror at eps=1e-5 (recorded runs)"] = perturbation_phi
-        ev["rate change from flipping the sign, 4 beta max|phi|"] = 4 * beta * perturbation_phi
-    out.append(Erratum(
-        "perturbed_sign", "eq. cuckersmale_perturbed vs section 6 (perturbed feedback)",
-        "eq. cuckersmale_perturbed adds + beta Delta_i; section 6 writes u_i = -alpha (v_i - vbar) "
-        "- beta Delta_i",
-        "we simulate section 6 (- beta Delta_i) and test section 4 with the + sign through a "
-        "user Delta; the perturbation adds +2 beta phi V to dV/dt with the section 6 sign and "
-        "-2 beta phi V with the paper's (phi = -sum <Delta_i, v_i^perp> / sum |v_i^perp|^2), "
-        "so at eps = 1e-5 flipping the sign changes the decay rate by at most 4 beta max|phi|",
-        ev, ("tests/test_engine.py::test_perturbed_mean_velocity_drift",
-             "tests/test_engine.py::test_suff_cond_consensus_estimate"),
-        dVm < 0 < dVp))
-
-    # --- true local mean: vbar not conserved, V can increase
-    xs, vs = star_configuration(5, 1.0)
-    mean_ctl = C.Local(R=1.0, gamma=1.0, form="mean")
-    sym_ctl = C.Local(R=1.0, gamma=1.0, form="symmetric")
-    _, dV_mean, _, Vs = _rk_dt(xs, vs, mean_ctl)
-    _, dV_sym, _, _ = _rk_dt(xs, vs, sym_ctl)
-    am = acceleration(K.CuckerSmale(1.0), mean_ctl, xs[None], vs[None])[0].mean(0)
-    asym = acceleration(K.CuckerSmale(1.0), sym_ctl, xs[None], vs[None])[0].mean(0)
-    ev = {"N": xs.shape[0], "V": Vs, "dV/dt true local mean": dV_mean,
-          "dV/dt symmetrised": dV_sym, "|d vbar/dt| true local mean": float(np.linalg.norm(am)),
-          "|d vbar/dt| symmetrised": float(np.linalg.norm(asym))}
-    out.append(Erratum(
-        "local_mean", "section 5, eq. truncated_perturbation vs Theorem HaHaKimExtended",
-        "the figures' true local mean is treated by the theorem proved for the symmetrised "
-        "control (1/eta_R) sum_j chi(r_ij)(v_j - v_i)",
-        "the true local mean does not conserve vbar and can increase V (star cluster beside "
-        "far agents, R = 1, gamma = 1); the theorem covers only the symmetrised form (N > 2)",
-        ev, ("tests/test_engine.py::test_true_local_mean_can_increase_V",
-             "tests/test_engine.py::test_symmetric_local_never_increases_V"),
-        dV_mean > 0 > dV_sym and ev["|d vbar/dt| true local mean"] > 1e-6))
-
-    # --- Corollary phi_consensus: row sums <= 1
-    rng = np.random.default_rng(7)
-    x = rng.uniform(-1, 1, (10, 2)) * 3.0
-    v = rng.uniform(-1, 1, (10, 2))
-    r = distances(x)
-    phi = (1.0 + r * r) ** -1.0
-    omega = phi / phi.sum(1).max()
-    rows = omega.sum(1)
-    vp = v - v.mean(0)
-    Delta = omega @ vp
-    ev = {"N": 10, "min row sum": float(rows.min()), "max row sum": float(rows.max()),
-          "|mean Delta| = |d vbar/dt| / beta": float(np.linalg.norm(Delta.mean(0)))}
-    out.append(Erratum(
-        "phi_rowsums", "Corollary phi_consensus / Remark re:corollary_phi",
-        "the results after Theorem suff_cond_consensus assume sum_j omega_ij = 1, so vbar is "
-        "conserved",
-        "with eta = max_i sum_j phi(r_ij) the row sums are <= 1 (only the fullest row is 1), "
-        "mean Delta != 0 and vbar is not conserved",
-        ev, ("tests/test_checks.py::test_errata_evidence",
-             "tests/test_engine.py::test_suff_cond_consensus_estimate"),
-        ev["min row sum"] < 1 - 1e-6 and abs(ev["max row sum"] - 1) < 1e-12
-        and ev["|mean Delta| = |d vbar/dt| / beta"] > 1e-6))
-
-    # --- notation-only items (no numbers)
-    out.append(Erratum(
-        "cs_rewrite", "section 5, CS-type rewrite of eq. cuckersmale_R and eq. derivationR",
-        "(vbar - v_i) in the rewrite; eq. derivationR sums over i",
-        "(v_j - v_i); the sum in eq. derivationR runs over j", {},
-        ("tests/test_engine.py::test_symmetric_local_never_increases_V",
-         "tests/test_engine.py::test_local_radius_limits"), True))
-    out.append(Erratum(
-        "B_x0_x0", "statements of Theorems hhk and HaHaKimExtended",
-        "X0 = B(x0, x0), V0 = B(v0, v0) written with the states", "X0 = X(0), V0 = V(0)", {},
-        ("tests/test_engine.py::test_initial_conditions_hit_targets",), True))
-    return out

@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 
 from replication import checks as Ck, controls as C, theory
+from replication.claims import errata as Er
 
 R_, P_, N_ = Ck.REPRODUCED, Ck.PARTIAL, Ck.NOT_REPRODUCED
 
@@ -87,7 +88,7 @@ def test_faster_with_monotone_times():
     q = {"k0": 0.05, "k1": 0.1, "k2": 0.25, "k3": 1.0}
     v = Ck.faster_with(runs, q, "q")
     assert v.status == R_
-    times = [v.measured[f"t_consensus[q={x:g}]"] for x in (0.05, 0.1, 0.25, 1.0)]
+    times = [v.measured["t_consensus", f"q={x:g}"] for x in (0.05, 0.1, 0.25, 1.0)]
     assert times == sorted(times, reverse=True)
     assert times[0] == pytest.approx(math.log(1e5) / 0.2, abs=0.5)
 
@@ -107,9 +108,9 @@ def test_proven_rate_respected():
     ok = exp_runs([2 * 0.05 * 1.1, 2 * 0.5 * 1.3])
     v = Ck.proven_rate_respected(ok, q, "q")
     assert v.status == R_
-    assert v.measured["rate_fit[q=0.05]"] == pytest.approx(0.11, rel=1e-9)
+    assert v.measured["rate_fit", "q=0.05"] == pytest.approx(0.11, rel=1e-9)
     # the floor: the fit stops before V reaches round-off
-    assert v.measured["rate_fit[q=0.5]"] == pytest.approx(1.3, rel=1e-9)
+    assert v.measured["rate_fit", "q=0.5"] == pytest.approx(1.3, rel=1e-9)
     slow = exp_runs([2 * 0.05 * 0.8, 2 * 0.5 * 1.3])
     assert Ck.proven_rate_respected(slow, q, "q").status == N_
     # fast on average but one interval slower than 2q: only the fit respects the bound
@@ -137,10 +138,10 @@ def test_perturbed_rates_against_two_alpha():
     ctl = {"a": C.Perturbed(alpha=0.5, beta=10.0, eps=1e-5)}
     v = Ck.perturbed_rates({"a": _perturbed_run(rate=1.2)}, ctl)
     assert v.status == R_
-    assert v.measured["rate_fit[alpha=0.5]"] == pytest.approx(1.2, rel=1e-9)
+    assert v.measured["rate_fit", "alpha=0.5"] == pytest.approx(1.2, rel=1e-9)
     # |Delta_i| / |v_i^perp| at eps = 1e-5: small, of order eps N log(1 + r^2)
-    assert 0 < v.measured["ell_max[alpha=0.5]"] < 1e-3
-    assert abs(v.measured["phi_max[alpha=0.5]"]) < 1e-3
+    assert 0 < v.measured["ell_max", "alpha=0.5"] < 1e-3
+    assert abs(v.measured["phi_max", "alpha=0.5"]) < 1e-3
     bad = Ck.perturbed_rates({"a": _perturbed_run(rate=0.6)}, ctl)
     assert bad.status == N_
 
@@ -175,8 +176,8 @@ def test_local_transition_reproduced_and_failures():
             "R10": _cluster_run(far[:1], 12, 1e-9)}                # one flock, consensus
     v = Ck.local_transition(runs, radii)
     assert v.status == R_
-    assert v.measured["flocks[R=0]"] == 6 and v.measured["flocks[R=1]"] == 2
-    assert v.measured["flocks[R=10]"] == 1
+    assert v.measured["flocks", "R=0"] == 6 and v.measured["flocks", "R=1"] == 2
+    assert v.measured["flocks", "R=10"] == 1
     # no consensus at the largest R: not reproduced
     bad = dict(runs, R10=_cluster_run(far[:1], 12, 1e-3))
     assert Ck.local_transition(bad, radii).status == N_
@@ -226,8 +227,8 @@ def test_inside_failure_is_not_reproduced_or_partial_if_only_the_horizon():
                          reason=lambda x, v, k: "horizon")
     v = Ck.inside_share(frames, two_bound, use_exact=True)
     assert v.status == P_
-    assert v.measured["inside_failures_horizon[mean,R=0.5]"] == v.measured[
-        "inside_failures[mean,R=0.5]"] > 0
+    assert v.measured["inside_failures_horizon", "mean,R=0.5"] == v.measured[
+        "inside_failures", "mean,R=0.5"] > 0
     # no run inside the region at all: untested
     empty = _two_frames(lambda x, v, k: True, R, vmax=50.0)
     far = {k: f[f.V0 > 5.0] for k, f in empty.items()}
@@ -245,6 +246,22 @@ def test_sharpness_fails_when_failures_start_far_above_the_boundary():
     mixed = _two_frames(lambda x, v, k: v <= two_bound(x, R) + (3 * dV if x > 0.55 else 0)
                         or k > 0, R)
     assert Ck.sharpness(mixed, two_bound).status == P_
+
+
+def test_sharpness_fails_when_failures_start_below_the_boundary():
+    R, vmax = 0.5, 0.3
+    dV = vmax / 10
+    # the first p < 1 cell lies two steps below the boundary in every column: the old
+    # one-sided check (gap <= 1 step) passed this map
+    early = _two_frames(lambda x, v, k: v <= two_bound(x, R) - 2 * dV or k > 0, R, vmax)
+    s = Ck.sharpness(early, two_bound)
+    assert s.status == N_ and s.measured["failing_below"] == s.measured["columns"] > 0
+    assert s.measured["min_gap_steps"] < 0
+    # below in a minority of columns: partial
+    some = _two_frames(lambda x, v, k: v <= two_bound(x, R) - (2 * dV if x > 0.8 else 0)
+                       or k > 0, R, vmax)
+    s = Ck.sharpness(some, two_bound)
+    assert s.status == P_ and 0 < s.measured["failing_below"] < s.measured["columns"] / 2
 
 
 def test_exact_agreement_fails_below_99_percent():
@@ -279,11 +296,11 @@ def test_conservative_and_growth():
     kink = lambda R: (R * R / 40,)
     v = Ck.conservative(frames, bound20, "mean", kink=kink)
     assert v.status == R_
-    assert all(v.measured[f"ratio_100[mean,R={R:g}]"] > 1 for R in (0, 1, 2))
-    assert all(v.measured[f"contained[mean,R={R:g}]"] for R in (0, 1, 2))
+    assert all(v.measured["ratio_100", f"mean,R={R:g}"] > 1 for R in (0, 1, 2))
+    assert all(v.measured["contained", f"mean,R={R:g}"] for R in (0, 1, 2))
     g = Ck.theory_grows((0.0, 1.0, 2.0), bound20, 1.0, kink)
     assert g.status == R_
-    a = [g.measured[f"area_theory[R={R:g}]"] for R in (0, 1, 2)]
+    a = [g.measured["area_theory", f"R={R:g}"] for R in (0, 1, 2)]
     assert a == sorted(a) and a[0] == pytest.approx(
         Ck.theory_area(bound20, 0.0, 1.0), rel=1e-12)
     # a decreasing "bound" is not growth
@@ -297,7 +314,7 @@ def test_conservative_fails_when_runs_fail_below_the_boundary():
     frames = _many_frames(lambda R, x: 0.05 * (1 + R))
     v = Ck.conservative(frames, generous, "mean")
     assert v.status == N_
-    assert not any(v.measured[f"contained[mean,R={R:g}]"] for R in (0, 1, 2))
+    assert not any(v.measured["contained", f"mean,R={R:g}"] for R in (0, 1, 2))
     # one panel fails: partial
     mixed = lambda X0, R: (0.9 if R == 2.0 else 1e-3) * np.ones_like(np.asarray(X0, float))
     assert Ck.conservative(frames, mixed, "mean").status == P_
@@ -326,7 +343,7 @@ def test_contour_outward():
     up = _many_frames(lambda R, x: (0.05 + 0.1 * R) * (1.5 - x / 2))
     v = Ck.contour_outward(up, "mean")
     assert v.status == R_ and v.measured["conclusive_increases"] == 2
-    a = [v.measured[f"area_80[mean,R={R:g}]"] for R in (0, 1, 2)]
+    a = [v.measured["area_80", f"mean,R={R:g}"] for R in (0, 1, 2)]
     assert a == sorted(a)
     # the contour moves inward for the largest R: not reproduced
     down = _many_frames(lambda R, x: (0.05 + 0.1 * min(R, 1.0) - (0.08 if R == 2 else 0))
@@ -342,7 +359,7 @@ def test_contour_outward_is_inconclusive_where_the_smaller_R_is_censored():
                                          lambda x, v, k: v <= 0.5)}
     v = Ck.contour_outward(frames, "mean")
     assert v.status == P_
-    assert v.measured["compared_X0_length[mean,R=0->1]"] == 0
+    assert v.measured["compared_X0_length", "mean,R=0->1"] == 0
 
 
 # --------------------------------------------------------------------------- validation
@@ -355,7 +372,7 @@ def _val(agree, n):
 def test_validation():
     assert Ck.validation({"a": _val(100, 100), "b": _val(10, 10)}).status == R_
     v = Ck.validation({"a": _val(100, 100), "b": _val(8, 10)})
-    assert v.status == N_ and v.measured["agreement[b]"] == pytest.approx(0.8)
+    assert v.status == N_ and v.measured["agreement", "b"] == pytest.approx(0.8)
     assert Ck.validation({"a": _val(0, 0)}).status == P_
 
 
@@ -369,8 +386,9 @@ def test_thresholds_can_be_overridden():
 # --------------------------------------------------------------------------- errata
 
 def test_errata_evidence():
-    err = {e.key: e for e in Ck.errata(leader_min_rate={0.05: 0.108, 1.0: 2.36},
-                                       perturbation_ell=3e-3)}
+    err = {e.key: e for e in (fn() for fn in Er.ERRATA)}
+    err["leader_q"] = Er.leader_q(leader_min_rate={0.05: 0.108, 1.0: 2.36})
+    err["perturbed_sign"] = Er.perturbed_sign(perturbation_ell=3e-3)
     assert all(e.confirmed for e in err.values()), [k for k, e in err.items() if not e.confirmed]
     c = math.sqrt(40)
     psi = err["psi_R_theta"].evidence
@@ -394,5 +412,4 @@ def test_errata_evidence():
     lm = err["local_mean"].evidence
     assert lm["dV/dt true local mean"] > 0 > lm["dV/dt symmetrised"]
     # a measured leader rate at or above 2/q would contradict the section 6 reading of q
-    bad = {e.key: e for e in Ck.errata(leader_min_rate={0.05: 41.0})}
-    assert not bad["leader_q"].confirmed
+    assert not Er.leader_q(leader_min_rate={0.05: 41.0}).confirmed

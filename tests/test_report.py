@@ -2,7 +2,7 @@
 status block is replaced in place and nothing else is touched."""
 import pytest
 
-from replication import experiments as E, paths, report
+from replication import claims, experiments as E, paths, report
 
 
 @pytest.fixture(scope="module")
@@ -28,12 +28,14 @@ def test_report_is_deterministic_and_complete(in_root):
     again = report.write(quick=True)
     assert again.read_bytes() == text
     md = text.decode()
-    for n in range(1, 9):
-        assert f"### Figure {n} (`{report.FIGURES[n]['label']}`)" in md
+    for n, fig in claims.figures().items():
+        assert f"### Figure {n} (`{fig.label}`)" in md
         assert f"replication/figures/figure{n}.py" in md
-    for _, claim, _, _ in report.CLAIMS:
-        assert claim in md
-    for section in ("## Summary", "## Methods", "## Theory versus simulation",
+    for claim in claims.claims():
+        assert claim.title in md
+    for name in claims.checks():
+        assert f"(`{name}`)" in md
+    for section in ("## Summary", "## Methods", "## Further checks",
                     "## Errata and mismatches", "## Obstacles and deviations", "## Recorded data"):
         assert section in md
     # repository-relative paths only, links relative to the report's folder
@@ -41,8 +43,9 @@ def test_report_is_deterministic_and_complete(in_root):
     assert "`data/quick/leader-q1.mcap`" in md and "(../../data/quick/leader-q1.mcap)" in md
     assert "(figure1.png)" in md
     # every status word is one of the three
-    for n, s in report.collect(quick=True)["figure_status"].items():
-        assert s in ("reproduced", "partial", "not reproduced")
+    res = report.collect(quick=True)
+    for n in claims.figures():
+        assert res.figure_status(n) in ("reproduced", "partial", "not reproduced")
 
 
 def test_quick_report_does_not_touch_the_readme(in_root):
@@ -65,8 +68,8 @@ def test_readme_status_block_is_replaced(in_root):
     assert "stale table" not in text
     inner = text[text.index(report.START) + len(report.START):text.index(report.END)]
     assert inner.strip() == block.strip()
-    for n in range(1, 9):
-        assert f"| {n} (`{report.FIGURES[n]['label']}`)" in inner
+    for n, fig in claims.figures().items():
+        assert f"| {n} (`{fig.label}`)" in inner
     # idempotent
     assert report.update_readme(block, readme)
     assert readme.read_text() == text

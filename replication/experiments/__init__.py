@@ -19,7 +19,6 @@ class Experiment:
     module: object
     config: object
     quick: object
-    figures: tuple
 
     def pick(self, quick: bool = False, seed: int | None = None):
         cfg = self.quick if quick else self.config
@@ -27,11 +26,11 @@ class Experiment:
 
 
 EXPERIMENTS = {
-    "leader": Experiment("leader", trajectories, leader.CONFIG, leader.QUICK, (1, 2)),
-    "perturbed": Experiment("perturbed", trajectories, perturbed.CONFIG, perturbed.QUICK, (3, 4)),
-    "local": Experiment("local", trajectories, local.CONFIG, local.QUICK, (5,)),
-    "regions2": Experiment("regions2", regions, regions.TWO, regions.TWO_QUICK, (6,)),
-    "regions20": Experiment("regions20", regions, regions.MANY, regions.MANY_QUICK, (7, 8)),
+    "leader": Experiment("leader", trajectories, leader.CONFIG, leader.QUICK),
+    "perturbed": Experiment("perturbed", trajectories, perturbed.CONFIG, perturbed.QUICK),
+    "local": Experiment("local", trajectories, local.CONFIG, local.QUICK),
+    "regions2": Experiment("regions2", regions, regions.TWO, regions.TWO_QUICK),
+    "regions20": Experiment("regions20", regions, regions.MANY, regions.MANY_QUICK),
 }
 
 

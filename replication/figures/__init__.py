@@ -1,8 +1,11 @@
-"""Figures 1-8 of section 6, one module per figure (published numbering, NOTES.md).
+"""The paper's figures, one module per figure (published numbering, NOTES.md).
 
-Every module has ``main(quick=False) -> list[Path]``: it loads the recorded
-logs of its experiment (``experiments.load``; it never simulates), draws the
-figure and writes ``figureN.png`` (dpi 200) and ``figureN.pdf`` into
+Which figures exist, and which experiment each draws, is declared once, in the
+claims registry (:mod:`replication.claims`, ``Figure.experiments`` and
+``Figure.script``).  Every figure module has ``NAME = "figureN"`` and
+``main(quick=False) -> list[Path]``: it loads the recorded logs of its
+experiment (``experiments.load``; it never simulates), draws the figure and
+writes ``figureN.png`` (dpi 200) and ``figureN.pdf`` into
 ``paths.figures_dir(quick)``.  Shared look and the file writer: ``_style``;
 shared panels: ``_panels``.  Rendering the same data twice gives byte-identical
 files.
@@ -15,17 +18,31 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 
-NUMBERS = tuple(range(1, 9))
+
+def _registry():
+    from .. import claims
+    return claims.figures()
+
+
+def experiment(name: str) -> str:
+    """The (first) experiment that figure module ``name`` ("figureN") draws."""
+    for f in _registry().values():
+        if f.script.rsplit(".", 1)[-1] == name:
+            return f.experiments[0]
+    raise ValueError(f"no figure declared for script {name!r} in replication.claims")
 
 
 def __getattr__(name):
-    """``FIGURES``: figure number -> module (each has ``main(quick=False) -> list[Path]``).
+    """``NUMBERS``: the declared figure numbers; ``FIGURES``: number -> module (each has
+    ``main(quick=False) -> list[Path]``).
 
     Built on first use, so that ``python -m replication.figures.figureN`` does not
     import its own module twice (runpy warns about that).
     """
+    if name == "NUMBERS":
+        return tuple(_registry())
     if name == "FIGURES":
-        figures = {n: importlib.import_module(f"{__name__}.figure{n}") for n in NUMBERS}
+        figures = {n: importlib.import_module(f.script) for n, f in _registry().items()}
         globals()["FIGURES"] = figures
         return figures
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
@@ -43,5 +60,5 @@ def render(numbers, quick: bool = False) -> list[Path]:
 
 
 def render_all(quick: bool = False) -> list[Path]:
-    """Render figures 1-8 from the recorded data; the written PNG and PDF paths."""
-    return render(NUMBERS, quick=quick)
+    """Render every declared figure from the recorded data; the written PNG and PDF paths."""
+    return render(tuple(_registry()), quick=quick)

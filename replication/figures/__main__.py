@@ -2,18 +2,19 @@
 import argparse
 import sys
 
-from . import NUMBERS, render
+from .. import figures as F
 
 
 def main(argv=None) -> int:
+    numbers = F.NUMBERS
     p = argparse.ArgumentParser(prog="python -m replication.figures",
-                                description="Render figures 1-8 from the recorded logs "
+                                description="Render the figures from the recorded logs "
                                             "(never simulates).")
     p.add_argument("numbers", nargs="*", type=int, metavar="N",
-                   help=f"figure numbers (default: all of {list(NUMBERS)})")
+                   help=f"figure numbers (default: all of {list(numbers)})")
     p.add_argument("--quick", action="store_true", help="use the quick (test) data")
     args = p.parse_args(argv)
-    for path in render(args.numbers or list(NUMBERS), quick=args.quick):
+    for path in F.render(args.numbers or list(numbers), quick=args.quick):
         print(path)
     return 0
 

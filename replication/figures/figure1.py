@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import _panels as P, _style as S
+from . import _panels as P, _style as S, experiment
 
 NAME = "figure1"
-EXPERIMENT = "leader"
+EXPERIMENT = experiment(NAME)
 
 
 def main(quick: bool = False) -> list[Path]:

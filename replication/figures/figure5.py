@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import _panels as P, _style as S
+from . import _panels as P, _style as S, experiment
 
 NAME = "figure5"
-EXPERIMENT = "local"
+EXPERIMENT = experiment(NAME)
 
 
 def main(quick: bool = False) -> list[Path]:

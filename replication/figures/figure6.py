@@ -19,10 +19,10 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from .. import theory
-from . import _panels as P, _style as S
+from . import _panels as P, _style as S, experiment
 
 NAME = "figure6"
-EXPERIMENT = "regions2"
+EXPERIMENT = experiment(NAME)
 LEVELS = (0.2, 0.5, 0.8)
 #: closed contour loops smaller than this many grid cells in both directions are noise
 MIN_LOOP_CELLS = 3.0

@@ -19,10 +19,10 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from .. import theory
-from . import _panels as P, _style as S
+from . import _panels as P, _style as S, experiment
 
 NAME = "figure7"
-EXPERIMENT = "regions20"
+EXPERIMENT = experiment(NAME)
 LEVEL = 0.8
 FORMS = {"mean": "true local mean", "symmetric": "symmetrised (Theorem HaHaKimExtended)"}
 PAIRS_PER_ROW = 2

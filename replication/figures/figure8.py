@@ -19,10 +19,10 @@ import numpy as np
 from matplotlib.lines import Line2D
 
 from .. import theory
-from . import _panels as P, _style as S
+from . import _panels as P, _style as S, experiment
 
 NAME = "figure8"
-EXPERIMENT = "regions20"
+EXPERIMENT = experiment(NAME)
 LEVEL = 0.8
 STYLES = {"mean": ("-", "true local mean"),
           "symmetric": ((0, (5, 2.5)), "symmetrised (Theorem HaHaKimExtended)")}
