@@ -46,6 +46,9 @@ _THRESHOLDS = {
     "rate_tol": (1e-3, "absolute tolerance (1/time) against a proven rate: RK4 at dt = 0.05 with "
                  "rates <= 3 has a rate error ~1e-5; two orders of margin, far below the gaps "
                  "tested (>= 1e-2)"),
+    "position_rtol": (1e-6, "relative slack of the position bound sqrt X(t) <= sqrt X0 + "
+                      "sqrt V0 (1 - exp(-k t)) / k: RK4 at dt = 0.05 is accurate to ~1e-8 "
+                      "relative on these smooth runs, the bound is exact for no run"),
     "cluster_cut": (2.0, "flocks at T are the components of r_ij(T) <= cut: inside a flock the "
                     "spacing stays O(1) (sqrt(2 X0) = 1.4 at X0 = 1), flocks that never align "
                     "are O(10 - 100) apart at T = 100"),
@@ -306,6 +309,39 @@ def perturbed_rates(runs: Mapping, controls: Mapping[str, C.Perturbed],
     return Verdict(status, measured,
                    f"smallest frame-to-frame rate of V (frames with V >= {floor:g}) >= "
                    f"2 alpha - {tol:g} for every alpha (only >= 2 (alpha - beta phi): partial)")
+
+
+def position_bound(runs: Mapping, kappa: Mapping[str, float], what: Mapping[str, str],
+                   thresholds: Mapping | None = None) -> Verdict:
+    """X(t) against the bound the proofs use (figures 2 and 4).
+
+    For any dynamics ``d sqrt(X)/dt <= sqrt(V)`` (Cauchy-Schwarz on
+    ``dX/dt = (2/N) sum <x_i^perp, v_i^perp>``; the corrected eq. HaHaDecay), and
+    a proven decay ``V(t) <= V0 exp(-2 k t)`` gives
+    ``sqrt X(t) <= sqrt X0 + sqrt V0 (1 - exp(-k t)) / k``: X stays bounded and
+    converges.  ``kappa[label]`` is the proven half-rate ``k`` of each run (leader:
+    ``q``; perturbed: ``alpha - beta max(phi, 0)``), ``what[label]`` its panel
+    name.  Every saved frame within the bound (relative slack ``position_rtol``)
+    for every run: reproduced; otherwise not reproduced.  ``X_T_over_limit`` is
+    X(T) over the bound's limit ``(sqrt X0 + sqrt V0 / k)^2``.
+    """
+    tol = _thr("position_rtol", thresholds)
+    measured, ok = Measured(), []
+    for k in sorted(kappa, key=lambda lab: (float(kappa[lab]), lab)):   # saved frames t > 0
+        run, kap = runs[k], float(kappa[k])
+        t = np.asarray(run.t, float)
+        sX, sV0 = np.sqrt(np.asarray(run.X, float)), math.sqrt(float(np.asarray(run.V)[0]))
+        bound = sX[0] + sV0 * (-np.expm1(-kap * t)) / kap if kap > 0 else np.full_like(t, np.inf)
+        excess = float(np.max(sX[1:] / bound[1:] - 1.0)) if len(t) > 1 else 0.0
+        limit = (sX[0] + sV0 / kap) ** 2 if kap > 0 else math.inf
+        measured["k", what[k]] = kap
+        measured["max_sqrtX_over_bound", what[k]] = excess + 1.0
+        measured["X_T", what[k]] = float(sX[-1] ** 2)
+        measured["X_T_over_limit", what[k]] = float(sX[-1] ** 2 / limit)
+        ok.append(excess <= tol)
+    return Verdict(REPRODUCED if ok and all(ok) else NOT_REPRODUCED, measured,
+                   "sqrt X(t) <= sqrt X0 + sqrt V0 (1 - exp(-k t)) / k at every saved frame of "
+                   f"every run (relative slack {tol:g}), k the proven half-rate of V")
 
 
 def clusters(x_final, cut: float) -> tuple[int, np.ndarray]:
@@ -582,13 +618,17 @@ def conservative(frames: Mapping, bound: Callable, form: str, kink: Callable = l
 
     Per panel of ``form``: ``area_theory`` = :func:`theory_area` clipped to the grid;
     ``area_100`` / ``area_80`` = (number of cells with p = 1 / p >= 0.8) x dX dV;
-    ratios to ``area_theory``; ``contained``: in every X0 column the lowest grid
-    V0 with p < 1 lies above ``bound(X0_i)``.  Conservative panel: contained and
-    ``area_100 / area_theory > 1``.  All panels: reproduced; some: partial; none:
-    not reproduced.
+    ratios to ``area_theory``.  ``grid_points_inside`` counts the grid points with
+    ``V0 <= bound(X0)``; only where there are some can the grid test containment
+    (``contained``: in every X0 column the lowest grid V0 with p < 1 lies above
+    ``bound(X0_i)``), otherwise ``contained`` is "untested" (containment then
+    rests on the runs placed inside the region, :func:`inside_share`).  A panel
+    is conservative when ``area_100 > area_theory`` and it is not tested as
+    uncontained.  All panels: reproduced; some: partial; none: not reproduced.
     """
     full, lev = _thr("level_full", thresholds), _thr("level_contour", thresholds)
-    measured, good, keys = Measured(), 0, [k for k in _panels(frames) if k[0] == form]
+    measured, good, untested = Measured(), 0, 0
+    keys = [k for k in _panels(frames) if k[0] == form]
     for key in keys:
         R = float(key[1])
         g = grid(frames[key])
@@ -597,6 +637,7 @@ def conservative(frames: Mapping, bound: Callable, form: str, kink: Callable = l
         a100 = float((g.P >= full - 1e-12).sum() * cell)
         a80 = float((g.P >= lev - 1e-12).sum() * cell)
         b = _bound_on(bound, g.X0, R)
+        n_in = int((g.V0[None, :] <= b[:, None]).sum())
         contained = bool(np.all(first_failure(g, full) > b))
         tag = f"{form},R={R:g}"
         measured["area_theory", tag] = a_th
@@ -604,15 +645,22 @@ def conservative(frames: Mapping, bound: Callable, form: str, kink: Callable = l
         measured["area_80", tag] = a80
         measured["ratio_100", tag] = a100 / a_th if a_th > 0 else math.inf
         measured["ratio_80", tag] = a80 / a_th if a_th > 0 else math.inf
-        measured["contained", tag] = contained
-        good += contained and a100 > a_th
+        measured["grid_points_inside", tag] = n_in
+        measured["contained", tag] = contained if n_in else "untested"
+        untested += not n_in
+        good += (contained or not n_in) and a100 > a_th
     measured["conservative_panels"] = good
     measured["panels"] = len(keys)
+    measured["containment_untested_panels"] = untested
     status = REPRODUCED if keys and good == len(keys) else (PARTIAL if good else NOT_REPRODUCED)
     return Verdict(status, measured,
-                   "every panel: the lowest grid V0 with p < 1 in each X0 column lies above "
-                   "the theoretical boundary, and the p = 1 cells cover more area than the "
-                   "theoretical region within the grid (some panels: partial)")
+                   "every panel: the p = 1 cells cover more area than the theoretical region "
+                   "within the grid, and where grid points lie under the theoretical boundary, "
+                   "the lowest grid V0 with p < 1 in each X0 column lies above it (some panels: "
+                   "partial)",
+                   note=(f"containment is untested on the grid in {untested} of {len(keys)} "
+                         "panels (no grid point under the boundary); there it rests on the runs "
+                         "placed inside the region" if untested else ""))
 
 
 def theory_grows(radii, bound: Callable, X0_common: float,

@@ -189,6 +189,20 @@ def test_local_transition_reproduced_and_failures():
     assert Ck.local_transition(mid, radii).status == P_
 
 
+def test_position_bound_passes_inside_and_fails_outside():
+    t = np.linspace(0.0, 50.0, 101)
+    k = 0.5
+    # X(t) exactly on the bound's shape, shrunk a little: passes; X growing linearly: fails
+    inside = (1.0 + (1 - np.exp(-k * t)) / k * 0.99) ** 2
+    good = SimpleNamespace(t=t, X=inside, V=np.exp(-2 * k * t))
+    bad = SimpleNamespace(t=t, X=(1.0 + 0.5 * t) ** 2, V=np.exp(-2 * k * t))
+    v = Ck.position_bound({"a": good}, {"a": k}, {"a": "a"})
+    assert v.status == R_ and v.measured["max_sqrtX_over_bound", "a"] < 1
+    assert v.measured["X_T_over_limit", "a"] == pytest.approx(inside[-1] / 9.0)
+    w = Ck.position_bound({"a": good, "b": bad}, {"a": k, "b": k}, {"a": "a", "b": "b"})
+    assert w.status == N_ and w.measured["max_sqrtX_over_bound", "b"] > 1
+
+
 def test_clusters_single_linkage():
     x = np.array([[0.0, 0.0], [1.5, 0.0], [3.0, 0.0], [10.0, 0.0]])
     n, lab = Ck.clusters(x, 2.0)
@@ -318,6 +332,19 @@ def test_conservative_fails_when_runs_fail_below_the_boundary():
     # one panel fails: partial
     mixed = lambda X0, R: (0.9 if R == 2.0 else 1e-3) * np.ones_like(np.asarray(X0, float))
     assert Ck.conservative(frames, mixed, "mean").status == P_
+
+
+def test_conservative_containment_untested_when_the_bound_is_below_the_grid():
+    # a bound below the lowest grid row cannot be tested by the grid: the verdict rests on
+    # the areas (and says so); a bound reaching rows with failures is tested and fails
+    frames = _many_frames(lambda R, x: 0.5)
+    tiny = lambda X0, R: 1e-4 * np.ones_like(np.asarray(X0, float))
+    v = Ck.conservative(frames, tiny, "mean")
+    assert v.status == R_ and v.measured["containment_untested_panels"] == 3 and v.note
+    assert all(v.measured["contained", f"mean,R={R:g}"] == "untested" for R in (0, 1, 2))
+    # the area part can fail: an empty empirical region is not larger than the theory's
+    none = _many_frames(lambda R, x: 0.0)
+    assert Ck.conservative(none, tiny, "mean").status == N_
 
 
 def test_theory_area_is_the_clipped_integral():

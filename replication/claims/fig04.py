@@ -5,6 +5,14 @@ from .. import checks as Ck
 from . import Check, Figure
 from ._text import fmt
 
+def _kappa(ctx) -> dict:
+    """run label -> the half-rate alpha - beta max(phi, 0) that Theorem
+    perpbound_convergence proves with the perturbation measured on the saved frames."""
+    data, floor = ctx.data("perturbed"), Ck.THRESHOLDS["rate_floor"]
+    return {k: c.alpha - c.beta * max(Ck.perturbation_stats(data[k], c, floor)["phi"], 0.0)
+            for k, c in ctx.cfg("perturbed").runs}
+
+
 CHECKS = (
     Check("perturbed_rate", "Decay rate versus 2 alpha",
           run=lambda ctx: Ck.perturbed_rates(ctx.data("perturbed"),
@@ -13,6 +21,13 @@ CHECKS = (
           why="at eps = 1e-5 the perturbation is small, so the expectation is total feedback "
               "with gain alpha (rate 2 alpha); the theorem's rate with the measured "
               "perturbation is reported beside it"),
+    Check("perturbed_X_bound", "X(t) within the bound of the proofs",
+          run=lambda ctx: Ck.position_bound(
+              ctx.data("perturbed"), _kappa(ctx),
+              {k: f"alpha={c.alpha:g}" for k, c in ctx.cfg("perturbed").runs}),
+          thresholds=("position_rtol",),
+          why="figure 4 plots X(t); the proven decay of V with d sqrt X/dt <= sqrt V bounds X "
+              "for all times"),
 )
 
 
@@ -27,7 +42,7 @@ FIGURE = Figure(
     number=4, label="fig:22", claim="larger alpha, faster decay of V",
     caption="Total feedback under structured perturbations: X(t) and V(t) for the simulations "
             "of figure 3.",
-    experiments=("perturbed",), checks=("perturbed_consensus", "alpha_faster", "perturbed_rate"),
+    experiments=("perturbed",), checks=("perturbed_consensus", "alpha_faster", "perturbed_rate", "perturbed_X_bound"),
     key_number=_key,
     prose="X(t) and V(t) of the runs of figure 3 beside the total-feedback rate 2 alpha. The "
           "weights omega_ij / eta_i are not symmetric, so the section 4 theorems do not apply "

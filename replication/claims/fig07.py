@@ -23,7 +23,7 @@ def _inside(form):
     sub = lambda ctx: {k: f for k, f in with_inside(ctx.data("regions20")).items()  # noqa: E731
                        if k[0] == form}
     covered = ("covered by Theorem HaHaKimExtended" if form == "symmetric"
-               else "not covered by the theorem for N > 2, shown for comparison")
+               else "the paper's controller, not covered by the theorem for N > 2")
     return Check(f"N20_inside_{form}", f"Inside the theoretical region, form `{form}` ({covered})",
                  run=lambda ctx: Ck.inside_share(sub(ctx), many_bound(ctx)),
                  thresholds=("inside_share", "consensus_V"),
@@ -55,12 +55,18 @@ FIGURE = Figure(
     caption="Local feedback control: empirical consensus regions and theoretical estimates for "
             "N = 20 agents and different radii R (the estimate is conservative and grows with "
             "R).",
-    experiments=("regions20",), checks=(f"N20_conservative_{PRIMARY}", "N20_theory_grows"),
-    shown=tuple(f"N20_conservative_{f}" for f in FORMS if f != PRIMARY)
-    + tuple(f"N20_inside_{f}" for f in FORMS),
+    experiments=("regions20",),
+    checks=(f"N20_conservative_{PRIMARY}", f"N20_inside_{PRIMARY}", "N20_theory_grows"),
+    shown=tuple(n for f in FORMS if f != PRIMARY
+                for n in (f"N20_conservative_{f}", f"N20_inside_{f}")),
     key_number=_key,
-    prose=f"Status from the `{PRIMARY}` form (the paper's simulated controller) and the growth "
-          "of the theoretical region; the other form is reported for comparison. Areas in "
+    prose=f"Status from the `{PRIMARY}` form (the paper's simulated controller); the other form "
+          "is reported for comparison. The theoretical boundary lies below the lowest grid row "
+          "of every panel, so the grid cannot test containment (`contained` = untested); the "
+          "status rests on three checks that can fail: the runs placed inside the theoretical "
+          f"region all reach consensus (`N20_inside_{PRIMARY}`), the p = 1 area exceeds the "
+          "theoretical area in every panel (`N20_conservative_*`), and the theoretical area "
+          "grows with R (`N20_theory_grows`). Areas in "
           "(X0, V0) units inside each panel's grid; `ratio_100` = area of the cells with p = 1 "
           "over the theoretical area, `ratio_80` the same for p >= 0.8; `contained`: in every "
           "X0 column the first grid point with p < 1 is above the theoretical boundary.")
