@@ -404,6 +404,142 @@ def local_transition(runs: Mapping, radii: Mapping[str, float],
                    f"R_max: V(T) <= {thr:g} and one flock; #flocks non-increasing in R")
 
 
+# =========================================================================== ensembles
+
+def _first_hits(t, V, threshold) -> np.ndarray:
+    """Per member (rows of V), the first saved time with V <= threshold (inf if none)."""
+    hit = V <= threshold
+    first = np.argmax(hit, axis=1)
+    return np.where(hit.any(axis=1), np.asarray(t, float)[first], math.inf)
+
+
+def _median(a, axis=None):
+    """Lower median: a member's own value, so that inf (never) stays inf."""
+    return np.quantile(np.asarray(a, float), 0.5, axis=axis, method="lower")
+
+
+def _quantiles(m: Measured, name: str, panel: str, values) -> None:
+    a = np.asarray(values, float)
+    for q, label in ((0.0, "min"), (0.5, "median"), (1.0, "max")):
+        m[f"{name}_{label}", panel] = (float(np.quantile(a, q, method="lower")) if a.size
+                                       else math.nan)
+
+
+def ensemble_consensus(runs: Mapping, values: Mapping[str, float], what: str,
+                       gain: float = 2.0, thresholds: Mapping | None = None) -> Verdict:
+    """Every member of a seeded ensemble reaches consensus, and V respects the proven
+    decay ``V(t) <= V0 exp(-gain * value * t)`` at every saved frame.
+
+    ``runs[label]``: a batched run (``V`` of shape (members, frames)); the horizon of
+    each setting is where that bound forces ``V <= consensus_V`` for every member,
+    so consensus by T is the bound's prediction.  Frames with ``V < rate_floor``
+    (round-off) are not compared.  Reports the distribution (min / median / max)
+    of the consensus times.  All members in consensus and the bound held:
+    reproduced; all in consensus only: partial; otherwise not reproduced.
+    """
+    thr, floor, tol = (_thr(k, thresholds) for k in ("consensus_V", "rate_floor", "rate_tol"))
+    measured, all_in, bound_ok = Measured(), True, True
+    for k in _ordered(values):
+        r = runs[k]
+        t, V = np.asarray(r.t, float), np.atleast_2d(np.asarray(r.V, float))
+        tag = f"{what}={values[k]:g}"
+        bound = V[:, :1] * np.exp(-(gain * float(values[k]) - tol) * t)[None, :]
+        use = (V >= floor) & (t > 0)[None, :]
+        ratio = float(np.max(np.where(use, V / bound, 0.0)))
+        times = _first_hits(t, V, thr)
+        n_ok = int(np.isfinite(times).sum())
+        measured["members", tag] = V.shape[0]
+        measured["in_consensus", tag] = n_ok
+        measured["T", tag] = float(t[-1])
+        _quantiles(measured, "t_consensus", tag, times)
+        measured["max_V_over_bound", tag] = ratio
+        all_in &= n_ok == V.shape[0]
+        bound_ok &= ratio <= 1.0
+    status = REPRODUCED if all_in and bound_ok else (PARTIAL if all_in else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   f"every member reaches V <= {thr:g} by T, and V(t) <= V0 exp(-({gain:g} "
+                   f"{what} - {tol:g}) t) at every saved frame with V >= {floor:g} (consensus "
+                   "only: partial)")
+
+
+def ensemble_ordering(runs: Mapping, values: Mapping[str, float], what: str,
+                      thresholds: Mapping | None = None) -> Verdict:
+    """A weaker control is slower on every member of an ensemble (same members for
+    every setting): per member, the consensus time strictly decreases as ``what``
+    grows.  Every member: reproduced; only the median times strictly decreasing:
+    partial; otherwise not reproduced."""
+    thr = _thr("consensus_V", thresholds)
+    order = _ordered(values)
+    T = np.stack([_first_hits(runs[k].t, np.atleast_2d(np.asarray(runs[k].V, float)), thr)
+                  for k in order])                       # (settings, members)
+    strict = np.all(T[:-1] > T[1:], axis=0) & np.all(np.isfinite(T), axis=0)
+    med = _median(T, axis=1)
+    med_ok = bool(np.all(med[:-1] > med[1:]))
+    measured = Measured()
+    for k, m in zip(order, med):
+        measured["t_consensus_median", f"{what}={values[k]:g}"] = float(m)
+    measured["members"] = int(T.shape[1])
+    measured["members_strictly_ordered"] = int(strict.sum())
+    status = REPRODUCED if strict.all() else (PARTIAL if med_ok else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   f"for every member the first saved time with V <= {thr:g} strictly decreases "
+                   f"as {what} grows (only the medians: partial)")
+
+
+def ensemble_transition(runs: Mapping, radii: Mapping[str, float],
+                        thresholds: Mapping | None = None) -> Verdict:
+    """Figure 5 on an ensemble: the transition uncontrolled -> partial -> total flocking.
+
+    Per radius, over the members: share in consensus (``V(T) <= consensus_V``)
+    and the number of flocks at T (:func:`clusters`, ``cluster_cut``).
+    * uncontrolled at R_min: no member in consensus;
+    * total at R_max: every member in consensus in one flock;
+    * partial at some intermediate R: the median member is not in consensus and
+      has ``1 < flocks < median flocks at R_min``;
+    * monotone: the median number of flocks never grows and the consensus share
+      never falls as R grows.
+    All four: reproduced; both ends: partial; otherwise not reproduced.
+    """
+    thr, cut = _thr("consensus_V", thresholds), _thr("cluster_cut", thresholds)
+    order = _ordered(radii)
+    info, measured = {}, Measured()
+    for k in order:
+        r = runs[k]
+        VT = np.atleast_2d(np.asarray(r.V, float))[:, -1]
+        xf = np.asarray(r.x_final, float).reshape((len(VT),) + np.shape(r.x_final)[-2:])
+        fl = np.array([clusters(x, cut)[0] for x in xf])
+        share = float(np.mean(VT <= thr))
+        info[k] = {"share": share, "median": float(_median(fl)),
+                   "median_in": bool(_median(VT) <= thr),
+                   "one": bool(np.all((VT <= thr) & (fl == 1)))}
+        tag = f"R={radii[k]:g}"
+        measured["members", tag] = len(VT)
+        measured["consensus_share", tag] = share
+        _quantiles(measured, "flocks", tag, fl)
+        measured["flocks_q25", tag] = float(np.quantile(fl, 0.25, method="lower"))
+        measured["flocks_q75", tag] = float(np.quantile(fl, 0.75, method="lower"))
+        measured["median_V_T", tag] = float(_median(VT))
+    lo, hi = order[0], order[-1]
+    none_lo = info[lo]["share"] == 0.0
+    full_hi = info[hi]["one"]
+    partial = [k for k in order[1:-1] if not info[k]["median_in"]
+               and 1 < info[k]["median"] < info[lo]["median"]]
+    meds = [info[k]["median"] for k in order]
+    shares = [info[k]["share"] for k in order]
+    mono = all(a >= b for a, b in zip(meds, meds[1:])) and all(
+        a <= b for a, b in zip(shares, shares[1:]))
+    measured["partial_flocking_radii"] = len(partial)
+    measured["monotone"] = bool(mono)
+    status = REPRODUCED if none_lo and full_hi and partial and mono else (
+        PARTIAL if none_lo and full_hi else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   f"R_min: no member with V(T) <= {thr:g}; R_max: every member in consensus "
+                   "in one flock; some intermediate R: median member not in consensus with "
+                   "1 < flocks < median flocks at R_min; median flocks non-increasing and "
+                   f"consensus share non-decreasing in R (flocks: components of r_ij(T) <= "
+                   f"{cut:g}; both ends only: partial)")
+
+
 # =========================================================================== region maps
 
 @dataclass(frozen=True)

@@ -255,7 +255,11 @@ def _figure_section(n: int, res, report: Path, shown: dict) -> str:
            f"({_link(fig_dir / f'figure{n}.pdf', report)}), drawn by `{script_file}` from "
            + ", ".join(f"experiment `{e}` (`{_source_file(_definition(e)[0])}`)"
                        for e in f.experiments) + ".", ""]
-    for e in f.experiments:
+    if f.evidence:
+        out += ["Further evidence for its checks: " + ", ".join(
+            f"experiment `{e}` (`{_source_file(_definition(e)[0])}`)" for e in f.evidence)
+            + ".", ""]
+    for e in f.experiments + f.evidence:
         out += [f"Data of `{e}`: " + ", ".join(_link(p, report) for p in res.ctx.files(e)) + ".",
                 "", f"Parameters of `{e}`: " + experiment_params(e, quick), "",
                 "Why these values (from the experiment's docstring):", "",

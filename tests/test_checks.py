@@ -203,6 +203,53 @@ def test_position_bound_passes_inside_and_fails_outside():
     assert w.status == N_ and w.measured["max_sqrtX_over_bound", "b"] > 1
 
 
+def _batch(t, V, x_final=None):
+    return SimpleNamespace(t=np.asarray(t, float), V=np.asarray(V, float), x_final=x_final)
+
+
+def test_ensemble_consensus_and_ordering():
+    t = np.arange(0.0, 60.5, 0.5)
+    V0 = np.array([0.5, 1.0, 4.0])[:, None]
+    runs = {f"q{q:g}": _batch(t, np.maximum(V0 * np.exp(-2.2 * q * t), 1e-32)) for q in (0.1, 0.5)}
+    qs = {"q0.1": 0.1, "q0.5": 0.5}
+    v = Ck.ensemble_consensus(runs, qs, "q")
+    assert v.status == R_ and v.measured["in_consensus", "q=0.1"] == 3
+    assert v.measured["max_V_over_bound", "q=0.5"] < 1
+    o = Ck.ensemble_ordering(runs, qs, "q")
+    assert o.status == R_ and o.measured["members_strictly_ordered"] == 3
+    # decay slower than the proven rate: the bound fails although consensus is reached
+    slow = dict(runs, **{"q0.5": _batch(t, np.maximum(V0 * np.exp(-0.9 * t), 1e-32))})
+    assert Ck.ensemble_consensus(slow, qs, "q").status == P_
+    # one member never converges: not reproduced; it also breaks the member ordering
+    stuck = np.maximum(V0 * np.exp(-2.2 * 0.5 * t), 1e-32)
+    stuck[2] = 0.1
+    bad = dict(runs, **{"q0.5": _batch(t, stuck)})
+    assert Ck.ensemble_consensus(bad, qs, "q").status == N_
+    assert Ck.ensemble_ordering(bad, qs, "q").status == P_       # medians still ordered
+    swap = {"q0.1": runs["q0.5"], "q0.5": runs["q0.1"]}
+    assert Ck.ensemble_ordering(swap, qs, "q").status == N_
+
+
+def test_ensemble_transition():
+    rng = np.random.default_rng(3)
+    far = np.array([[0.0, 0.0], [50.0, 0.0], [0.0, 50.0], [50.0, 50.0], [100.0, 0.0], [0.0, 100.0]])
+
+    def members(n_flocks, VT, m=5):
+        xs = np.stack([_cluster_run(far[:n_flocks], 12 // n_flocks, VT).x_final
+                       + rng.normal(0, 0.01, (12, 2))
+                       for _ in range(m)])
+        return _batch([0.0, 10.0], np.tile([1.0, VT], (m, 1)), xs)
+
+    radii = {"R0": 0.0, "R1": 1.0, "R10": 10.0}
+    runs = {"R0": members(6, 0.1), "R1": members(3, 0.05), "R10": members(1, 1e-9)}
+    v = Ck.ensemble_transition(runs, radii)
+    assert v.status == R_ and v.measured["flocks_median", "R=0"] == 6
+    # no partial regime: both ends only
+    assert Ck.ensemble_transition(dict(runs, R1=members(6, 0.1)), radii).status == P_
+    # the largest radius does not reach consensus: not reproduced
+    assert Ck.ensemble_transition(dict(runs, R10=members(2, 0.05)), radii).status == N_
+
+
 def test_clusters_single_linkage():
     x = np.array([[0.0, 0.0], [1.5, 0.0], [3.0, 0.0], [10.0, 0.0]])
     n, lab = Ck.clusters(x, 2.0)

@@ -4,9 +4,10 @@ Every module of this package whose name does not start with ``_`` is a
 declaration module.  It may define any of
 
 ``FIGURE``  a :class:`Figure`: its number and paper label, the experiment(s)
-    whose recorded logs it draws (the one place the experiment-to-figure map
-    is declared), the names of the checks that decide its status, its key
-    number and its prose;
+    whose recorded logs it draws and the further experiments its checks read
+    (``evidence``; together the one place the experiment-to-figure map is
+    declared), the names of the checks that decide its status, its key number
+    and its prose;
 ``CHECKS``  a tuple of :class:`Check`: a name, a title, ``run(ctx) ->
     checks.Verdict`` computed from recorded data only, the keys of the
     thresholds it depends on (``checks.THRESHOLDS``; their reasons are
@@ -77,10 +78,12 @@ class Check:
 
 @dataclass(frozen=True)
 class Figure:
-    """A figure of the paper.  ``checks`` decide its status (in display order);
-    ``shown`` are reported in its section without deciding it.  ``prose`` (str or
-    ``(results) -> str``) precedes the verdicts; ``key_number(results) -> str``
-    is its summary line."""
+    """A figure of the paper.  ``experiments``: drawn by its script (the first one
+    is what ``figures.experiment(NAME)`` returns); ``evidence``: further
+    experiments only its checks read (ensembles, studies).  ``checks`` decide its
+    status (in display order); ``shown`` are reported in its section without
+    deciding it.  ``prose`` (str or ``(results) -> str``) precedes the verdicts;
+    ``key_number(results) -> str`` is its summary line."""
 
     number: int
     label: str
@@ -92,6 +95,7 @@ class Figure:
     shown: tuple = ()
     prose: object = ""
     script: str = ""
+    evidence: tuple = ()
 
     def __post_init__(self):
         if not self.experiments:
@@ -163,7 +167,7 @@ def checks() -> dict:
         missing = [n for n in f.checks + f.shown if n not in known]
         if missing:
             raise ValueError(f"figure {f.number} names undeclared checks {missing}")
-        bad = [e for e in f.experiments if e not in E.EXPERIMENTS]
+        bad = [e for e in f.experiments + f.evidence if e not in E.EXPERIMENTS]
         if bad:
             raise ValueError(f"figure {f.number} names unknown experiments {bad}")
     for c in claims() + sections():
@@ -191,8 +195,8 @@ def experiments_of(number: int) -> tuple:
 
 
 def figures_of(experiment: str) -> tuple:
-    """The figures drawn from ``experiment``."""
-    return tuple(n for n, f in figures().items() if experiment in f.experiments)
+    """The figures drawn from ``experiment`` or whose checks read it."""
+    return tuple(n for n, f in figures().items() if experiment in f.experiments + f.evidence)
 
 
 # =========================================================================== evaluation

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import paths as _paths
-from . import leader, local, perturbed, regions, trajectories
+from . import ensembles, leader, local, perturbed, regions, trajectories
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,10 @@ EXPERIMENTS = {
     "local": Experiment("local", trajectories, local.CONFIG, local.QUICK),
     "regions2": Experiment("regions2", regions, regions.TWO, regions.TWO_QUICK),
     "regions20": Experiment("regions20", regions, regions.MANY, regions.MANY_QUICK),
+    "leader_ensemble": Experiment("leader_ensemble", ensembles, ensembles.LEADER,
+                                  ensembles.LEADER_QUICK),
+    "local_ensemble": Experiment("local_ensemble", ensembles, ensembles.LOCAL,
+                                 ensembles.LOCAL_QUICK),
 }
 
 
@@ -45,7 +49,7 @@ def ensure(name: str, *, quick: bool = False, seed: int | None = None, force: bo
     if exp.module is regions:
         return regions.run(cfg, data, force=force, checkpoint_dir=_paths.checkpoint_dir(quick),
                            dask_address=dask_address, progress=progress)
-    return trajectories.run(cfg, data, force=force)
+    return exp.module.run(cfg, data, force=force)
 
 
 def load(name: str, *, quick: bool = False, seed: int | None = None):
