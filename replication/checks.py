@@ -945,6 +945,42 @@ def contour_outward(frames: Mapping, form: str, thresholds: Mapping | None = Non
                    "reproduced; only inconclusive otherwise: partial)")
 
 
+def covers(bound: Callable, X0, V0, radii) -> Verdict:
+    """The theoretical region grows with R until it covers every grid point ``(X0_i, V0_j)``.
+
+    ``share[R]`` = share of grid points with ``V0 <= bound(X0, R)``.  The share
+    never falls along ``radii`` (sorted) and is 1 at the largest radius:
+    reproduced; growing but not covering: partial; otherwise not reproduced.
+    """
+    X0, V0 = np.asarray(X0, float), np.asarray(V0, float)
+    rs = sorted(float(R) for R in radii)
+    shares = [float(np.mean(V0[None, :] <= _bound_on(bound, X0, R)[:, None])) for R in rs]
+    measured = Measured(("certified_share", f"R={R:g}", v) for R, v in zip(rs, shares))
+    measured["grid_points"] = int(X0.size * V0.size)
+    grows = all(b >= a for a, b in zip(shares, shares[1:]))
+    status = REPRODUCED if grows and shares[-1] >= 1.0 else (PARTIAL if grows else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   "share of grid points under the theoretical bound non-decreasing in R and 1 "
+                   f"at R = {rs[-1]:g} (growing only: partial)")
+
+
+def all_converge(frames: Mapping, thresholds: Mapping | None = None) -> Verdict:
+    """Every run of every panel reaches ``V(T) <= consensus_V`` (labels of plain runs).
+    All panels: reproduced; some: partial; none: not reproduced."""
+    thr = _thr("consensus_V", thresholds)
+    measured, full = Measured(), 0
+    for name in frames:
+        f = frames[name]
+        ok = f.consensus.to_numpy(bool)
+        measured["runs", name] = len(f)
+        measured["consensus_share", name] = float(ok.mean()) if len(f) else math.nan
+        measured["max_V_T", name] = float(f.V_decided.max()) if len(f) else math.nan
+        full += bool(len(f)) and bool(ok.all())
+    status = REPRODUCED if frames and full == len(frames) else (PARTIAL if full else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   f"every run of every panel ends with V(T) <= {thr:g} (some panels: partial)")
+
+
 def validation(frames: Mapping[str, pd.DataFrame], thresholds: Mapping | None = None) -> Verdict:
     """Early-decision labels equal the plain RK4 labels in >= validation_agreement of the
     re-runs of every region experiment (``frames``: name -> validation frame)."""

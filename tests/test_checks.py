@@ -394,6 +394,25 @@ def test_conservative_containment_untested_when_the_bound_is_below_the_grid():
     assert Ck.conservative(none, tiny, "mean").status == N_
 
 
+def test_covers_needs_an_unbounded_bound():
+    X0, V0 = grid_values(5, 2.0), grid_values(5, 6.0)
+    radii = (0.0, 3.0, 30.0)
+    v = Ck.covers(lambda x, R: (0.1 + R / 4) * np.ones_like(np.asarray(x, float)), X0, V0, radii)
+    assert v.status == R_ and v.measured["certified_share", "R=30"] == 1
+    saturating = lambda x, R: np.minimum(0.1 + R, 3.0) * np.ones_like(np.asarray(x, float))
+    assert Ck.covers(saturating, X0, V0, radii).status == P_
+    shrinking = lambda x, R: np.exp(-R) * 7 * np.ones_like(np.asarray(x, float))
+    assert Ck.covers(shrinking, X0, V0, radii).status == N_
+
+
+def test_all_converge():
+    ok = sweep_frame([1.0], [1.0, 2.0], lambda x, v, k: True)
+    one_bad = sweep_frame([1.0], [1.0, 2.0], lambda x, v, k: k > 0)
+    assert Ck.all_converge({"a": ok, "b": ok}).status == R_
+    assert Ck.all_converge({"a": ok, "b": one_bad}).status == P_
+    assert Ck.all_converge({"b": one_bad}).status == N_
+
+
 def test_theory_area_is_the_clipped_integral():
     area = Ck.theory_area(lambda X0, R: np.asarray(X0, float) * 2, 0.0, 1.0, V0_max=1.0)
     assert area == pytest.approx(0.75, rel=1e-10)   # int_0^1 min(2x, 1) dx

@@ -35,9 +35,24 @@ def _grows(ctx):
     return Ck.theory_grows(c.radii, many_bound(ctx), min(c.X0_max), many_kink(ctx))
 
 
+def _covers(ctx):
+    c = ctx.cfg("cover")
+    g = c.spec(c.panels()[0][1])
+    radii = tuple(ctx.cfg("regions20").radii) + (c.R_cover,)
+    return Ck.covers(many_bound(ctx, "cover"), g.X0, g.V0, radii)
+
+
 CHECKS = tuple(_conservative(f) for f in FORMS) + (
     Check("N20_theory_grows", "Theoretical region grows with R", run=_grows,
           why="section 6: the theoretical consensus region increases gradually as R grows"),
+    Check("cover_theory", "The theoretical region covers the grid at a finite R", run=_covers,
+          why="section 6: the region grows \"eventually covering any initial configuration\"; "
+              "on the grid of the largest panel the bound must reach every point at R_cover"),
+    Check("cover_runs", "Every run converges at R = infinity and at R_cover",
+          run=lambda ctx: Ck.all_converge(ctx.data("cover")), thresholds=("consensus_V",),
+          why="what the covering region predicts (total feedback for R = infinity, Theorem "
+              "HaHaKimExtended for the symmetrised control at R_cover), simulated without early "
+              "decisions; the true local mean is the paper's controller"),
 ) + tuple(_inside(f) for f in FORMS)
 
 
@@ -47,7 +62,11 @@ def _key(res) -> str:
     areas = res.verdict("N20_theory_grows").measured.series("area_theory")
     return (f"{PRIMARY} form: area(p = 1) / area(theory) = "
             f"{fmt(min(r100)) if r100 else 'n/a'} to {fmt(max(r100)) if r100 else 'n/a'}; "
-            "theory area over R: " + ", ".join(fmt(v) for _, v in areas))
+            "theory area over R: " + ", ".join(fmt(v) for _, v in areas)
+            + f"; theory covers the R = 3 grid from R = {fmt(res.ctx.cfg('cover').R_cover)}; "
+            "runs in consensus: " + ", ".join(
+                f"{t} {pct(v)}"
+                for t, v in res.verdict("cover_runs").measured.series("consensus_share")))
 
 
 FIGURE = Figure(
@@ -55,8 +74,9 @@ FIGURE = Figure(
     caption="Local feedback control: empirical consensus regions and theoretical estimates for "
             "N = 20 agents and different radii R (the estimate is conservative and grows with "
             "R).",
-    experiments=("regions20",),
-    checks=(f"N20_conservative_{PRIMARY}", f"N20_inside_{PRIMARY}", "N20_theory_grows"),
+    experiments=("regions20",), evidence=("cover",),
+    checks=(f"N20_conservative_{PRIMARY}", f"N20_inside_{PRIMARY}", "N20_theory_grows",
+            "cover_theory", "cover_runs"),
     shown=tuple(n for f in FORMS if f != PRIMARY
                 for n in (f"N20_conservative_{f}", f"N20_inside_{f}")),
     key_number=_key,
@@ -74,7 +94,11 @@ FIGURE = Figure(
 CLAIMS = (
     Claim("N20_conservative", "The N = 20 estimate is conservative and grows with R",
           "section 6: \"the consensus region estimate is conservative ... the theoretical "
-          "consensus region increases gradually as R grows\"", (7,), FIGURE.checks),
+          "consensus region increases gradually as R grows\"", (7,), FIGURE.checks[:3]),
+    Claim("N20_covers", "The theoretical region eventually covers any initial configuration",
+          "section 6: \"the theoretical consensus region increases gradually as R grows, "
+          "eventually covering any initial configuration, which is the case of the total "
+          "information feedback control\"", (7,), ("cover_theory", "cover_runs")),
 )
 
 

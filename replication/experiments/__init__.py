@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import paths as _paths
-from . import ensembles, leader, local, perturbed, regions, trajectories
+from . import cover, ensembles, leader, local, perturbed, regions, trajectories
 
 
 @dataclass(frozen=True)
@@ -35,6 +35,7 @@ EXPERIMENTS = {
                                   ensembles.LEADER_QUICK),
     "local_ensemble": Experiment("local_ensemble", ensembles, ensembles.LOCAL,
                                  ensembles.LOCAL_QUICK),
+    "cover": Experiment("cover", cover, cover.COVER, cover.QUICK),
 }
 
 
