@@ -49,6 +49,9 @@ _THRESHOLDS = {
     "position_rtol": (1e-6, "relative slack of the position bound sqrt X(t) <= sqrt X0 + "
                       "sqrt V0 (1 - exp(-k t)) / k: RK4 at dt = 0.05 is accurate to ~1e-8 "
                       "relative on these smooth runs, the bound is exact for no run"),
+    "perturbation_effect": (0.5, "a perturbed run tests Theorem perpbound_convergence only when "
+                            "the perturbation term of dV/dt, 2 beta |phi| V, reaches at least "
+                            "half the feedback term 2 alpha V (at 1e-5 it is below 10 %)"),
     "cluster_cut": (2.0, "flocks at T are the components of r_ij(T) <= cut: inside a flock the "
                     "spacing stays O(1) (sqrt(2 X0) = 1.4 at X0 = 1), flocks that never align "
                     "are O(10 - 100) apart at T = 100"),
@@ -286,7 +289,7 @@ def perturbed_rates(runs: Mapping, controls: Mapping[str, C.Perturbed],
     ``>= 2 (alpha - beta phi) - rate_tol``: partial; else not reproduced.
     """
     floor, tol = _thr("rate_floor", thresholds), _thr("rate_tol", thresholds)
-    measured, ok_total, ok_theorem = Measured(), [], []
+    measured, ok_total, ok_theorem, effect = Measured(), [], [], {}
     values = {k: c.alpha for k, c in controls.items()}
     for k in _ordered(values):
         ctl = controls[k]
@@ -303,12 +306,70 @@ def perturbed_rates(runs: Mapping, controls: Mapping[str, C.Perturbed],
         measured["phi_max", tag] = p["phi"]
         measured["abs_phi_max", tag] = p["phi_abs"]
         measured["alpha_over_beta", tag] = ctl.alpha / ctl.beta if ctl.beta else math.inf
+        measured["effect", tag] = effect[k] = _effect(ctl, p)
         ok_total.append(r["min_local"] >= 2.0 * ctl.alpha - tol)
         ok_theorem.append(r["min_local"] >= proven - tol)
     status = REPRODUCED if all(ok_total) else (PARTIAL if all(ok_theorem) else NOT_REPRODUCED)
+    need = _thr("perturbation_effect", thresholds)
+    weak = max(effect.values(), default=0.0) < need
     return Verdict(status, measured,
                    f"smallest frame-to-frame rate of V (frames with V >= {floor:g}) >= "
-                   f"2 alpha - {tol:g} for every alpha (only >= 2 (alpha - beta phi): partial)")
+                   f"2 alpha - {tol:g} for every alpha (only >= 2 (alpha - beta phi): partial)",
+                   note=(f"the perturbation was too weak to test the perturbed theorem: its term "
+                         f"in dV/dt is at most {max(effect.values()):.2g} of the feedback term "
+                         f"(`effect` = beta max|phi| / alpha < {need:g} for every alpha), so these "
+                         "runs are total feedback with gain alpha" if weak else ""))
+
+
+def _effect(ctl, stats) -> float:
+    """Perturbation term over feedback term in dV/dt: beta max|phi| / alpha (eq. smallerror)."""
+    return ctl.beta * stats["phi_abs"] / ctl.alpha if ctl.alpha else math.inf
+
+
+def perturbed_theorem(runs: Mapping, controls: Mapping, thresholds: Mapping | None = None
+                      ) -> Verdict:
+    """Theorem perpbound_convergence on runs where the perturbation matters.
+
+    Per run (``controls[label]``: its Perturbed control), over the saved frames
+    with ``V >= rate_floor``: ``phi`` of eq. smallerror (:func:`perturbation_stats`),
+    the hypothesis ``max phi < alpha / beta``, the theorem's rate
+    ``2 (alpha - beta max(phi, 0))`` against the smallest frame-to-frame rate of
+    V, and ``effect`` = beta max|phi| / alpha.  Every run strong (effect >=
+    perturbation_effect), inside the hypothesis, at or above the rate and in
+    consensus at T: reproduced.  A run too weak or outside the hypothesis:
+    partial (the theorem is not tested there).  A run inside the hypothesis
+    below the rate or not in consensus: not reproduced.
+    """
+    floor, tol, thr, need = (_thr(k, thresholds) for k in
+                             ("rate_floor", "rate_tol", "consensus_V", "perturbation_effect"))
+    measured, untested, failed = Measured(), 0, 0
+    for k in _ordered({k: c.alpha for k, c in controls.items()}):
+        ctl = controls[k]
+        r, p = decay_rate(runs[k], floor), perturbation_stats(runs[k], ctl, floor)
+        proven = 2.0 * (ctl.alpha - ctl.beta * max(p["phi"], 0.0))
+        hyp = p["phi"] < (ctl.alpha / ctl.beta if ctl.beta else math.inf)
+        eff = _effect(ctl, p)
+        VT = float(np.asarray(runs[k].V, float)[-1])
+        tag = f"alpha={ctl.alpha:g}"
+        measured["effect", tag] = eff
+        measured["phi_max", tag] = p["phi"]
+        measured["alpha_over_beta", tag] = ctl.alpha / ctl.beta if ctl.beta else math.inf
+        measured["rate_min_local", tag] = r["min_local"]
+        measured["rate_theorem", tag] = proven
+        measured["rate_total_feedback", tag] = 2.0 * ctl.alpha
+        measured["ell_max", tag] = p["ell"]
+        measured["V_T", tag] = VT
+        if eff < need or not hyp:
+            untested += 1
+        elif r["min_local"] < proven - tol or VT > thr:
+            failed += 1
+    measured["untested_runs"] = untested
+    status = NOT_REPRODUCED if failed else (PARTIAL if untested else REPRODUCED)
+    return Verdict(status, measured,
+                   f"for every run with beta max|phi| / alpha >= {need:g} and max phi < alpha / "
+                   f"beta (the theorem's hypothesis on the saved frames): smallest frame-to-frame "
+                   f"rate of V >= 2 (alpha - beta max(phi, 0)) - {tol:g} and V(T) <= {thr:g} "
+                   "(runs too weak or outside the hypothesis: partial, untested)")
 
 
 def position_bound(runs: Mapping, kappa: Mapping[str, float], what: Mapping[str, str],

@@ -146,6 +146,22 @@ def test_perturbed_rates_against_two_alpha():
     assert bad.status == N_
 
 
+def test_weak_perturbation_is_said_and_the_theorem_check():
+    # eps = 1e-5 on a synthetic run: the perturbed-rate verdict says it is too weak
+    weak = C.Perturbed(alpha=0.5, beta=10.0, eps=1e-5)
+    v = Ck.perturbed_rates({"a": _perturbed_run(rate=1.2)}, {"a": weak})
+    assert v.measured["effect", "alpha=0.5"] < 0.5 and "too weak" in v.note
+    assert Ck.perturbed_theorem({"a": _perturbed_run(rate=1.2)}, {"a": weak}).status == P_
+    # eps = 1, beta = 1: strong (beta |phi| / alpha ~ 1.9), phi < 0 < alpha / beta, so the
+    # theorem's rate is 2 alpha = 1: met by a fast decay, not by a slow one
+    strong = C.Perturbed(alpha=0.5, beta=1.0, eps=1.0)
+    ok = Ck.perturbed_theorem({"a": _perturbed_run(rate=3.0, frames=21)}, {"a": strong})
+    assert ok.status == R_ and ok.measured["effect", "alpha=0.5"] >= 0.5
+    assert ok.measured["rate_theorem", "alpha=0.5"] == pytest.approx(1.0)
+    bad = Ck.perturbed_theorem({"a": _perturbed_run(rate=0.01, frames=21)}, {"a": strong})
+    assert bad.status == N_
+
+
 def test_perturbation_stats_match_definition():
     run = _perturbed_run(rate=1.0, frames=3)
     ctl = C.Perturbed(alpha=1.0, beta=10.0, eps=0.3)

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from .. import checks as Ck
-from . import Check, Figure
+from . import Check, Claim, Figure
 from ._text import fmt
 
 def _kappa(ctx) -> dict:
@@ -28,21 +28,36 @@ CHECKS = (
           thresholds=("position_rtol",),
           why="figure 4 plots X(t); the proven decay of V with d sqrt X/dt <= sqrt V bounds X "
               "for all times"),
+    Check("perturbed_strong_theorem", "Theorem perpbound_convergence with eps = 0.1",
+          run=lambda ctx: Ck.perturbed_theorem(ctx.data("perturbed_strong"),
+                                               dict(ctx.cfg("perturbed_strong").runs)),
+          thresholds=("perturbation_effect", "rate_floor", "rate_tol", "consensus_V"),
+          why="the figures' perturbation is too weak to test the theorem; at eps = 0.1 its term "
+              "in dV/dt is as large as the feedback term while the hypothesis still holds"),
 )
 
 
 def _key(res) -> str:
-    m = res.verdict("perturbed_rate").measured
-    return "min rate of V = " + ", ".join(
-        f"{fmt(v)} vs 2 alpha = {fmt(m['rate_total_feedback', t])}"
-        for t, v in m.series("rate_min_local"))
+    v = res.verdict("perturbed_rate")
+    m = v.measured
+    weak = (f"; perturbation too weak to test the theorem (effect <= "
+            f"{fmt(max(e for _, e in m.series('effect')))})" if v.note else "")
+    s = res.verdict("perturbed_strong_theorem")
+    return ("min rate of V = " + ", ".join(
+        f"{fmt(r)} vs 2 alpha = {fmt(m['rate_total_feedback', t])}"
+        for t, r in m.series("rate_min_local")) + weak
+        + f"; eps = 0.1: theorem {s.status}, min rate " + ", ".join(
+            f"{fmt(r)} >= {fmt(s.measured['rate_theorem', t])}"
+            for t, r in s.measured.series("rate_min_local")))
 
 
 FIGURE = Figure(
     number=4, label="fig:22", claim="larger alpha, faster decay of V",
     caption="Total feedback under structured perturbations: X(t) and V(t) for the simulations "
             "of figure 3.",
-    experiments=("perturbed",), checks=("perturbed_consensus", "alpha_faster", "perturbed_rate", "perturbed_X_bound"),
+    experiments=("perturbed",), evidence=("perturbed_strong",),
+    checks=("perturbed_consensus", "alpha_faster", "perturbed_rate", "perturbed_X_bound"),
+    shown=("perturbed_strong_theorem",),
     key_number=_key,
     prose="X(t) and V(t) of the runs of figure 3 beside the total-feedback rate 2 alpha. The "
           "weights omega_ij / eta_i are not symmetric, so the section 4 theorems do not apply "
@@ -52,6 +67,13 @@ FIGURE = Figure(
           "sum |v_i^perp|^2 of eq. smallerror with the section 6 sign (negative: the "
           "perturbation helps), and `rate_theorem_with_measured_phi` = 2 (alpha - beta "
           "max(phi_max, 0)).")
+
+CLAIMS = (
+    Claim("perturbed_theorem", "Perturbed feedback converges at rate 2 (alpha - beta phi)",
+          "section 3, Theorem perpbound_convergence: if sum <Delta_i, v_i^perp> <= phi sum "
+          "|v_i^perp|^2 with phi <= ell < alpha / beta, the system tends to consensus", (4,),
+          ("perturbed_strong_theorem",)),
+)
 
 
 def _size(res) -> str:

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import paths as _paths
-from . import cover, ensembles, leader, local, perturbed, regions, trajectories
+from . import (cover, ensembles, leader, local, perturbed, perturbed_strong, regions,
+               trajectories)
 
 
 @dataclass(frozen=True)
@@ -36,6 +37,8 @@ EXPERIMENTS = {
     "local_ensemble": Experiment("local_ensemble", ensembles, ensembles.LOCAL,
                                  ensembles.LOCAL_QUICK),
     "cover": Experiment("cover", cover, cover.COVER, cover.QUICK),
+    "perturbed_strong": Experiment("perturbed_strong", trajectories, perturbed_strong.CONFIG,
+                                   perturbed_strong.QUICK),
 }
 
 
