@@ -1042,6 +1042,44 @@ def all_converge(frames: Mapping, thresholds: Mapping | None = None) -> Verdict:
                    f"every run of every panel ends with V(T) <= {thr:g} (some panels: partial)")
 
 
+def convergence(study: pd.DataFrame, statuses: Mapping, mixed_runs: Mapping | None = None
+                ) -> Verdict:
+    """Step-size and horizon convergence of the region labels.
+
+    ``study``: one row per re-run of a sampled mixed grid point with its recorded
+    label ``consensus`` and the labels at dt/2 and 2T (``consensus_half_dt``,
+    ``consensus_double_T``); flips and flip rates are reported per panel.
+    ``statuses[(variant, check)] = (recorded status, status with the re-run
+    labels substituted)``.  Every verdict unchanged under both variants:
+    reproduced; otherwise not reproduced (the note names the verdicts that move).
+    ``mixed_runs[panel]`` (optional): runs at the panel's mixed points, for the
+    expected number of flips over the whole panel (flip rate x mixed runs).
+    """
+    measured = Measured()
+    keys = study[["experiment", "form", "R"]].drop_duplicates().itertuples(index=False)
+    for e, form, R in sorted(keys, key=lambda k: (k[0], k[1], float(k[2]))):
+        g = study[(study.experiment == e) & (study.form == form) & (study.R == R)]
+        tag = f"{e}:{form},R={float(R):g}"
+        measured["runs", tag] = len(g)
+        for col, name in (("consensus_half_dt", "half_dt"), ("consensus_double_T", "double_T")):
+            flips = int((g.consensus.to_numpy(bool) != g[col].to_numpy(bool)).sum())
+            measured[f"flips_{name}", tag] = flips
+            measured[f"flip_rate_{name}", tag] = flips / len(g) if len(g) else math.nan
+            if mixed_runs and tag in mixed_runs:
+                measured[f"expected_flips_{name}", tag] = flips / len(g) * mixed_runs[tag]
+    for col, name in (("consensus_half_dt", "half_dt"), ("consensus_double_T", "double_T")):
+        measured[f"flips_{name}"] = int((study.consensus.to_numpy(bool)
+                                         != study[col].to_numpy(bool)).sum())
+    measured["runs"] = len(study)
+    moved = sorted(f"{c} ({v}: {a} -> {b})" for (v, c), (a, b) in statuses.items() if a != b)
+    measured["verdicts_checked"] = len({c for _, c in statuses})
+    measured["verdicts_moved"] = len(moved)
+    return Verdict(NOT_REPRODUCED if moved else REPRODUCED, measured,
+                   "every verdict of the region figures keeps its status when the re-run labels "
+                   "at dt/2 and at 2T replace the recorded ones",
+                   note="verdicts that move: " + "; ".join(moved) if moved else "")
+
+
 def validation(frames: Mapping[str, pd.DataFrame], thresholds: Mapping | None = None) -> Verdict:
     """Early-decision labels equal the plain RK4 labels in >= validation_agreement of the
     re-runs of every region experiment (``frames``: name -> validation frame)."""

@@ -492,6 +492,21 @@ def test_thresholds_can_be_overridden():
     assert Ck.all_reach_consensus(runs, dict(Ck.THRESHOLDS, consensus_V=1e-3)).status == R_
 
 
+def test_convergence_flip_rates_and_surviving_verdicts():
+    study = pd.DataFrame({"experiment": "e", "form": "mean", "R": [0.0] * 4 + [1.0] * 4,
+                          "consensus": [True, False] * 4,
+                          "consensus_half_dt": [True, False] * 4,
+                          "consensus_double_T": [True, True] + [True, False] * 3})
+    same = {("dt/2", "a"): (R_, R_), ("2T", "a"): (P_, P_)}
+    v = Ck.convergence(study, same, {"e:mean,R=0": 40})
+    assert v.status == R_ and v.measured["flips_double_T"] == 1
+    assert v.measured["flip_rate_double_T", "e:mean,R=0"] == 0.25
+    assert v.measured["expected_flips_double_T", "e:mean,R=0"] == 10
+    moved = {**same, ("2T", "a"): (R_, P_)}
+    w = Ck.convergence(study, moved)
+    assert w.status == N_ and "a (2T" in w.note
+
+
 # --------------------------------------------------------------------------- errata
 
 def test_errata_evidence():

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import paths as _paths
-from . import (cover, ensembles, leader, local, perturbed, perturbed_strong, regions,
+from . import (convergence, cover, ensembles, leader, local, perturbed, perturbed_strong, regions,
                trajectories)
 
 
@@ -39,6 +39,8 @@ EXPERIMENTS = {
     "cover": Experiment("cover", cover, cover.COVER, cover.QUICK),
     "perturbed_strong": Experiment("perturbed_strong", trajectories, perturbed_strong.CONFIG,
                                    perturbed_strong.QUICK),
+    "convergence": Experiment("convergence", convergence, convergence.CONVERGENCE,
+                              convergence.QUICK),
 }
 
 
