@@ -1062,8 +1062,10 @@ def convergence(study: pd.DataFrame, statuses: Mapping, mixed_runs: Mapping | No
         tag = f"{e}:{form},R={float(R):g}"
         measured["runs", tag] = len(g)
         for col, name in (("consensus_half_dt", "half_dt"), ("consensus_double_T", "double_T")):
-            flips = int((g.consensus.to_numpy(bool) != g[col].to_numpy(bool)).sum())
+            old, new = g.consensus.to_numpy(bool), g[col].to_numpy(bool)
+            flips = int((old != new).sum())
             measured[f"flips_{name}", tag] = flips
+            measured[f"flips_to_consensus_{name}", tag] = int((~old & new).sum())
             measured[f"flip_rate_{name}", tag] = flips / len(g) if len(g) else math.nan
             if mixed_runs and tag in mixed_runs:
                 measured[f"expected_flips_{name}", tag] = flips / len(g) * mixed_runs[tag]
