@@ -94,3 +94,23 @@ def test_numbers_are_formatted_with_fixed_significant_digits():
     assert report.fmt(float("inf")) == "inf" and report.fmt(float("nan")) == "n/a"
     assert report.fmt(True) == "yes" and report.fmt(7) == "7"
     assert report.pct(0.9963125) == "99.63 %"
+
+
+def test_a_failing_check_is_reported_as_not_reproduced(in_root, monkeypatch):
+    import dataclasses
+
+    from replication import checks as Ck
+    name = claims.figures()[1].checks[0]
+    failing = dataclasses.replace(claims.checks()[name], run=lambda ctx: Ck.Verdict(
+        Ck.NOT_REPRODUCED, {"runs": 4, "runs_in_consensus": 0}, "synthetic failure"))
+    monkeypatch.setitem(claims.checks(), name, failing)
+    res = report.collect(quick=True)
+    assert res.figure_status(1) in (Ck.PARTIAL, Ck.NOT_REPRODUCED)
+    md = report.render(res)
+    assert f"(`{name}`): **NOT reproduced**. Rule: synthetic failure." in md
+    assert f"`{name}`: not reproduced" in md
+    block = report.readme_block(res)
+    assert "| 1 (`fig:1`) |" in block and (Ck.PARTIAL in block or Ck.NOT_REPRODUCED in block)
+    tidy = res.measured()
+    assert list(tidy.columns) == ["check", "quantity", "panel", "value"]
+    assert set(tidy.check) == set(claims.checks())
