@@ -14,6 +14,11 @@ Choices the paper leaves open, and why:
   prediction about runs that are far from total feedback.
 * alpha, N, X0, V0 and seed as in figures 3 and 4, T = 60 (V reaches round-off
   well before), a frame every 0.5 time units.
+* The section 6 sign, not the + beta Delta_i of eq. cuckersmale_perturbed (erratum
+  table): with + beta Delta_i and eps = 0.1 phi is positive and grows as the flock
+  spreads (for isolated agents Delta_i -> N v_i^perp), so no ell < alpha/beta bounds
+  it for all times; an unrecorded pilot (alpha = 0.2, beta = 1, N = 100) left
+  every finite range by t = 10 at dt = 0.05.
 """
 from dataclasses import replace
 
