@@ -44,3 +44,8 @@ def test_convergence_sample_picks_mixed_points_reproducibly():
     pts = convergence.sample(cfg, 0, 0, frame)
     assert pts == convergence.sample(cfg, 0, 0, frame) and len(pts) == 2
     assert all(ix > 0 for ix, _ in pts)            # column 0 is all consensus: never mixed
+
+
+def test_a_seeded_convergence_study_reads_the_seeded_region_panels():
+    seeded = convergence.CONVERGENCE.with_seed(7)
+    assert seeded.seed == 7 and all(s.seed == 7 for s in seeded.studies)

@@ -36,7 +36,8 @@ class ConvergenceConfig:
     seed: int = 0
 
     def with_seed(self, seed: int) -> "ConvergenceConfig":
-        return replace(self, seed=seed)
+        # the studied panels of a seeded run are the region experiments at that seed
+        return replace(self, seed=seed, studies=tuple(s.with_seed(seed) for s in self.studies))
 
 
 def paths(config: ConvergenceConfig, data_dir: Path) -> list[Path]:
