@@ -38,7 +38,8 @@ def _grows(ctx):
 def _covers(ctx):
     c = ctx.cfg("cover")
     g = c.spec(c.panels()[0][1])
-    radii = tuple(ctx.cfg("regions20").radii) + (c.R_cover,)
+    # the figure's radii, then quarters of the way to R_cover: growth, not a jump
+    radii = tuple(ctx.cfg("regions20").radii) + tuple(f * c.R_cover for f in (0.25, 0.5, 0.75, 1))
     return Ck.covers(many_bound(ctx, "cover"), g.X0, g.V0, radii)
 
 
