@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test test-thorough bench figures data clean
+.PHONY: setup test test-thorough bench figures data verify clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +28,10 @@ figures: $(STAMP)
 
 data: $(STAMP)
 	$(PY) -m replication data
+
+# recompute a seeded sample of every recorded log and compare it with data/ (a few minutes)
+verify: $(STAMP)
+	$(PY) -m replication verify
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis

@@ -1,16 +1,29 @@
-"""Parameter checks shared by kernels, controls and the integrator.
+"""Parameter checks shared by kernels, controls, the integrator and sweeps.
 
 Every failure is a ``ValueError`` that names the parameter and the allowed range.
+Booleans and strings are refused where a number is expected (``float(True)``
+and ``float("1.5")`` would otherwise slip through as 1.0 and 1.5).
 """
 from __future__ import annotations
 
 import math
+
+import numpy as np
+
+#: refuse runs longer than this many steps (memory and time grow with it)
+MAX_STEPS = 10**8
+
+
+def _not_number(value) -> bool:
+    return isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating))
 
 
 def number(name: str, value, *, low=None, high=None, low_open=False, high_open=False,
            allow_inf=False) -> float:
     """Return ``value`` as float, or raise naming ``name`` and the allowed range."""
     try:
+        if _not_number(value):
+            raise TypeError
         out = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a real number, got {value!r}") from None
@@ -30,9 +43,66 @@ def number(name: str, value, *, low=None, high=None, low_open=False, high_open=F
 def integer(name: str, value, *, low: int) -> int:
     """Return ``value`` as int, or raise naming ``name`` and the allowed range."""
     try:
-        ok = not isinstance(value, bool) and int(value) == value and int(value) >= low
+        ok = not _not_number(value) and int(value) == value and int(value) >= low
     except (TypeError, ValueError, OverflowError):
         ok = False
     if not ok:
         raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
     return int(value)
+
+
+def seed(name: str, value):
+    """An integer >= 0, a ``numpy.random.SeedSequence`` or a ``Generator``, unchanged
+    (an int comes back as a Python int)."""
+    if isinstance(value, (np.random.SeedSequence, np.random.Generator)):
+        return value
+    try:
+        return integer(name, value, low=0)
+    except ValueError:
+        raise ValueError(f"{name} must be an integer >= 0, a numpy SeedSequence or a "
+                         f"Generator, got {value!r}") from None
+
+
+def real_array(name: str, value) -> np.ndarray:
+    """``value`` as a float64 array (a copy); refuses complex, boolean, string and
+    object entries instead of converting them."""
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.dtype.kind not in "iuf":
+        kind = "?" if a is None else {"c": "complex", "b": "boolean", "U": "string",
+                                      "S": "bytes", "O": "object"}.get(a.dtype.kind,
+                                                                        str(a.dtype))
+        raise ValueError(f"{name} must be an array of real numbers, got {kind} entries")
+    return np.array(a, dtype=float, copy=True)
+
+
+def state(x0, v0):
+    """Initial positions and velocities as float64 copies of shape (N, d) or (B, N, d)."""
+    x = real_array("x0", x0)
+    v = real_array("v0", v0)
+    if x.shape != v.shape:
+        raise ValueError(f"x0 and v0 must have the same shape, got {x.shape} and {v.shape}")
+    if x.ndim not in (2, 3):
+        raise ValueError(f"x0 must have shape (N, d) or (B, N, d), got {x.shape}")
+    n, d = x.shape[-2:]
+    if n < 2:
+        raise ValueError(f"N (number of agents, axis -2 of x0) must be >= 2, got {n}")
+    if d not in (1, 2, 3):
+        raise ValueError(f"d (dimension, last axis of x0) must be 1, 2 or 3, got {d}")
+    if x.ndim == 3 and x.shape[0] < 1:
+        raise ValueError("batch size (axis 0 of x0) must be >= 1")
+    for name, a in (("x0", x), ("v0", v)):
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite (no NaN or inf)")
+    return x, v
+
+
+def steps(dt: float, t_end: float, *, limit: int = MAX_STEPS) -> int:
+    """Number of steps ``t_end / dt``, refused (naming ``dt``) above ``limit``."""
+    n = t_end / dt
+    if not n <= limit:
+        raise ValueError(f"dt must be >= t_end / {limit:.0e} = {t_end / limit:.3g} "
+                         f"(t_end = {t_end:g}), got {dt:g}: that would be {n:.3g} steps")
+    return round(n)

@@ -99,13 +99,23 @@ def run_inspect(args) -> int:
         print(f"{name}:", file=out)
         for k in sorted(info.metadata[name]):
             print(f"  {k} = {info.metadata[name][k]}", file=out)
+    fmt = _layout_format(info)
+    ours = fmt in (logs.RUN_FORMAT, logs.SWEEP_FORMAT)
+    if ours:
+        print(f"kind: {fmt} log", file=out)
+    else:
+        print(f"kind: MCAP file not written by replication.logs (library "
+              f"{info.library or '(none)'!r}, layout format {fmt!r})", file=out)
     if args.validate:
-        fmt = _layout_format(info)
         if fmt == logs.RUN_FORMAT:
             logs._load_run(info)
         elif fmt == logs.SWEEP_FORMAT:
             logs._load_sweep(info)
-        notes = "; ".join(info.notes)
+        notes = list(info.notes)
+        if not ours:
+            notes.insert(0, "valid MCAP, but not a replication log: only the MCAP "
+                            "structure and CRCs were checked")
+        notes = "; ".join(notes)
         print("OK" + (f" ({notes})" if notes else ""), file=out)
     return 0
 
@@ -118,6 +128,12 @@ def _layout_format(info) -> Optional[str]:
 
 
 # --------------------------------------------------------------------------- main
+
+def _one_line_warning(message):
+    """Warnings are one line, like errors (our own at once; numpy's after a success only,
+    since after a failure the error line says what happened)."""
+    print(f"{PROG}: warning: {' '.join(str(message).split())}", file=sys.stderr)
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, description="Controlled Cucker-Smale flocking: "
@@ -148,10 +164,24 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"{PROG}: error: missing command; choose from {', '.join(sorted(COMMANDS))}",
               file=sys.stderr)
         return 2
+    import warnings
+    deferred = []
     try:
-        return int(args.func(args) or 0)
-    except (LogError, UsageError, ValueError) as e:
+        with warnings.catch_warnings():
+            warnings.showwarning = lambda m, c, *a, **k: (
+                _one_line_warning(m) if issubclass(c, UserWarning) else deferred.append(m))
+            code = int(args.func(args) or 0)
+        for m in dict.fromkeys(str(m) for m in deferred):  # numpy's, once each, if no error
+            _one_line_warning(m)
+        return code
+    except (LogError, UsageError, ValueError, FloatingPointError) as e:
+        # FloatingPointError: integrate.NonFiniteStateError (a run blew up)
         print(f"{PROG} {args.command}: error: {' '.join(str(e).split())}", file=sys.stderr)
+        return 2
+    except OSError as e:  # e.g. disk full or a folder that became read-only
+        where = f"{e.filename}: " if getattr(e, "filename", None) else ""
+        print(f"{PROG} {args.command}: error: {where}{e.strerror or e}; finished work is "
+              f"kept, rerun the same command to resume", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{PROG} {args.command}: interrupted; finished work is kept, rerun the same "
@@ -196,6 +226,10 @@ def _register_run(sub) -> None:
 
 def run_experiment(args) -> int:
     from . import experiments
+    if args.dask and not experiments.accepts_dask(args.name):
+        takes = ", ".join(n for n in experiments.EXPERIMENTS if experiments.accepts_dask(n))
+        raise UsageError(f"--dask does not apply to experiment {args.name!r} (it runs no "
+                         f"sweep); experiments that take it: {takes}")
     for path in experiments.ensure(args.name, quick=args.quick, seed=args.seed,
                                    force=args.force, dask_address=args.dask):
         print(path)
@@ -242,82 +276,174 @@ def run_figures(args) -> int:
 
 # --------------------------------------------------------------------------- sweep
 
-def _grid(text):
-    """START:STOP:NUM (linear) or a comma list."""
-    try:
-        if ":" in text:
-            start, stop, num = text.split(":")
-            import numpy as np
-            num = int(num)
-            if num < 1:
-                raise ValueError
-            return [float(a) for a in np.linspace(float(start), float(stop), num)]
-        return [float(a) for a in text.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"must be START:STOP:NUM or a comma-separated list of numbers, got {text!r}") from None
+class _Grid:
+    """A grid option: ``START:STOP:NUM`` (linear) or a comma list, counted before it
+    is built (so an absurd NUM is refused without allocating it)."""
+
+    def __init__(self, text):
+        self.text = text
+        try:
+            if ":" in text:
+                start, stop, num = text.split(":")
+                self.linear = (float(start), float(stop), int(num))
+                if self.linear[2] < 1:
+                    raise ValueError
+            else:
+                self.linear = None
+                self.items = [float(a) for a in text.split(",")]
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"must be START:STOP:NUM (NUM >= 1) or a comma-separated list of numbers, "
+                f"got {text!r}") from None
+
+    def __len__(self):
+        return self.linear[2] if self.linear else len(self.items)
+
+    def __str__(self):
+        return self.text
+
+    def values(self) -> list:
+        if not self.linear:
+            return self.items
+        import numpy as np
+        return [float(a) for a in np.linspace(*self.linear)]
 
 
 CONTROL_CHOICES = ("none", "total", "leader", "perturbed", "local", "local-symmetric")
+#: the options each control takes, with their defaults; the others are refused
+CONTROL_OPTIONS = {"none": {}, "total": {"gamma": 1.0}, "leader": {"q": 0.5, "gamma": 1.0},
+                   "perturbed": {"alpha": 1.0, "beta": 10.0, "eps": 1e-5},
+                   "local": {"R": 1.0, "gamma": 1.0}, "local-symmetric": {"R": 1.0, "gamma": 1.0}}
+
+
+def _used_by(option):
+    return ", ".join(c for c in CONTROL_CHOICES if option in CONTROL_OPTIONS[c])
+
+
+class _DefaultsFormatter(argparse.HelpFormatter):
+    """Help with ``(default: ...)`` after every option that has a real default."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if not any(action.default is a for a in (None, False, argparse.SUPPRESS)) \
+                and action.option_strings and "default" not in text:
+            text += " (default: %(default)s)"
+        return text
 
 
 @command("sweep")
 def _register_sweep(sub) -> None:
     p = sub.add_parser("sweep", help="consensus probability over an (X0, V0) grid",
+                       formatter_class=_DefaultsFormatter,
                        description="Empirical consensus probability over an (X0, V0) grid "
                                    "for any built-in control; writes a sweep log.  "
-                                   "Interrupted runs resume from their finished chunks.")
-    p.add_argument("--control", choices=CONTROL_CHOICES, default="local")
-    p.add_argument("--gamma", type=float, default=1.0, help="feedback gain (1/time)")
-    p.add_argument("--R", type=float, default=1.0, help="local radius (length)")
-    p.add_argument("--q", type=float, default=0.5, help="leader weight in (0, 1]")
-    p.add_argument("--alpha", type=float, default=1.0)
-    p.add_argument("--beta", type=float, default=10.0)
-    p.add_argument("--eps", type=float, default=1e-5)
-    p.add_argument("--delta", type=float, default=1.0, help="Cucker-Smale kernel exponent")
+                                   "Interrupted runs resume from their finished chunks "
+                                   "(kept in .partial/ beside the output until it is "
+                                   "written).")
+    p.add_argument("--control", choices=CONTROL_CHOICES, default="local",
+                   help="the feedback control u (section 2 of the paper)")
+    for opt, unit in (("gamma", "feedback gain (1/time), >= 0"),
+                      ("R", "local radius (length), >= 0"),
+                      ("q", "leader weight in (0, 1]"),
+                      ("alpha", "perturbed control: consensus gain alpha (1/time)"),
+                      ("beta", "perturbed control: perturbation gain beta (1/time)"),
+                      ("eps", "perturbed control: weight exponent eps of (1 + r^2)^-eps")):
+        defaults = sorted({str(CONTROL_OPTIONS[c][opt]) for c in CONTROL_CHOICES
+                           if opt in CONTROL_OPTIONS[c]})
+        p.add_argument(f"--{opt}", type=float, default=None,
+                       help=f"{unit}; only for --control {_used_by(opt)} "
+                            f"(default: {', '.join(defaults)})")
+    p.add_argument("--delta", type=float, default=1.0,
+                   help="Cucker-Smale kernel exponent: a(r) = (1 + r^2)^-delta")
     p.add_argument("--N", type=int, default=20, help="number of agents (>= 2)")
     p.add_argument("--d", type=int, default=2, help="dimension (1, 2 or 3)")
-    p.add_argument("--X0", type=_grid, default=_grid("0.05:1:20"), help="START:STOP:NUM or list")
-    p.add_argument("--V0", type=_grid, default=_grid("0.05:1:20"), help="START:STOP:NUM or list")
-    p.add_argument("--per-point", type=int, default=20, help="initial conditions per point")
-    p.add_argument("--seed", type=_nonneg_int, default=0)
-    p.add_argument("--dt", type=float, default=0.05)
-    p.add_argument("--t-end", type=float, default=2000.0)
+    p.add_argument("--X0", type=_Grid, default=_Grid("0.05:1:20"),
+                   help="grid of initial position spreads X0: START:STOP:NUM or a list")
+    p.add_argument("--V0", type=_Grid, default=_Grid("0.05:1:20"),
+                   help="grid of initial velocity spreads V0: START:STOP:NUM or a list")
+    p.add_argument("--per-point", type=int, default=20,
+                   help="seeded initial conditions per grid point")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="sweep seed (integer >= 0)")
+    p.add_argument("--dt", type=float, default=0.05, help="RK4 step (time units)")
+    p.add_argument("--t-end", type=float, default=2000.0, help="horizon T (time units)")
     p.add_argument("--threshold", type=float, default=1e-5, help="consensus iff V(T) <= this")
-    p.add_argument("--no-early-stop", action="store_true", help="integrate every run to T")
-    p.add_argument("--dask", metavar="ADDRESS", default=None, help="Dask scheduler address")
-    p.add_argument("--out", required=True, help="sweep log to write (.mcap)")
+    p.add_argument("--no-early-stop", action="store_true",
+                   help="integrate every run to T (no proven early decisions)")
+    p.add_argument("--dask", metavar="ADDRESS", default=None,
+                   help="run chunks on this Dask scheduler (needs the dask extra)")
+    p.add_argument("--out", required=True, help="sweep log to write (.mcap); required")
     p.set_defaults(func=run_sweep_command)
 
 
 def _control_from_args(a):
     from . import controls as C
-    return {"none": lambda: C.Uncontrolled(), "total": lambda: C.Total(a.gamma),
-            "leader": lambda: C.Leader(a.q, a.gamma),
-            "perturbed": lambda: C.Perturbed(a.alpha, a.beta, a.eps),
-            "local": lambda: C.Local(a.R, a.gamma, "mean"),
-            "local-symmetric": lambda: C.Local(a.R, a.gamma, "symmetric")}[a.control]()
+    given = [o for o in ("gamma", "R", "q", "alpha", "beta", "eps") if getattr(a, o) is not None]
+    for o in given:
+        if o not in CONTROL_OPTIONS[a.control]:
+            raise UsageError(f"--{o} does not apply to --control {a.control} (it is used by "
+                             f"--control {_used_by(o)})")
+    k = {**CONTROL_OPTIONS[a.control], **{o: getattr(a, o) for o in given}}
+    return {"none": lambda: C.Uncontrolled(), "total": lambda: C.Total(k["gamma"]),
+            "leader": lambda: C.Leader(k["q"], k["gamma"]),
+            "perturbed": lambda: C.Perturbed(k["alpha"], k["beta"], k["eps"]),
+            "local": lambda: C.Local(k["R"], k["gamma"], "mean"),
+            "local-symmetric": lambda: C.Local(k["R"], k["gamma"], "symmetric")}[a.control]()
 
 
 def run_sweep_command(args) -> int:
     import os
-    from . import kernels, logs, sweep
+    from . import kernels, paths, sweep
+    runs = len(args.X0) * len(args.V0) * max(args.per_point, 1)
+    if runs > sweep.MAX_RUNS:
+        raise UsageError(f"--X0 x --V0 x --per-point = {len(args.X0)} x {len(args.V0)} x "
+                         f"{args.per_point} = {runs:,} runs, more than the limit of "
+                         f"{sweep.MAX_RUNS:,}: use a coarser grid or split the sweep")
     try:
-        spec = sweep.SweepSpec(_control_from_args(args), N=args.N, X0=args.X0, V0=args.V0,
-                               kernel=kernels.CuckerSmale(args.delta), d=args.d,
-                               per_point=args.per_point, seed=args.seed, dt=args.dt,
-                               t_end=args.t_end, threshold=args.threshold,
+        spec = sweep.SweepSpec(_control_from_args(args), N=args.N, X0=args.X0.values(),
+                               V0=args.V0.values(), kernel=kernels.CuckerSmale(args.delta),
+                               d=args.d, per_point=args.per_point, seed=args.seed,
+                               dt=args.dt, t_end=args.t_end, threshold=args.threshold,
                                early_stop=not args.no_early_stop)
     except ValueError as e:
         raise UsageError(str(e)) from None
-    ckpt = os.path.join(os.path.dirname(os.path.abspath(args.out)), ".partial")
-    try:
-        frame = sweep.run_sweep(spec, checkpoint_dir=ckpt, dask_address=args.dask)
-    except ValueError as e:
-        raise UsageError(str(e)) from None
-    logs.write_sweep(args.out, frame, meta={"sweep": spec.config(),
-                                            "config_hash": spec.config_hash()})
+    out = paths.check_writable(args.out, "--out")
+    ckpt = os.path.join(os.path.dirname(os.path.abspath(out)), ".partial")
+    frame = sweep.run_sweep(spec, checkpoint_dir=ckpt, dask_address=args.dask, out=str(out),
+                            meta={"sweep": spec.config(), "config_hash": spec.config_hash()})
     table = sweep.probability_table(frame)
     print(f"{args.out}: {len(frame)} runs, {len(table)} points, "
           f"consensus in {frame.consensus.mean():.1%} of runs")
     return 0
+
+
+# --------------------------------------------------------------------------- verify
+
+@command("verify")
+def _register_verify(sub) -> None:
+    p = sub.add_parser("verify", help="recompute a seeded sample of every recorded log and "
+                                      "compare it with data/",
+                       formatter_class=_DefaultsFormatter,
+                       description="Recompute a seeded sample of every recorded log (whole "
+                                   "logs where that is cheap) and compare it with data/: "
+                                   "bytes (or, for sampled rows, every value bit for bit) "
+                                   "where they must be equal, labels always, numbers within "
+                                   "the stated tolerance.  Prints a table; exit code 1 on a "
+                                   "mismatch.")
+    p.add_argument("names", nargs="*", metavar="NAME",
+                   help="experiments to verify (default: all)")
+    p.add_argument("--quick", action="store_true", help="verify the quick presets' logs")
+    p.add_argument("--sample", type=_nonneg_int, default=3,
+                   help="grid points re-run per sweep panel")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the sample")
+    p.set_defaults(func=run_verify)
+
+
+def run_verify(args) -> int:
+    from .experiments import EXPERIMENTS, verify
+    unknown = [n for n in args.names if n not in EXPERIMENTS]
+    if unknown:
+        raise UsageError(f"unknown experiment {unknown[0]!r}; valid: {', '.join(EXPERIMENTS)}")
+    rows = verify.verify(args.names or list(EXPERIMENTS), quick=args.quick,
+                         sample=max(args.sample, 1), seed=args.seed)
+    print(verify.format_table(rows))
+    return 0 if all(r.ok for r in rows) else 1

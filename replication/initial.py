@@ -24,13 +24,14 @@ def initial_conditions(seed, batch, N: int, d: int, X0, V0):
     d = _validate.integer("d", d, low=1)
     if d > 3:
         raise ValueError(f"d must be 1, 2 or 3, got {d}")
+    seed = _validate.seed("seed", seed)
     single = batch is None
     B = 1 if single else _validate.integer("batch", batch, low=1)
     targets = []
     for name, value in (("X0", X0), ("V0", V0)):
         try:
-            a = np.broadcast_to(np.asarray(value, dtype=float), (B,))
-        except (TypeError, ValueError):
+            a = np.broadcast_to(_validate.real_array(name, value), (B,))
+        except ValueError:
             raise ValueError(f"{name} must be a number >= 0 or an array of shape ({B},), "
                              f"got {value!r}") from None
         if not np.all(np.isfinite(a)) or np.any(a < 0):

@@ -61,26 +61,6 @@ class Result:
                 "batch": int(self.X.shape[0]) if self.batched else None}
 
 
-def _check_state(x0, v0):
-    x = np.array(x0, dtype=float, copy=True)
-    v = np.array(v0, dtype=float, copy=True)
-    if x.shape != v.shape:
-        raise ValueError(f"x0 and v0 must have the same shape, got {x.shape} and {v.shape}")
-    if x.ndim not in (2, 3):
-        raise ValueError(f"x0 must have shape (N, d) or (B, N, d), got {x.shape}")
-    n, d = x.shape[-2:]
-    if n < 2:
-        raise ValueError(f"N (number of agents, axis -2 of x0) must be >= 2, got {n}")
-    if d not in (1, 2, 3):
-        raise ValueError(f"d (dimension, last axis of x0) must be 1, 2 or 3, got {d}")
-    if x.ndim == 3 and x.shape[0] < 1:
-        raise ValueError("batch size (axis 0 of x0) must be >= 1")
-    for name, a in (("x0", x), ("v0", v)):
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"{name} must be finite (no NaN or inf)")
-    return x, v
-
-
 def _fast_codes(kernel, control):
     """(kcode, delta, ccode, p0, p1, p2) for the compiled path, or None."""
     if type(kernel) is not _kernels.CuckerSmale:
@@ -177,7 +157,7 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
         raise ValueError(f"t_end must be a whole multiple of dt, got t_end={t_end}, dt={dt}")
     if nsteps % save_every:
         raise ValueError(f"save_every must divide t_end/dt = {nsteps}, got {save_every}")
-    x, v = _check_state(x0, v0)
+    x, v = _validate.state(x0, v0)
     batched = x.ndim == 3
     if not batched:
         x, v = x[None], v[None]

@@ -48,7 +48,8 @@ Chunks are zstd-compressed; chunk, data-section and summary CRCs are all
 written and all checked on load, along with the summary statistics and the
 presence of every step.  A damaged or foreign file raises :class:`LogError`.
 Writes go to ``path + ".partial-<pid>-<thread>"``, are fsynced, then renamed
-over ``path``: an interrupted write never leaves a file at ``path``.
+over ``path``: an interrupted write never leaves a file at ``path``, and the
+next write to ``path`` removes the partial files of writers that were killed.
 """
 from __future__ import annotations
 
@@ -182,11 +183,38 @@ def _mcap_version() -> str:
     return _w.__version__
 
 
+def _remove_orphans(path: str) -> None:
+    """Delete ``path.partial-<pid>-*`` files left by writers that were killed
+    (their process no longer exists); a live writer's file is left alone."""
+    folder, name = os.path.split(os.path.abspath(path))
+    prefix = name + ".partial-"
+    try:
+        entries = os.listdir(folder)
+    except OSError:
+        return
+    for entry in entries:
+        if not entry.startswith(prefix):
+            continue
+        try:
+            pid = int(entry[len(prefix):].split("-")[0])
+            os.kill(pid, 0)
+        except ValueError:
+            continue  # not one of ours
+        except ProcessLookupError:
+            try:
+                os.unlink(os.path.join(folder, entry))
+            except OSError:
+                pass
+        except OSError:
+            pass  # the process exists (owned by someone else)
+
+
 def _atomic_write(path, fill: Callable[[Any], None]) -> str:
     """Run ``fill(mcap_writer)`` into a temporary file next to ``path``, fsync, rename."""
     from mcap.writer import CompressionType, Writer
 
     path = os.fspath(path)
+    _remove_orphans(path)
     tmp = f"{path}.partial-{os.getpid()}-{threading.get_ident()}"
     try:
         with open(tmp, "wb") as f:

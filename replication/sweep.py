@@ -6,11 +6,24 @@ label each run with the paper's test ``V(T) <= threshold``.  Runs are decided
 early where a theorem fixes the label (``labels.py``), which is what makes
 region maps affordable; ``early_stop=False`` integrates every run to T.
 
+Seeding convention (every experiment module follows it)
+-------------------------------------------------------
+All randomness derives from one integer seed through ``numpy.random.SeedSequence``
+spawn keys, never by seed arithmetic (``seed + 1000 k`` would make seed 20,
+panel 1 draw what seed 1020, panel 0 draws).  A sweep draws the runs of grid
+point ``(i, j)`` from ``SeedSequence(seed, spawn_key=spawn_key + (i, j))``; a
+caller running several sweeps from one seed gives each its own ``spawn_key``
+prefix (``SweepSpec.spawn_key``), e.g. ``(0, k)`` for panel ``k`` and ``(1, k, m)``
+for the m-th extra sweep of that panel (``experiments/regions.py``).  Prefixes
+of one seed must differ, and none may be a prefix of another plus a grid index.
+
 Work is split into chunks of grid points.  A chunk's seeds derive only from
-the sweep seed and the grid indices (``SeedSequence(seed, spawn_key=(i, j))``),
-so results do not depend on chunking, worker count or order.  Finished chunks
-are checkpointed (one atomically written file each), so an interrupted sweep
-resumes without recomputing or double counting; the parallelism is numba's
+the spec and the grid indices, so results do not depend on chunking, worker
+count or order.  Finished chunks are checkpointed (one atomically written file
+each, with its grid points, row count and a SHA-256 of its content, so a
+damaged or edited chunk is detected and recomputed, never used), and the
+checkpoints outlive the output: :func:`run_sweep` with ``out=`` removes them
+only after the log has been renamed into place.  The parallelism is numba's
 threads over the runs of a chunk, or a Dask cluster (``dask_address``).
 """
 from __future__ import annotations
@@ -21,6 +34,7 @@ import math
 import os
 import shutil
 import sys
+import warnings
 from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
@@ -28,6 +42,7 @@ import numpy as np
 import pandas as pd
 
 from . import _validate, labels, kernels as K
+from .fingerprint import numerics_version
 from .initial import initial_conditions
 from .integrate import simulate
 from .observables import V, X
@@ -35,12 +50,25 @@ from .observables import V, X
 CHECK_FIRST = 20.0  # time units before the first early-decision check
 
 
+#: refuse sweeps with more runs than this (the result table is held in memory)
+MAX_RUNS = 10**6
+#: refuse horizons longer than this (time units); also keeps log times in int64 ns
+MAX_T_END = 1e9
+CHUNK_FORMAT = "replication.sweep-chunk/1"
+
+
+class CheckpointWarning(UserWarning):
+    """A checkpoint chunk was damaged or edited; it is recomputed."""
+
+
 @dataclass(frozen=True)
 class SweepSpec:
-    """Everything that determines a sweep's result (its config hash covers all of it).
+    """Everything that determines a sweep's result (its config hash covers all of it,
+    and the numerics version of the code, :mod:`replication.fingerprint`).
 
     ``X0``, ``V0``: grid values (length^2, velocity^2); ``per_point`` initial
-    conditions per point; ``dt``, ``t_end`` in time units; ``threshold`` on V(T).
+    conditions per point; ``dt``, ``t_end`` in time units; ``threshold`` on V(T);
+    ``spawn_key``: prefix of the seed spawn keys (see the module docstring).
     """
 
     control: object
@@ -55,29 +83,52 @@ class SweepSpec:
     t_end: float = 2000.0
     threshold: float = 1e-5
     early_stop: bool = True
+    spawn_key: tuple = ()
 
     def __post_init__(self):
+        if not hasattr(self.control, "u") or not hasattr(self.control, "describe"):
+            raise ValueError(f"control must be a control from replication.controls, "
+                             f"got {self.control!r}")
+        if not callable(self.kernel) or not hasattr(self.kernel, "describe"):
+            raise ValueError(f"kernel must be a kernel from replication.kernels, "
+                             f"got {self.kernel!r}")
         _validate.integer("N", self.N, low=2)
-        if self.d not in (1, 2, 3):
+        if self.d not in (1, 2, 3) or isinstance(self.d, bool):
             raise ValueError(f"d must be 1, 2 or 3, got {self.d!r}")
         _validate.integer("per_point", self.per_point, low=1)
         _validate.integer("seed", self.seed, low=0)
+        if not isinstance(self.spawn_key, (tuple, list)):
+            raise ValueError(f"spawn_key must be a tuple of integers >= 0, "
+                             f"got {self.spawn_key!r}")
+        object.__setattr__(self, "spawn_key", tuple(
+            _validate.integer("spawn_key entries", a, low=0) for a in self.spawn_key))
         _validate.number("dt", self.dt, low=0.0, low_open=True)
-        _validate.number("t_end", self.t_end, low=0.0, low_open=True)
+        _validate.number("t_end", self.t_end, low=0.0, low_open=True, high=MAX_T_END)
         _validate.number("threshold", self.threshold, low=0.0, low_open=True)
+        if not isinstance(self.early_stop, (bool, np.bool_)):
+            raise ValueError(f"early_stop must be True or False, got {self.early_stop!r}")
         for name in ("X0", "V0"):
-            values = tuple(float(a) for a in getattr(self, name))
-            if not values or any(not math.isfinite(a) or a < 0 for a in values):
+            values = _validate.real_array(name, getattr(self, name))
+            if values.ndim != 1 or not values.size or not np.all(np.isfinite(values)) \
+                    or np.any(values < 0):
                 raise ValueError(f"{name} must be a non-empty list of finite values >= 0")
-            object.__setattr__(self, name, values)
+            object.__setattr__(self, name, tuple(values.tolist()))
+        runs = len(self.X0) * len(self.V0) * self.per_point
+        if runs > MAX_RUNS:
+            raise ValueError(f"the grid has {len(self.X0)} x {len(self.V0)} points x "
+                             f"{self.per_point} per_point = {runs:,} runs, more than the "
+                             f"limit of {MAX_RUNS:,}: use a coarser grid or split the sweep")
+        _validate.steps(self.dt, self.t_end)
         if abs(round(self.t_end / self.dt) * self.dt - self.t_end) > 1e-9 * self.t_end:
             raise ValueError(f"t_end must be a whole multiple of dt, got {self.t_end}, {self.dt}")
 
     def config(self) -> dict:
         return {"control": self.control.describe(), "kernel": self.kernel.describe(),
                 "N": self.N, "d": self.d, "X0": list(self.X0), "V0": list(self.V0),
-                "per_point": self.per_point, "seed": self.seed, "dt": self.dt,
-                "t_end": self.t_end, "threshold": self.threshold, "early_stop": self.early_stop}
+                "per_point": self.per_point, "seed": self.seed,
+                "spawn_key": list(self.spawn_key), "dt": self.dt,
+                "t_end": self.t_end, "threshold": self.threshold, "early_stop": self.early_stop,
+                "numerics": numerics_version()}
 
     def config_hash(self) -> str:
         text = json.dumps(self.config(), sort_keys=True, separators=(",", ":"))
@@ -86,6 +137,10 @@ class SweepSpec:
     @property
     def points(self) -> list[tuple[int, int]]:
         return [(i, j) for i in range(len(self.X0)) for j in range(len(self.V0))]
+
+    @property
+    def runs(self) -> int:
+        return len(self.X0) * len(self.V0) * self.per_point
 
 
 def _check_times(dt, t_end):
@@ -100,7 +155,7 @@ def _check_times(dt, t_end):
 def point_initial_conditions(spec: SweepSpec, i: int, j: int):
     """The ``per_point`` initial conditions ``(x, v)`` of grid point ``(X0[i], V0[j])``;
     run ``rep`` of a sweep row is ``x[rep], v[rep]``."""
-    ss = np.random.SeedSequence(spec.seed, spawn_key=(int(i), int(j)))
+    ss = np.random.SeedSequence(spec.seed, spawn_key=spec.spawn_key + (int(i), int(j)))
     return initial_conditions(ss, spec.per_point, spec.N, spec.d, spec.X0[i], spec.V0[j])
 
 
@@ -147,7 +202,7 @@ def run_points(spec: SweepSpec, points: Sequence[tuple[int, int]]) -> list[dict]
         t_dec[idx] = stop * spec.dt
         V_dec[idx], X_dec[idx] = V(v[idx]), X(x[idx])
         active = active[~fin]
-    # run (i, j, k) is draw k of SeedSequence(seed, spawn_key=(i, j)): seed + indices rebuild it
+    # run (i, j, k) is draw k of point_initial_conditions(spec, i, j): spec + indices rebuild it
     return [{"ix": i, "iv": j, "rep": k, "seed": spec.seed, "X0": spec.X0[i], "V0": spec.V0[j],
              "consensus": bool(status[r] == labels.CONSENSUS), "reason": str(reason[r]),
              "t_decided": float(t_dec[r]), "V_decided": float(V_dec[r]),
@@ -163,11 +218,18 @@ def _chunks(spec: SweepSpec, runs_per_chunk: int):
 
 def _write_json_atomic(path, obj):
     tmp = f"{path}.tmp-{os.getpid()}"
-    with open(tmp, "w") as f:
-        json.dump(obj, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w") as f:
+            json.dump(obj, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
 
 
 def _load_checkpoint(path):
@@ -175,45 +237,114 @@ def _load_checkpoint(path):
         with open(path) as f:
             return json.load(f)
     except (OSError, ValueError):
-        return None  # a damaged checkpoint is recomputed, never half-used
+        return None
+
+
+def _digest(points, rows) -> str:
+    text = json.dumps({"points": points, "rows": rows}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _chunk_record(spec: SweepSpec, points, rows) -> dict:
+    pts = [list(p) for p in points]
+    return {"format": CHUNK_FORMAT, "config_hash": spec.config_hash(), "points": pts,
+            "rows": rows, "sha256": _digest(pts, rows)}
+
+
+def _chunk_problem(spec: SweepSpec, points, got) -> Optional[str]:
+    """Why the checkpoint record ``got`` of a chunk cannot be used, or None if it can."""
+    if got is None:
+        return "unreadable"
+    if not isinstance(got, dict) or got.get("format") != CHUNK_FORMAT:
+        return "not a checkpoint chunk"
+    pts, rows = got.get("points"), got.get("rows")
+    if pts != [list(p) for p in points]:
+        return "grid points differ"
+    if got.get("config_hash") != spec.config_hash():
+        return "written for another sweep"
+    if not isinstance(rows, list) or len(rows) != len(points) * spec.per_point:
+        return (f"{len(rows) if isinstance(rows, list) else 'no'} rows, expected "
+                f"{len(points) * spec.per_point}")
+    want = [(i, j, k) for i, j in points for k in range(spec.per_point)]
+    try:
+        have = [(r["ix"], r["iv"], r["rep"]) for r in rows]
+    except (TypeError, KeyError):
+        return "malformed rows"
+    if have != want:
+        return "rows are not the runs of its grid points"
+    if got.get("sha256") != _digest(pts, rows):
+        return "checksum mismatch (content edited or corrupt)"
+    return None
+
+
+def checkpoint_path(spec: SweepSpec, checkpoint_dir) -> str:
+    """The folder holding the finished chunks of ``spec`` under ``checkpoint_dir``."""
+    return os.path.join(os.fspath(checkpoint_dir), spec.config_hash())
+
+
+def clear_checkpoint(spec: SweepSpec, checkpoint_dir) -> None:
+    """Remove the chunks of ``spec`` (and ``checkpoint_dir`` itself once it is empty).
+    Call it only after the sweep's output is safely written."""
+    shutil.rmtree(checkpoint_path(spec, checkpoint_dir), ignore_errors=True)
+    try:
+        os.rmdir(checkpoint_dir)
+    except OSError:
+        pass  # not empty (other sweeps' chunks) or already gone
 
 
 def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
-              dask_address: Optional[str] = None, runs_per_chunk: int = 400,
-              progress: Optional[bool] = None) -> pd.DataFrame:
+              out: Optional[str] = None, meta: Optional[dict] = None,
+              dask_address: Optional[str] = None, dask_timeout: float = 30.0,
+              runs_per_chunk: int = 100, progress: Optional[bool] = None) -> pd.DataFrame:
     """Run (or resume) a sweep; returns one row per run, ordered by (ix, iv, rep).
 
-    ``checkpoint_dir``: where finished chunks are kept until the sweep completes
-    (removed on success).  ``dask_address``: run chunks on that Dask scheduler
-    (needs the ``dask`` extra).  ``progress``: a tqdm bar (default: on a terminal).
+    ``checkpoint_dir``: where finished chunks are kept (in a folder named by the
+    config hash).  ``out``: write the sweep log there (``logs.write_sweep`` with
+    ``meta``) and only then remove the checkpoints; without ``out`` they stay
+    until :func:`clear_checkpoint`, so a caller that writes the result itself
+    loses nothing if that write fails.  ``dask_address``: run chunks on that
+    Dask scheduler (needs the ``dask`` extra), waiting at most ``dask_timeout``
+    seconds for a worker.  ``runs_per_chunk`` bounds the work between two
+    checkpoints (and so the delay before Ctrl-C takes effect, and the work it
+    drops).  ``progress``: a tqdm bar (default: on a terminal).
     """
+    runs_per_chunk = _validate.integer("runs_per_chunk", runs_per_chunk, low=1)
+    dask_timeout = _validate.number("dask_timeout", dask_timeout, low=0.0, low_open=True)
     chunks = _chunks(spec, runs_per_chunk)
     ckpt = None
     if checkpoint_dir is not None:
-        ckpt = os.path.join(checkpoint_dir, spec.config_hash())
+        ckpt = checkpoint_path(spec, checkpoint_dir)
         os.makedirs(ckpt, exist_ok=True)
     results: dict[int, list] = {}
     if ckpt:
         for k in range(len(chunks)):
-            got = _load_checkpoint(os.path.join(ckpt, f"chunk-{k:05d}.json"))
-            if got is not None and got.get("points") == [list(p) for p in chunks[k]]:
+            path = os.path.join(ckpt, f"chunk-{k:05d}.json")
+            if not os.path.exists(path):
+                continue
+            got = _load_checkpoint(path)
+            why = _chunk_problem(spec, chunks[k], got)
+            if why is None:
                 results[k] = got["rows"]
+            else:
+                warnings.warn(f"{path}: damaged checkpoint chunk ({why}); recomputing it",
+                              CheckpointWarning, stacklevel=2)
     todo = [k for k in range(len(chunks)) if k not in results]
     from tqdm import tqdm
-    bar = tqdm(total=len(spec.points) * spec.per_point, unit="run", desc="sweep",
+    bar = tqdm(total=spec.runs, unit="run", desc="sweep",
+               initial=sum(len(r) for r in results.values()),
                disable=(not sys.stderr.isatty()) if progress is None else not progress)
-    bar.update(sum(len(r) for r in results.values()))
 
     def finish(k, rows):
         results[k] = rows
         if ckpt:
             _write_json_atomic(os.path.join(ckpt, f"chunk-{k:05d}.json"),
-                               {"points": [list(p) for p in chunks[k]], "rows": rows})
+                               _chunk_record(spec, chunks[k], rows))
         bar.update(len(rows))
 
     try:
         if dask_address:
-            for k, rows in _dask_map(dask_address, spec, [(k, chunks[k]) for k in todo]):
+            for k, rows in _dask_map(dask_address, spec, [(k, chunks[k]) for k in todo],
+                                     dask_timeout):
                 finish(k, rows)
         else:
             for k in todo:
@@ -224,8 +355,11 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
     frame = frame.sort_values(["ix", "iv", "rep"], kind="stable").reset_index(drop=True)
     frame.attrs["config"] = spec.config()
     frame.attrs["config_hash"] = spec.config_hash()
-    if ckpt:
-        shutil.rmtree(ckpt, ignore_errors=True)
+    if out is not None:
+        from . import logs
+        logs.write_sweep(out, frame, meta=meta)
+        if checkpoint_dir is not None:
+            clear_checkpoint(spec, checkpoint_dir)
     return frame
 
 
@@ -233,7 +367,7 @@ def _dask_chunk(spec, k, points):
     return k, run_points(spec, points)
 
 
-def _dask_map(address, spec, work):
+def _dask_map(address, spec, work, timeout):
     try:
         from distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover - depends on the install
@@ -244,6 +378,11 @@ def _dask_map(address, spec, work):
     except (OSError, TimeoutError) as exc:
         raise ValueError(f"dask scheduler at {address!r} is unreachable: {exc}") from None
     try:
+        try:
+            client.wait_for_workers(1, timeout=timeout)
+        except (TimeoutError, OSError):
+            raise ValueError(f"dask scheduler at {address!r} has no workers (waited "
+                             f"{timeout:g} s); start one with: dask worker {address}") from None
         futures = [client.submit(_dask_chunk, spec, k, pts, pure=False) for k, pts in work]
         for fut in as_completed(futures):
             yield fut.result()

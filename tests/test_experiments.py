@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from replication import experiments as E, logs
@@ -65,11 +66,16 @@ def test_quick_regions_labels_agree_with_plain_rk4(quick_root, monkeypatch):
 
 
 def test_two_agent_runs_match_the_exact_criterion(quick_root, monkeypatch):
-    """For N = 2 the exact criterion (theory) predicts the simulated label."""
+    """For N = 2 the exact criterion (theory) predicts the simulated label.  The quick
+    horizon (T = 200) is short: a run the criterion sends to consensus may still be above
+    the threshold at T (labelled at the horizon), but never the other way round, and no
+    proven early label contradicts the criterion."""
     monkeypatch.setenv("REPLICATION_ROOT", str(quick_root))
     for key, frame in E.load("regions2", quick=True).items():
         if key != "validation":
-            assert (frame.exact == frame.consensus).mean() >= 0.95, key
+            differ = frame[frame.exact != frame.consensus]
+            assert differ.exact.all() and (differ.reason == "horizon").all(), key
+            assert (frame.exact == frame.consensus).mean() >= 0.9, key
 
 
 @pytest.mark.parametrize("args", [["run", "nope"], ["run"], ["run", "leader", "--seed", "-1"],
@@ -111,3 +117,51 @@ def test_interrupted_forced_run_resumes_finished_panels(tmp_path, monkeypatch):
     assert not list((tmp_path / "data" / "quick" / ".partial").glob("*-forced.json"))
     for path in regions.paths(cfg, tmp_path / "data" / "quick"):
         logs.validate(str(path))
+
+
+def _unit_draws(spec, i=0, j=0):
+    """The raw uniform draws of a grid point, before the rescaling to (X0, V0)."""
+    from replication.observables import spread
+    from replication.sweep import point_initial_conditions
+    x, v = point_initial_conditions(spec, i, j)
+    return np.concatenate([(x / np.sqrt(spread(x))[:, None, None]).ravel(),
+                           (v / np.sqrt(spread(v))[:, None, None]).ravel()])
+
+
+def _region_specs(cfg, monkeypatch):
+    """Every SweepSpec a region experiment draws from: panels and inside-region sweeps."""
+    import pandas as pd
+    from replication.experiments import regions
+    specs = [spec for _, _, spec in cfg.panels()]
+    seen = []
+    monkeypatch.setattr(regions, "run_sweep", lambda s, **k: seen.append(s) or pd.DataFrame(
+        {"ix": [0], "iv": [0], "rep": [0]}))
+    for form, R, spec in cfg.panels():
+        if form == cfg.forms[0]:
+            regions._inside(cfg, form, R, spec)
+    return specs, seen
+
+
+def test_panel_and_inside_seeds_never_collide_across_experiment_seeds(monkeypatch):
+    """Issue 11, item 4: seeds derive from SeedSequence spawn keys, not arithmetic, so seed
+    20 panel 1 does not draw what seed 1020 panel 0 draws (nor 120 the inside runs of 20)."""
+    from replication.experiments import regions
+    draws = {}
+    for seed in (20, 21, 120, 1020, 1021):
+        panels, inside = _region_specs(regions.MANY.with_seed(seed), monkeypatch)
+        forms = {}
+        for (form, R, _), spec in zip(regions.MANY.panels(), panels):
+            forms.setdefault(R, []).append(_unit_draws(spec))
+        for R, same_R in forms.items():  # both forms of one radius: paired, same draws
+            assert all(np.array_equal(same_R[0], d) for d in same_R)
+            draws[(seed, "panel", R)] = same_R[0]
+        for n, spec in enumerate(inside):
+            draws[(seed, "inside", n)] = _unit_draws(spec)
+    keys = list(draws)
+    for a in range(len(keys)):
+        for b in range(a + 1, len(keys)):
+            assert not np.array_equal(draws[keys[a]], draws[keys[b]]), (keys[a], keys[b])
+
+
+def test_options_reach_only_experiments_that_take_them():
+    assert E.accepts_dask("regions20") and not E.accepts_dask("leader")

@@ -1,15 +1,97 @@
-"""The README's Python examples run as written (in order, in a scratch folder)."""
+"""The README works as printed (issue 11, items 12 and 13).
+
+* Its Python examples run, in order, in a scratch folder, and write nothing into a
+  ``data/`` folder (the recorded data are tracked; examples must not mix into them).
+* Its ``sh`` blocks run as printed, line by line, from a folder where ``.venv`` is
+  this environment (the newcomer path after ``make setup``), with exit code 0.
+* Every other command it prints parses (those take minutes to hours), and every
+  ``make`` target it names exists.
+"""
+import os
 import re
+import shlex
+import subprocess
+import sys
 from pathlib import Path
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+VENV_BIN = ".venv/bin/"
+
+
+def _blocks(lang):
+    """The contents of the fenced blocks whose info string is ``lang`` ("" = none)."""
+    out, current, info = [], None, None
+    for line in README.splitlines():
+        if line.startswith("```"):
+            if current is None:
+                current, info = [], line[3:].strip()
+            else:
+                if info == lang:
+                    out.append("\n".join(current))
+                current = None
+        elif current is not None:
+            current.append(line)
+    return out
+
+
+def _commands(text):
+    return [shlex.split(line, comments=True) for line in text.splitlines()
+            if shlex.split(line, comments=True)]
 
 
 def test_readme_python_blocks_run(tmp_path, monkeypatch):
-    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+    blocks = _blocks("python")
     assert len(blocks) >= 2
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "data").mkdir()
     namespace = {}
     for code in blocks:
         exec(compile(code, str(README), "exec"), namespace)
+    assert not (tmp_path / "data").exists()
+
+
+@pytest.fixture
+def newcomer(tmp_path):
+    """A scratch folder whose .venv is this environment, and data/ kept out of the repo."""
+    script = Path(sys.prefix) / "bin" / "replication"
+    if not script.exists():
+        pytest.fail(f"{script} missing: the console script of pyproject.toml is not "
+                    f"installed (run make setup)")
+    (tmp_path / ".venv").symlink_to(sys.prefix)
+    env = dict(os.environ, REPLICATION_ROOT=str(tmp_path / "root"))
+    env.pop("VIRTUAL_ENV", None)
+    return tmp_path, env
+
+
+def test_readme_shell_commands_run_as_printed(newcomer):
+    cwd, env = newcomer
+    blocks = _blocks("sh")
+    assert blocks, "the README has no runnable (sh) block"
+    for argv in (a for b in blocks for a in _commands(b)):
+        assert argv[0] == VENV_BIN + "replication", argv
+        done = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True,
+                              timeout=600)
+        assert done.returncode == 0, (argv, done.stderr)
+    assert not (ROOT / "my-sweep.mcap").exists()
+    assert sorted(p.name for p in cwd.iterdir()) == [".venv", "my-sweep.mcap", "root"]
+
+
+def test_every_other_printed_command_parses_and_make_targets_exist():
+    from replication import cli
+    targets = set(re.findall(r"^([a-z-]+):", (ROOT / "Makefile").read_text(), flags=re.M))
+    seen = 0
+    for block in _blocks(""):
+        for argv in _commands(block):
+            if argv[0] == "make":
+                assert argv[1] in targets, argv
+            elif argv[0] == VENV_BIN + "replication":
+                args = cli.build_parser().parse_args(argv[1:])
+                assert args.func is not None, argv
+            else:
+                continue
+            seen += 1
+    assert seen >= 8
+    assert "python -m replication " not in README.replace("`python -m replication`", "") \
+        .replace(".venv/bin/python -m replication", "")

@@ -93,16 +93,18 @@ def test_resume_after_interruption_counts_nothing_twice(tmp_path, monkeypatch):
 
     monkeypatch.setattr(sweep, "run_points", flaky)
     with pytest.raises(KeyboardInterrupt):
-        sweep.run_sweep(spec, runs_per_chunk=4, checkpoint_dir=str(tmp_path), progress=False)
+        sweep.run_sweep(spec, runs_per_chunk=4, checkpoint_dir=str(tmp_path / "ckpt"),
+                        progress=False)
     assert len(calls) == 4
     calls.clear()
     monkeypatch.setattr(sweep, "run_points", lambda s, pts: calls.append(tuple(pts)) or real(s, pts))
-    resumed = sweep.run_sweep(spec, runs_per_chunk=4, checkpoint_dir=str(tmp_path),
-                              progress=False)
+    resumed = sweep.run_sweep(spec, runs_per_chunk=4, checkpoint_dir=str(tmp_path / "ckpt"),
+                              out=str(tmp_path / "s.mcap"), progress=False)
     n_chunks = len(spec.points)  # 4 runs per chunk = one point per chunk
     assert len(calls) == n_chunks - 3  # the three finished chunks were not recomputed
     pd.testing.assert_frame_equal(resumed, full)
-    assert not os.listdir(tmp_path)  # checkpoints are removed once the sweep is complete
+    # checkpoints (and their emptied folder) are removed once the log is written
+    assert os.listdir(tmp_path) == ["s.mcap"]
 
 
 def test_kill_9_then_resume(tmp_path):

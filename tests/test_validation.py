@@ -213,3 +213,49 @@ def test_malformed_values_raise_value_error_naming_parameter(param, call, why):
                     f"ValueError naming {param!r} ({why})")
     else:
         pytest.fail(f"malformed {param!r} was accepted")
+
+
+# Issue 11, item 9: values that numpy or float() would silently convert are refused,
+# and every message names the parameter.
+SILENT = [
+    ("x0", _sim(x0=X0 + 1j)),                                   # imaginary part dropped
+    ("v0", _sim(v0=V0.astype(complex))),
+    ("x0", _sim(x0=X0 > 0)),                                    # booleans as positions
+    ("x0", _sim(x0=X0.astype(str))),                            # numeric strings
+    ("v0", _sim(v0=[["1", "2"], ["3", "4"], ["5", "6"]])),
+    ("dt", _sim(dt=True)),
+    ("dt", _sim(dt="0.1")),
+    ("t_end", _sim(t_end="1.0")),
+    ("gamma", lambda: C.Total(gamma=True)),
+    ("gamma", lambda: C.Total(gamma="1.0")),
+    ("delta", lambda: K.CuckerSmale(delta=False)),
+    ("R", lambda: C.Local(R="2")),
+    ("X0", lambda: initial_conditions(0, 2, 4, 2, "1.0", 1.0)),
+    ("V0", lambda: initial_conditions(0, 2, 4, 2, 1.0, True)),
+    ("seed", lambda: initial_conditions("x", 2, 4, 2, 1.0, 1.0)),
+    ("seed", lambda: initial_conditions(1.5, 2, 4, 2, 1.0, 1.0)),
+    ("seed", lambda: initial_conditions(-1, 2, 4, 2, 1.0, 1.0)),
+    ("seed", lambda: initial_conditions(True, 2, 4, 2, 1.0, 1.0)),
+]
+
+
+@pytest.mark.parametrize("param, call", SILENT, ids=[f"{p}-{i}" for i, (p, _) in enumerate(SILENT)])
+def test_silently_converted_values_are_refused(param, call):
+    with pytest.raises(ValueError) as e:
+        with np.errstate(all="raise"):
+            call()
+    _names(param, e)
+
+
+def test_seeds_that_are_valid_still_work():
+    a = initial_conditions(np.int64(3), 2, 4, 2, 1.0, 1.0)
+    b = initial_conditions(np.random.SeedSequence(3), 2, 4, 2, 1.0, 1.0)
+    c = initial_conditions(np.random.default_rng(3), 2, 4, 2, 1.0, 1.0)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[0], c[0])
+    x = initial_conditions(0, None, 3, 2, np.float32(0.5), 2)  # numpy and int scalars
+    assert x[0].shape == (3, 2)
+
+
+def test_integer_state_is_accepted_as_real():
+    res = simulate(np.array([[0, 0], [1, 0]]), np.array([[0, 1], [1, 0]]), dt=0.1, t_end=0.2)
+    assert res.x.dtype == np.float64

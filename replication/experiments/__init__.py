@@ -3,14 +3,24 @@
 ``EXPERIMENTS`` maps a name to its module, paper config and ``--quick`` config
 (small N, grid and horizon, same code path).  :func:`ensure` runs an
 experiment unless its recorded logs are current (config hash unchanged).
+
+An experiment module provides ``paths(config, data_dir)``, ``run(config,
+data_dir, *, force, ...)`` and ``load(config, data_dir)``; ``run`` may also take
+``checkpoint_dir``, ``dask_address`` and ``progress`` (``ensure`` passes those it
+accepts).  ``verify`` (``python -m replication verify``) recomputes a whole
+experiment and compares every log, unless the entry names a cheaper sampled
+check (``Experiment.verify``, see :mod:`replication.experiments.verify`).
 """
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable, Optional
 
 from .. import paths as _paths
 from . import leader, local, perturbed, regions, trajectories
+from . import verify as _verify
 
 
 @dataclass(frozen=True)
@@ -20,6 +30,8 @@ class Experiment:
     config: object
     quick: object
     figures: tuple
+    #: sampled check for ``verify`` (None: recompute every log and compare)
+    verify: Optional[Callable] = None
 
     def pick(self, quick: bool = False, seed: int | None = None):
         cfg = self.quick if quick else self.config
@@ -30,9 +42,20 @@ EXPERIMENTS = {
     "leader": Experiment("leader", trajectories, leader.CONFIG, leader.QUICK, (1, 2)),
     "perturbed": Experiment("perturbed", trajectories, perturbed.CONFIG, perturbed.QUICK, (3, 4)),
     "local": Experiment("local", trajectories, local.CONFIG, local.QUICK, (5,)),
-    "regions2": Experiment("regions2", regions, regions.TWO, regions.TWO_QUICK, (6,)),
-    "regions20": Experiment("regions20", regions, regions.MANY, regions.MANY_QUICK, (7, 8)),
+    "regions2": Experiment("regions2", regions, regions.TWO, regions.TWO_QUICK, (6,),
+                           verify=_verify.regions_sample),
+    "regions20": Experiment("regions20", regions, regions.MANY, regions.MANY_QUICK, (7, 8),
+                            verify=_verify.regions_sample),
 }
+
+
+def _run_options(name: str) -> set:
+    return set(inspect.signature(EXPERIMENTS[name].module.run).parameters)
+
+
+def accepts_dask(name: str) -> bool:
+    """Whether experiment ``name`` runs sweeps that ``--dask`` can distribute."""
+    return "dask_address" in _run_options(name)
 
 
 def ensure(name: str, *, quick: bool = False, seed: int | None = None, force: bool = False,
@@ -43,10 +66,11 @@ def ensure(name: str, *, quick: bool = False, seed: int | None = None, force: bo
     exp = EXPERIMENTS[name]
     cfg = exp.pick(quick, seed)
     data = data_dir(quick, seed)
-    if exp.module is regions:
-        return regions.run(cfg, data, force=force, checkpoint_dir=_paths.checkpoint_dir(quick),
-                           dask_address=dask_address, progress=progress)
-    return trajectories.run(cfg, data, force=force)
+    wanted = {"checkpoint_dir": _paths.checkpoint_dir(quick), "dask_address": dask_address,
+              "progress": progress}
+    takes = _run_options(name)
+    return exp.module.run(cfg, data, force=force,
+                          **{k: v for k, v in wanted.items() if k in takes})
 
 
 def load(name: str, *, quick: bool = False, seed: int | None = None):

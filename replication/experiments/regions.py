@@ -19,9 +19,14 @@ import pandas as pd
 
 from .. import kernels as K, logs, theory
 from ..controls import Local
-from ..sweep import (SweepSpec, _load_checkpoint, _write_json_atomic, point_initial_conditions,
-                     probability_table, run_points, run_sweep)
-from ._common import config_hash, up_to_date
+from ..sweep import (SweepSpec, _load_checkpoint, _write_json_atomic, clear_checkpoint,
+                     point_initial_conditions, probability_table, run_points, run_sweep)
+from ._common import config_hash, log_meta, up_to_date
+
+#: seed spawn-key prefixes (the convention of ``sweep.py``): panel k of radius
+#: ``radii[k]`` draws with ``(PANEL, k)`` (both forms: paired comparisons), its
+#: m-th inside-region sweep with ``(INSIDE, k, m)``
+PANEL, INSIDE = 0, 1
 
 
 @dataclass(frozen=True)
@@ -59,7 +64,7 @@ class RegionConfig:
         return replace(self, seed=seed)
 
     def panels(self):
-        """(form, R, SweepSpec) for every panel."""
+        """(form, R, SweepSpec) for every panel; seeds follow :data:`PANEL`."""
         out = []
         for form in self.forms:
             for k, R in enumerate(self.radii):
@@ -67,7 +72,8 @@ class RegionConfig:
                 V0 = np.linspace(self.V0_max[k] / self.n_V, self.V0_max[k], self.n_V)
                 spec = SweepSpec(Local(R=R, gamma=self.gamma, form=form), N=self.N,
                                  X0=X0.tolist(), V0=V0.tolist(), kernel=K.CuckerSmale(1.0),
-                                 per_point=self.per_point, seed=self.seed + 1000 * k,
+                                 per_point=self.per_point, seed=self.seed,
+                                 spawn_key=(PANEL, k),
                                  dt=self.dt, t_end=self.t_end, threshold=self.threshold)
                 out.append((form, R, spec))
         return out
@@ -98,7 +104,7 @@ def _inside(config: RegionConfig, form: str, R: float, spec: SweepSpec) -> pd.Da
         X0 = f * config.X0_max[k]
         vmax = float(theory.local_v0_max(X0, config.N, R, config.gamma))
         sub = replace(spec, X0=[X0], V0=[g * vmax for g in config.inside_V0],
-                      seed=spec.seed + 100 + m)
+                      spawn_key=(INSIDE, k, m))
         frame = run_sweep(sub, progress=False)
         if config.N == 2:
             frame["exact"] = _exact_two_agent(sub, frame)
@@ -139,13 +145,16 @@ def run(config: RegionConfig, data_dir: Path, *, force: bool = False,
         path = panel_path(config, data_dir, form, R)
         current = up_to_date([path], config)
         if not current or (force and path.name not in redone):
-            frame = run_sweep(spec, checkpoint_dir=str(checkpoint_dir) if checkpoint_dir else None,
-                              dask_address=dask_address, progress=progress)
+            ckpt = str(checkpoint_dir) if checkpoint_dir else None
+            frame = run_sweep(spec, checkpoint_dir=ckpt, dask_address=dask_address,
+                              progress=progress)
             if config.N == 2:
                 frame["exact"] = _exact_two_agent(spec, frame)
             logs.write_sweep(str(path), frame, meta={
-                "experiment": config.name, "form": form, "R": R, "config_hash": h,
+                "experiment": config.name, "form": form, "R": R, **log_meta(config),
                 "sweep": spec.config()})
+            if ckpt:  # only now: the chunks outlive the log's rename
+                clear_checkpoint(spec, ckpt)
             if force and record:
                 redone.add(path.name)
                 record.parent.mkdir(parents=True, exist_ok=True)
@@ -171,11 +180,15 @@ def run(config: RegionConfig, data_dir: Path, *, force: bool = False,
         {c: pd.Series(dtype=t) for c, t in zip(cols, [str, float, int, int, int, float, float,
                                                        float, bool, bool, str])})
     logs.write_sweep(str(validation_path(config, data_dir)), val,
-                     meta={"experiment": config.name, "config_hash": h})
+                     meta={"experiment": config.name, **log_meta(config)})
     logs.write_sweep(str(inside_path(config, data_dir)), pd.concat(inside, ignore_index=True),
-                     meta={"experiment": config.name, "config_hash": h})
+                     meta={"experiment": config.name, **log_meta(config)})
     if record and record.exists():
         record.unlink()
+        try:
+            record.parent.rmdir()  # no empty checkpoint folder beside the data
+        except OSError:
+            pass
     return out
 
 

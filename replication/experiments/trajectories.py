@@ -14,7 +14,7 @@ import numpy as np
 from .. import kernels as K, logs
 from ..initial import initial_conditions
 from ..integrate import simulate
-from ._common import config_hash, up_to_date
+from ._common import log_meta, up_to_date
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ def run(config: TrajectoryConfig, data_dir: Path, *, force: bool = False) -> lis
                        t_end=config.t_end, save_every=config.save_every)
         logs.write_run(str(path), res, meta={
             "experiment": config.name, "label": label, "seed": config.seed,
-            "X0": config.X0, "V0": config.V0, "config_hash": config_hash(config)})
+            "X0": config.X0, "V0": config.V0, **log_meta(config)})
     return out
 
 

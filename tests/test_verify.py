@@ -1,0 +1,110 @@
+"""Issue 11, item 0: ``verify`` recomputes a seeded sample of every recorded log and
+compares it with data/ (bytes where they must be equal, labels always, numbers within
+the stated tolerance), prints a table and exits non-zero on a mismatch."""
+import dataclasses
+import os
+
+import numpy as np
+import pytest
+
+from replication import cli, controls as C, logs, simulate
+from replication import experiments as E
+from replication.experiments import _common, leader, regions, trajectories, verify
+from replication.initial import initial_conditions
+
+
+@pytest.fixture(scope="module")
+def quick_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("verify")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("REPLICATION_ROOT", str(root))
+        for name in E.EXPERIMENTS:
+            E.ensure(name, quick=True)
+    return root
+
+
+@pytest.fixture
+def in_root(quick_root, monkeypatch):
+    monkeypatch.setenv("REPLICATION_ROOT", str(quick_root))
+    return quick_root / "data" / "quick"
+
+
+def _table(capsys, *argv):
+    code = cli.main(["verify", "--quick", *argv])
+    return code, capsys.readouterr().out
+
+
+def test_current_quick_data_verify_and_every_log_is_listed(in_root, capsys):
+    code, out = _table(capsys)
+    assert code == 0, out
+    for name, exp in E.EXPERIMENTS.items():
+        for p in exp.module.paths(exp.quick, in_root):
+            line = next(l for l in out.splitlines() if l.startswith(f"{name}: {p.name} "))
+            assert " identical" in line, line
+
+
+def test_a_flipped_label_is_a_mismatch(in_root, capsys):
+    cfg = regions.MANY_QUICK
+    form, R, spec = cfg.panels()[1]
+    path = regions.panel_path(cfg, in_root, form, R)
+    original = path.read_bytes()
+    try:
+        frame = logs.load_sweep(str(path))
+        frame.loc[5, "consensus"] = not frame.loc[5, "consensus"]
+        logs.write_sweep(str(path), frame, meta=frame.attrs["params"])
+        code, out = _table(capsys, "regions20", "--sample", "1000")
+        assert code == 1
+        line = next(l for l in out.splitlines() if path.name in l)
+        assert "MISMATCH" in line and "consensus" in line
+        assert sum("MISMATCH" in l for l in out.splitlines()) == 1
+    finally:
+        path.write_bytes(original)
+
+
+def test_missing_and_stale_logs_are_reported(in_root, capsys, monkeypatch):
+    path = in_root / "local-R1.mcap"
+    original = path.read_bytes()
+    path.unlink()
+    try:
+        code, out = _table(capsys, "local")
+        assert code == 1 and "missing" in next(l for l in out.splitlines() if path.name in l)
+    finally:
+        path.write_bytes(original)
+    monkeypatch.setattr(_common, "numerics_version", lambda: "0123456789abcdef")
+    code, out = _table(capsys, "local", "regions2")
+    assert code == 1
+    assert all(" stale " in l for l in out.splitlines()[1:-1]), out
+
+
+def test_experiments_added_later_are_covered_by_the_generic_check(in_root, capsys,
+                                                                 monkeypatch):
+    cfg = dataclasses.replace(leader.QUICK, name="extra", N=5)
+    monkeypatch.setitem(E.EXPERIMENTS, "extra",
+                        E.Experiment("extra", trajectories, cfg, cfg, ()))
+    E.ensure("extra", quick=True)
+    code, out = _table(capsys, "extra")
+    assert code == 0, out
+    assert sum(l.startswith("extra: extra-") and " identical" in l
+               for l in out.splitlines()) == len(cfg.runs)
+
+
+def _pair(tmp_path, control, scale):
+    x, v = initial_conditions(0, None, 4, 2, 1.0, 1.0)
+    res = simulate(x, v, control, dt=0.05, t_end=1.0)
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    logs.write_run(str(a), res)
+    xs = res.x * (1 + scale)
+    logs.write_run(str(b), dataclasses.replace(res, x=xs, x_final=xs[-1].copy()))
+    return a, b
+
+
+def test_tolerance_and_bytes_classes(tmp_path):
+    a, b = _pair(tmp_path, C.Total(1.0), 1e-14)
+    assert verify.compare_files(a, a)[1] == "identical"
+    assert verify.compare_files(a, b)[1] == "MISMATCH"  # must be bit-identical
+    assert verify.compare_files(a, b, libm="pow")[1] == "close"  # within 1e-9
+    a, b = _pair(tmp_path, C.Total(1.0), 1e-6)
+    assert verify.compare_files(a, b, libm="pow")[1] == "MISMATCH"  # beyond the tolerance
+    assert verify.libm_reason(E.EXPERIMENTS["perturbed"].config)
+    assert verify.libm_reason(E.EXPERIMENTS["leader"].config) is None
+    assert verify.libm_reason(E.EXPERIMENTS["regions20"].config) is None
