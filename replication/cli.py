@@ -230,6 +230,8 @@ def run_experiment(args) -> int:
         takes = ", ".join(n for n in experiments.EXPERIMENTS if experiments.accepts_dask(n))
         raise UsageError(f"--dask does not apply to experiment {args.name!r} (it runs no "
                          f"sweep); experiments that take it: {takes}")
+    if not args.force:
+        _say_stale(experiments, args.name, args.quick, args.seed)
     for path in experiments.ensure(args.name, quick=args.quick, seed=args.seed,
                                    force=args.force, dask_address=args.dask):
         print(path)
@@ -264,9 +266,20 @@ def run_data(args) -> int:
     return 0
 
 
+def _say_stale(experiments, name, quick, seed=None):
+    """One line on stderr before recomputing logs that are stale or missing."""
+    old = experiments.stale(name, quick=quick, seed=seed)
+    if old:
+        missing = sum(not p.exists() for p in old)
+        print(f"[{name}] recomputing {len(old)} log(s): {missing} missing, "
+              f"{len(old) - missing} recorded with other inputs (config, numerics version "
+              f"or runner code)", file=sys.stderr)
+
+
 def run_figures(args) -> int:
     from . import experiments, figures, report
     for name in experiments.EXPERIMENTS:
+        _say_stale(experiments, name, args.quick)
         experiments.ensure(name, quick=args.quick)
     for path in figures.render_all(quick=args.quick):
         print(path)

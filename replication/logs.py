@@ -209,20 +209,16 @@ def _remove_orphans(path: str) -> None:
             pass  # the process exists (owned by someone else)
 
 
-def _atomic_write(path, fill: Callable[[Any], None]) -> str:
-    """Run ``fill(mcap_writer)`` into a temporary file next to ``path``, fsync, rename."""
-    from mcap.writer import CompressionType, Writer
-
+def atomic_write_file(path, write: Callable[[Any], None], mode: str = "wb") -> str:
+    """Run ``write(file)`` into ``path + ".partial-<pid>-<thread>"``, fsync, rename over
+    ``path``: readers see the old file or the whole new one, never a part.  Removes the
+    temporary file on any failure, and those of killed writers of ``path``."""
     path = os.fspath(path)
     _remove_orphans(path)
     tmp = f"{path}.partial-{os.getpid()}-{threading.get_ident()}"
     try:
-        with open(tmp, "wb") as f:
-            writer = Writer(f, compression=CompressionType.ZSTD, enable_crcs=True,
-                            enable_data_crcs=True)
-            writer.start(profile="", library=f"replication {_version()}")
-            fill(writer)
-            writer.finish()
+        with open(tmp, mode) as f:
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -241,6 +237,20 @@ def _atomic_write(path, fill: Callable[[Any], None]) -> str:
     except OSError:
         pass
     return path
+
+
+def _atomic_write(path, fill: Callable[[Any], None]) -> str:
+    """Run ``fill(mcap_writer)`` into a new MCAP file at ``path`` (atomically)."""
+    from mcap.writer import CompressionType, Writer
+
+    def write(f):
+        writer = Writer(f, compression=CompressionType.ZSTD, enable_crcs=True,
+                        enable_data_crcs=True)
+        writer.start(profile="", library=f"replication {_version()}")
+        fill(writer)
+        writer.finish()
+
+    return atomic_write_file(path, write)
 
 
 def _merge_meta(params: dict, meta: Optional[dict]) -> tuple:

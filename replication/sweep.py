@@ -217,19 +217,8 @@ def _chunks(spec: SweepSpec, runs_per_chunk: int):
 
 
 def _write_json_atomic(path, obj):
-    tmp = f"{path}.tmp-{os.getpid()}"
-    try:
-        with open(tmp, "w") as f:
-            json.dump(obj, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    from .logs import atomic_write_file
+    atomic_write_file(path, lambda f: json.dump(obj, f), mode="w")
 
 
 def _load_checkpoint(path):

@@ -64,9 +64,10 @@ def test_numerics_cover_integrator_kernels_controls_and_labels():
     assert len(F.numerics_version()) == 16
 
 
-def test_stale_log_is_recomputed(tmp_path, monkeypatch):
-    """A log recorded by other numerics is not reused, and the new one records its version."""
-    from replication import experiments as E
+def test_stale_log_is_recomputed(tmp_path, monkeypatch, capsys):
+    """A log recorded by other numerics is not reused (the command says so), and the new
+    one records its version."""
+    from replication import cli, experiments as E
     monkeypatch.setenv("REPLICATION_ROOT", str(tmp_path))
     paths = E.ensure("local", quick=True)
     before = {p: os.stat(p).st_mtime_ns for p in paths}
@@ -74,7 +75,13 @@ def test_stale_log_is_recomputed(tmp_path, monkeypatch):
     assert before == {p: os.stat(p).st_mtime_ns for p in paths}
     old = json.loads(logs.read_index(str(paths[0])).metadata["params"]["numerics"])
     monkeypatch.setattr(_common, "numerics_version", lambda: "0123456789abcdef")
-    E.ensure("local", quick=True)
+    assert E.stale("local", quick=True) == paths
+    capsys.readouterr()
+    assert cli.main(["run", "local", "--quick"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"[local] recomputing {len(paths)} log(s): 0 missing, {len(paths)} "
+                   f"recorded with other inputs (config, numerics version or runner code)"]
+    assert E.stale("local", quick=True) == []
     for p in paths:
         assert os.stat(p).st_mtime_ns != before[p], p
         meta = logs.read_index(str(p)).metadata["params"]

@@ -88,9 +88,13 @@ def test_experiments_added_later_are_covered_by_the_generic_check(in_root, capsy
                for l in out.splitlines()) == len(cfg.runs)
 
 
-def _pair(tmp_path, control, scale):
+def _result(control=C.Total(1.0)):
     x, v = initial_conditions(0, None, 4, 2, 1.0, 1.0)
-    res = simulate(x, v, control, dt=0.05, t_end=1.0)
+    return simulate(x, v, control, dt=0.05, t_end=1.0)
+
+
+def _pair(tmp_path, control, scale):
+    res = _result(control=control)
     a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
     logs.write_run(str(a), res)
     xs = res.x * (1 + scale)
@@ -105,6 +109,10 @@ def test_tolerance_and_bytes_classes(tmp_path):
     assert verify.compare_files(a, b, libm="pow")[1] == "close"  # within 1e-9
     a, b = _pair(tmp_path, C.Total(1.0), 1e-6)
     assert verify.compare_files(a, b, libm="pow")[1] == "MISMATCH"  # beyond the tolerance
+    c = tmp_path / "c.mcap"
+    logs.write_run(str(c), _result(), meta={"note": "other"})
+    check, result, detail = verify.compare_files(a, c)
+    assert result == "MISMATCH" and "metadata" in detail and "note" in detail
     assert verify.libm_reason(E.EXPERIMENTS["perturbed"].config)
     assert verify.libm_reason(E.EXPERIMENTS["leader"].config) is None
     assert verify.libm_reason(E.EXPERIMENTS["regions20"].config) is None

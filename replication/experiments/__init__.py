@@ -73,6 +73,16 @@ def ensure(name: str, *, quick: bool = False, seed: int | None = None, force: bo
                           **{k: v for k, v in wanted.items() if k in takes})
 
 
+def stale(name: str, *, quick: bool = False, seed: int | None = None) -> list[Path]:
+    """The logs of experiment ``name`` that :func:`ensure` would recompute: missing, or
+    recorded with other inputs (config, numerics version or runner code)."""
+    from ._common import up_to_date
+    exp = EXPERIMENTS[name]
+    cfg = exp.pick(quick, seed)
+    return [Path(p) for p in exp.module.paths(cfg, data_dir(quick, seed))
+            if not up_to_date([p], cfg)]
+
+
 def load(name: str, *, quick: bool = False, seed: int | None = None):
     """The recorded data of an experiment, for figure scripts (see each module's ``load``)."""
     exp = EXPERIMENTS[name]

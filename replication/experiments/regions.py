@@ -185,10 +185,9 @@ def run(config: RegionConfig, data_dir: Path, *, force: bool = False,
                      meta={"experiment": config.name, **log_meta(config)})
     if record and record.exists():
         record.unlink()
-        try:
-            record.parent.rmdir()  # no empty checkpoint folder beside the data
-        except OSError:
-            pass
+    if checkpoint_dir:  # chunks of a run killed between a log's rename and their removal
+        for _, _, spec in config.panels():
+            clear_checkpoint(spec, str(checkpoint_dir))
     return out
 
 

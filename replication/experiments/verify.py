@@ -136,20 +136,25 @@ def compare_files(recorded: Path, recomputed: Path, libm=None):
     a, b = Path(recorded).read_bytes(), Path(recomputed).read_bytes()
     if a == b:
         return "bytes", "identical", f"{len(a)} bytes"
-    info = logs.validate(str(recomputed))
-    fmt = info.metadata.get("layout", {}).get("format", "")
-    if logs.SWEEP_FORMAT in fmt:
-        new, old = logs.load_sweep(str(recomputed)), logs.load_sweep(str(recorded))
-        return ("bytes, then rows",) + compare_frames(old, new, libm)
-    new, old = _run_arrays(logs.load_run(str(recomputed))), _run_arrays(logs.load_run(str(recorded)))
-    if new.keys() != old.keys() or any(new[k].shape != old[k].shape for k in new):
-        return "bytes, then arrays", "MISMATCH", "arrays of different shapes"
-    diffs = [_float_diff(old[k], new[k]) for k in new]
-    rel = max(r for _, r in diffs)
-    identical = all(s for s, _ in diffs)
-    if identical:  # same numbers, other bytes: the metadata differ
-        return "bytes, then arrays", "MISMATCH", "same numbers but different metadata"
-    return ("bytes, then arrays",) + _verdict(False, True, rel, libm, "")
+    meta = [logs.read_index(str(p)).metadata for p in (recorded, recomputed)]
+    if logs.SWEEP_FORMAT in meta[1].get("layout", {}).get("format", ""):
+        check = "bytes, then rows"
+        result, detail = compare_frames(logs.load_sweep(str(recorded)),
+                                        logs.load_sweep(str(recomputed)), libm)
+    else:
+        check = "bytes, then arrays"
+        old, new = (_run_arrays(logs.load_run(str(p))) for p in (recorded, recomputed))
+        if new.keys() != old.keys() or any(new[k].shape != old[k].shape for k in new):
+            return check, "MISMATCH", "arrays of different shapes"
+        diffs = [_float_diff(old[k], new[k]) for k in new]
+        result, detail = _verdict(all(s for s, _ in diffs), True,
+                                  max(r for _, r in diffs), libm, "")
+    if result == "identical":  # same content, other bytes: the metadata differ
+        keys = sorted(k for name in set(meta[0]) | set(meta[1])
+                      for k in set(meta[0].get(name, {})) | set(meta[1].get(name, {}))
+                      if meta[0].get(name, {}).get(k) != meta[1].get(name, {}).get(k))
+        return check, "MISMATCH", f"same content, metadata differ: {', '.join(keys[:5])}"
+    return check, result, detail
 
 
 def _recorded(path: Path, config):
