@@ -10,9 +10,9 @@ or the layout leaves data current, editing code (a sign, a constant, an error
 message, a new branch) makes it stale.  The canonical form skips empty and
 absent syntax fields, so it does not change between Python 3.11 and 3.13.
 
-A module that changes what the recorded numbers are belongs in
-:data:`NUMERICS_MODULES`; an experiment module's own code is fingerprinted by
-``experiments._common.config_hash`` through its config's class.
+A new module of the package goes in :data:`NUMERICS_MODULES` if it can change
+a recorded number, else in :data:`NOT_NUMERICS`; an experiment module's own code
+is fingerprinted by ``experiments._common.config_hash`` through its config's class.
 """
 from __future__ import annotations
 
@@ -30,6 +30,12 @@ NUMERICS_MODULES = ("replication._fast", "replication.integrate", "replication.d
 #: in sweep.py only the integrate-and-label loop and what it calls count (the
 #: checkpoint and Dask code around it does not change any number)
 SWEEP_ROOTS = ("replication.sweep", ("run_points", "point_initial_conditions"))
+#: engine and paper-layer modules that change no recorded number (they accept or
+#: refuse input, store, read, check or report); every module of the package outside
+#: ``experiments/`` and ``figures/`` is in exactly one of these lists (a test checks it)
+NOT_NUMERICS = ("replication", "replication.__main__", "replication._validate",
+                "replication.checks", "replication.cli", "replication.fingerprint",
+                "replication.logs", "replication.paths", "replication.report")
 
 
 def _strip_strings(tree: ast.AST) -> ast.AST:

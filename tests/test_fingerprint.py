@@ -95,3 +95,15 @@ def test_checkpoints_of_other_numerics_are_not_resumed(monkeypatch):
     monkeypatch.setattr(sweep, "numerics_version", lambda: "0123456789abcdef")
     assert spec.config_hash() != h
     assert spec.config()["numerics"] == "0123456789abcdef"
+
+
+def test_every_module_is_classified_as_numerics_or_not():
+    """A module added to the package must say whether it can change recorded numbers."""
+    from pathlib import Path
+    import replication
+    pkg = Path(replication.__file__).parent
+    found = {"replication"} | {f"replication.{p.stem}" for p in pkg.glob("*.py")
+                               if p.stem != "__init__"}
+    numerics = set(F.NUMERICS_MODULES) | {F.SWEEP_ROOTS[0]}
+    assert not numerics & set(F.NOT_NUMERICS)
+    assert found == numerics | set(F.NOT_NUMERICS), found ^ (numerics | set(F.NOT_NUMERICS))
