@@ -2,9 +2,7 @@
 compares it with data/ (bytes where they must be equal, labels always, numbers within
 the stated tolerance), prints a table and exits non-zero on a mismatch."""
 import dataclasses
-import os
 
-import numpy as np
 import pytest
 
 from replication import cli, controls as C, logs, simulate

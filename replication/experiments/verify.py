@@ -202,7 +202,7 @@ def regions_sample(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
     libm = libm_reason(config)
     panels = config.panels()
     pick = int(rng.integers(len(panels)))
-    out = []
+    out, picked = [], None
     for n, (form, R, spec) in enumerate(panels):
         path = regions.panel_path(config, data_dir, form, R)
         bad = _recorded(path, config)
@@ -224,8 +224,8 @@ def regions_sample(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
     for path, make in ((regions.inside_path(config, data_dir), _inside_rows),
                        (regions.validation_path(config, data_dir), _validation_rows)):
         bad = _recorded(path, config)
-        if bad is not None or "picked" not in locals():
-            out.append(bad or Row(path.name, "-", "MISMATCH", "no readable panel to compare"))
+        if bad is not None or picked is None:
+            out.append(bad or Row(path.name, "-", "MISMATCH", "its panel is unreadable"))
             continue
         frame = logs.load_sweep(str(path))
         form, R, spec, panel = picked
