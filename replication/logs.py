@@ -48,7 +48,8 @@ Chunks are zstd-compressed; chunk, data-section and summary CRCs are all
 written and all checked on load, along with the summary statistics and the
 presence of every step.  A damaged or foreign file raises :class:`LogError`.
 Writes go to ``path + ".partial-<pid>-<thread>"``, are fsynced, then renamed
-over ``path``: an interrupted write never leaves a file at ``path``.
+over ``path``: an interrupted write never leaves a file at ``path``, and the
+next write to ``path`` removes the partial files of writers that were killed.
 """
 from __future__ import annotations
 
@@ -182,19 +183,42 @@ def _mcap_version() -> str:
     return _w.__version__
 
 
-def _atomic_write(path, fill: Callable[[Any], None]) -> str:
-    """Run ``fill(mcap_writer)`` into a temporary file next to ``path``, fsync, rename."""
-    from mcap.writer import CompressionType, Writer
+def _remove_orphans(path: str) -> None:
+    """Delete ``path.partial-<pid>-*`` files left by writers that were killed
+    (their process no longer exists); a live writer's file is left alone."""
+    folder, name = os.path.split(os.path.abspath(path))
+    prefix = name + ".partial-"
+    try:
+        entries = os.listdir(folder)
+    except OSError:
+        return
+    for entry in entries:
+        if not entry.startswith(prefix):
+            continue
+        try:
+            pid = int(entry[len(prefix):].split("-")[0])
+            os.kill(pid, 0)
+        except ValueError:
+            continue  # not one of ours
+        except ProcessLookupError:
+            try:
+                os.unlink(os.path.join(folder, entry))
+            except OSError:
+                pass
+        except OSError:
+            pass  # the process exists (owned by someone else)
 
+
+def atomic_write_file(path, write: Callable[[Any], None], mode: str = "wb") -> str:
+    """Run ``write(file)`` into ``path + ".partial-<pid>-<thread>"``, fsync, rename over
+    ``path``: readers see the old file or the whole new one, never a part.  Removes the
+    temporary file on any failure, and those of killed writers of ``path``."""
     path = os.fspath(path)
+    _remove_orphans(path)
     tmp = f"{path}.partial-{os.getpid()}-{threading.get_ident()}"
     try:
-        with open(tmp, "wb") as f:
-            writer = Writer(f, compression=CompressionType.ZSTD, enable_crcs=True,
-                            enable_data_crcs=True)
-            writer.start(profile="", library=f"replication {_version()}")
-            fill(writer)
-            writer.finish()
+        with open(tmp, mode) as f:
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -213,6 +237,20 @@ def _atomic_write(path, fill: Callable[[Any], None]) -> str:
     except OSError:
         pass
     return path
+
+
+def _atomic_write(path, fill: Callable[[Any], None]) -> str:
+    """Run ``fill(mcap_writer)`` into a new MCAP file at ``path`` (atomically)."""
+    from mcap.writer import CompressionType, Writer
+
+    def write(f):
+        writer = Writer(f, compression=CompressionType.ZSTD, enable_crcs=True,
+                        enable_data_crcs=True)
+        writer.start(profile="", library=f"replication {_version()}")
+        fill(writer)
+        writer.finish()
+
+    return atomic_write_file(path, write)
 
 
 def _merge_meta(params: dict, meta: Optional[dict]) -> tuple:

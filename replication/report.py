@@ -146,13 +146,13 @@ def _traj_params(c) -> str:
 
 def _region_params(c) -> str:
     rows = [[fmt(R), fmt(c.X0_max[k]), fmt(c.V0_max[k]), fmt(c.X0_max[k] / c.n_X),
-             fmt(c.V0_max[k] / c.n_V), str(spec.seed)]
+             fmt(c.V0_max[k] / c.n_V), f"{spec.seed}, key {spec.spawn_key}"]
             for k, (R, (_, _, spec)) in enumerate(zip(c.radii, c.panels()))]
     head = (f"N = {c.N}, forms: {', '.join(c.forms)}, grid {c.n_X} x {c.n_V} points, "
             f"{c.per_point} initial conditions per point, gamma = {fmt(c.gamma)}, dt = "
             f"{fmt(c.dt)}, T = {fmt(c.t_end)}, threshold V(T) <= {fmt(c.threshold)}, "
             f"{c.validation_points} validation point(s) per panel.")
-    return head + "\n\n" + table(["R", "X0 max", "V0 max", "dX", "dV", "panel seed"], rows)
+    return head + "\n\n" + table(["R", "X0 max", "V0 max", "dX", "dV", "seed, spawn key"], rows)
 
 
 def experiment_params(name: str, quick: bool) -> str:

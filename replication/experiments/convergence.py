@@ -23,7 +23,7 @@ import pandas as pd
 from .. import logs
 from ..sweep import probability_table, run_points
 from . import regions
-from ._common import config_hash, up_to_date
+from ._common import log_meta, up_to_date
 
 
 @dataclass(frozen=True)
@@ -87,7 +87,7 @@ def run(config: ConvergenceConfig, data_dir: Path, *, force: bool = False) -> li
                          "a mixed grid point (0 < p < 1) to re-run")
     frame = pd.concat(rows, ignore_index=True)
     logs.write_sweep(str(out[0]), frame, meta={"experiment": config.name,
-                                               "config_hash": config_hash(config)})
+                                               **log_meta(config)})
     return out
 
 

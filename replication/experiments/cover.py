@@ -24,7 +24,7 @@ import numpy as np
 from .. import kernels as K, logs, theory
 from ..controls import Local, Total
 from ..sweep import SweepSpec, run_sweep
-from ._common import config_hash, up_to_date
+from ._common import log_meta, up_to_date
 
 
 def covering_radius(X0: float, V0: float, N: int, gamma: float = 1.0, step: float = 0.5) -> float:
@@ -91,12 +91,11 @@ def run(config: CoverConfig, data_dir: Path, *, force: bool = False) -> list[Pat
     if not force and up_to_date(out, config):
         return out
     Path(data_dir).mkdir(parents=True, exist_ok=True)
-    h = config_hash(config)
     for (panel, control), path in zip(config.panels(), out):
         spec = config.spec(control)
         frame = run_sweep(spec, progress=False)
         logs.write_sweep(str(path), frame, meta={"experiment": config.name, "panel": panel,
-                                                 "config_hash": h, "sweep": spec.config()})
+                                                 **log_meta(config), "sweep": spec.config()})
     return out
 
 

@@ -27,7 +27,7 @@ from .. import kernels as K, logs
 from ..controls import Leader, Local
 from ..initial import initial_conditions
 from ..integrate import simulate
-from ._common import config_hash, up_to_date
+from ._common import log_meta, up_to_date
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,7 @@ def run(config: EnsembleConfig, data_dir: Path, *, force: bool = False) -> list[
                        save_every=config.save_every, store="observables")
         logs.write_run(str(path), res, meta={
             "experiment": config.name, "label": label, "seed": config.seed,
-            "size": config.size, "config_hash": config_hash(config)})
+            "size": config.size, **log_meta(config)})
     return out
 
 
