@@ -1,186 +1,149 @@
-"""Compiled batch RK4 for the built-in kernels and controls (numba).
+"""One compiled integrator per (kernel, control): the template ``_rk4.py`` with the
+kernel's ``pair`` and the control's ``weight`` / ``apply`` inlined.
 
-One run is integrated per ``prange`` iteration with all its steps, so each
-run's state stays in cache; runs are independent, which makes results
-bit-identical whatever the thread count.  Inside a run the state is kept
-component-major, ``(d, N)``, so the loop over partners ``j`` is a contiguous
-reduction that the compiler vectorises.  The physics is that of
-``dynamics.acceleration`` (eq. cuckersmale with the controls of
-``controls.py``); tests/test_fast.py checks that the two agree.
+numba cannot cache a function that receives other compiled functions as
+arguments or closes over them (it recompiles in every process, seconds per
+combination), so the specialisation is done in source: the hook imports of
+``_rk4.py`` are rewritten and the module is written to a cache folder under a
+name that hashes the template, the sources of the modules that define the
+hooks, and the numba version.  Editing a control's module therefore compiles
+afresh instead of reusing a stale integrator.  Hooks that cannot be imported
+by name (defined in a notebook, an ``exec`` or a function body) are bound
+directly into an uncached module: same code, compiled once per process.
 
-Codes.  Kernel: 0 delta=1, 1 delta=1/2, 2 delta=0, 3 general delta.
-Control: 0 none, 1 total(gamma), 2 leader(gamma, q, index),
-3 perturbed(alpha, beta, eps), 4 local mean(gamma, R^2), 5 local symmetric(gamma, R^2).
+Override the cache folder with ``REPLICATION_CACHE_DIR``.
 """
 from __future__ import annotations
 
+import hashlib
 import math
+import importlib.util
+import os
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import numpy as np
-from numba import njit, prange
+
+import numba
+from numba import njit
+
+_TEMPLATE = Path(__file__).with_name("_rk4.py")
+_START, _END = "# hooks:start\n", "# hooks:end\n"
+_built: dict = {}
+
+
+def hook(obj, name):
+    """The compiled function ``name`` declared by a kernel or control class (or None).
+
+    Looked up on the class, so a plain function, a ``staticmethod`` or a
+    ``property`` returning the function (hooks that depend on parameters, as
+    ``CuckerSmale.pair`` on delta) all work.
+    """
+    for cls in type(obj).__mro__:
+        if name in cls.__dict__:
+            raw = cls.__dict__[name]
+            if isinstance(raw, property):
+                raw = raw.fget(obj)
+            if isinstance(raw, staticmethod):
+                raw = raw.__func__
+            return raw
+    return None
+
+
+def _where(fn):
+    """(module, qualname, module source) if ``fn`` can be imported by name, else None."""
+    py = getattr(fn, "py_func", None)
+    if py is None or "<locals>" in py.__qualname__:
+        return None
+    mod = sys.modules.get(py.__module__)
+    path = getattr(mod, "__file__", None)
+    if mod is None or path is None or not os.path.exists(path):
+        return None
+    obj = mod
+    for part in py.__qualname__.split("."):
+        obj = getattr(obj, part, None)
+    if isinstance(obj, staticmethod):
+        obj = obj.__func__
+    if obj is not fn:
+        return None
+    return py.__module__, py.__qualname__, Path(path).read_bytes()
+
+
+def _cache_dir() -> Path:
+    root = os.environ.get("REPLICATION_CACHE_DIR")
+    if root is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        root = os.path.join(base, "replication", "rk4")
+    try:
+        os.makedirs(root, exist_ok=True)
+        probe = Path(root) / f".probe-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError:
+        root = os.path.join(tempfile.gettempdir(), f"replication-rk4-{os.getuid()}")
+        os.makedirs(root, exist_ok=True)
+    return Path(root)
+
+
+def _no_hook(*args):  # placeholder for an absent hook; its call is compiled out
+    return 0.0
+
+
+def integrator(pair, weight, apply, fastmath=None):
+    """The compiled ``rk4_batch`` for these hooks (``weight``/``apply`` may be None).
+
+    ``fastmath`` overrides the template's flags (``make bench`` measures their cost).
+    """
+    key = (pair, weight, apply, None if fastmath is None else repr(fastmath))
+    if key in _built:
+        return _built[key]
+    template = _TEMPLATE.read_text()
+    head, rest = template.split(_START)
+    _, tail = rest.split(_END)
+    if fastmath is not None:
+        tail = tail.replace('FASTMATH = {"nnan", "ninf", "nsz"}', f"FASTMATH = {fastmath!r}")
+    hooks = {"kernel_pair": pair, "control_weight": weight, "control_apply": apply}
+    present = {name: fn for name, fn in hooks.items() if fn is not None}
+    places = {name: _where(fn) for name, fn in present.items()}
+    absent = "".join(f"{name} = _no_hook\n" for name in hooks if name not in present)
+    flags = f"HAS_WEIGHT = {weight is not None}\nHAS_APPLY = {apply is not None}\n"
+    if all(p is not None for p in places.values()):
+        lines = []
+        digest = hashlib.sha256(numba.__version__.encode() + Path(__file__).read_bytes())
+        for name, (module, qualname, source) in sorted(places.items()):
+            root, *attrs = qualname.split(".")
+            lines.append(f"from {module} import {root} as {name}\n")
+            lines += [f"{name} = {name}.{attr}\n" for attr in attrs]
+            digest.update(hashlib.sha256(source).digest())
+        src = head + _NO_HOOK + "".join(lines) + absent + flags + "CACHE = True\n" + tail
+        digest.update(src.encode())
+        path = _cache_dir() / f"rk4_{digest.hexdigest()[:24]}.py"
+        if not path.exists() or path.read_text() != src:
+            tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
+            tmp.write_text(src)
+            os.replace(tmp, path)
+        spec = importlib.util.spec_from_file_location(f"replication_rk4_{path.stem}", path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module
+        spec.loader.exec_module(module)
+    else:
+        src = head + _NO_HOOK + absent + flags + "CACHE = False\n" + tail
+        namespace = {"__name__": "replication_rk4_uncached"}
+        namespace.update(present)
+        exec(compile(src, str(_TEMPLATE), "exec"), namespace)
+        module = type(sys)("replication_rk4_uncached")
+        module.__dict__.update(namespace)
+    _built[key] = module.rk4_batch
+    return module.rk4_batch
+
 
 _FLAGS = dict(cache=True, boundscheck=False, error_model="numpy")
 
 
-@njit(inline="always", **_FLAGS)
-def _dist2(x, i, j, D):
-    r2 = (x[0, j] - x[0, i]) ** 2
-    if D > 1:
-        r2 += (x[1, j] - x[1, i]) ** 2
-    if D > 2:
-        r2 += (x[2, j] - x[2, i]) ** 2
-    return r2
-
-
-@njit(inline="always", **_FLAGS)
-def _kernel(r2, kcode, delta):
-    if kcode == 1:
-        return 1.0 / math.sqrt(1.0 + r2)
-    if kcode == 2:
-        return 1.0
-    return (1.0 + r2) ** (-delta)
-
-
-@njit(fastmath=True, **_FLAGS)
-def _rows_fused(x, v, acc, S, cnt, R2, dim):
-    """Kernel delta = 1 and a ball of radius^2 R2, sharing r_ij: the region-map hot path."""
-    D = len(dim)
-    N = x.shape[1]
-    inv_n = 1.0 / N
-    for i in range(N):
-        asum = a0 = a1 = a2 = 0.0
-        wsum = w0 = w1 = w2 = 0.0
-        for j in range(N):
-            r2 = _dist2(x, i, j, D)
-            a = 1.0 / (1.0 + r2)
-            w = 1.0 if r2 <= R2 else 0.0
-            asum += a
-            wsum += w
-            a0 += a * v[0, j]
-            w0 += w * v[0, j]
-            a1 += a * v[1, j] if D > 1 else 0.0
-            w1 += w * v[1, j] if D > 1 else 0.0
-            a2 += a * v[2, j] if D > 2 else 0.0
-            w2 += w * v[2, j] if D > 2 else 0.0
-        _store(acc, S, cnt, v, i, inv_n, asum, a0, a1, a2, wsum, w0, w1, w2, D)
-
-
-@njit(fastmath=True, **_FLAGS)
-def _rows_kernel(x, v, acc, kcode, delta, dim):
-    """The alignment term (1/N) sum_j a(r_ij)(v_j - v_i) of eq. (cuckersmale)."""
-    D = len(dim)
-    N = x.shape[1]
-    inv_n = 1.0 / N
-    for i in range(N):
-        asum = a0 = a1 = a2 = 0.0
-        if kcode == 0:  # delta = 1 gets its own loop: no branch inside, so it vectorises
-            for j in range(N):
-                a = 1.0 / (1.0 + _dist2(x, i, j, D))
-                asum += a
-                a0 += a * v[0, j]
-                a1 += a * v[1, j] if D > 1 else 0.0
-                a2 += a * v[2, j] if D > 2 else 0.0
-        else:
-            for j in range(N):
-                a = _kernel(_dist2(x, i, j, D), kcode, delta)
-                asum += a
-                a0 += a * v[0, j]
-                a1 += a * v[1, j] if D > 1 else 0.0
-                a2 += a * v[2, j] if D > 2 else 0.0
-        acc[0, i] = inv_n * (a0 - asum * v[0, i])
-        if D > 1:
-            acc[1, i] = inv_n * (a1 - asum * v[1, i])
-        if D > 2:
-            acc[2, i] = inv_n * (a2 - asum * v[2, i])
-
-
-@njit(fastmath=True, **_FLAGS)
-def _rows_weights(x, v, S, cnt, ccode, p1, p2, dim):
-    """Control weights: chi(r_ij <= R) (R^2 = p1) or (1 + r_ij^2)^-eps (eps = p2)."""
-    D = len(dim)
-    N = x.shape[1]
-    for i in range(N):
-        wsum = w0 = w1 = w2 = 0.0
-        for j in range(N):
-            r2 = _dist2(x, i, j, D)
-            w = (1.0 + r2) ** (-p2) if ccode == 3 else (1.0 if r2 <= p1 else 0.0)
-            wsum += w
-            w0 += w * v[0, j]
-            w1 += w * v[1, j] if D > 1 else 0.0
-            w2 += w * v[2, j] if D > 2 else 0.0
-        S[0, i] = w0
-        if D > 1:
-            S[1, i] = w1
-        if D > 2:
-            S[2, i] = w2
-        cnt[i] = wsum
-
-
-@njit(inline="always", **_FLAGS)
-def _store(acc, S, cnt, v, i, inv_n, asum, a0, a1, a2, wsum, w0, w1, w2, D):
-    # the j = i terms cancel in (sum_j a_ij v_j - v_i sum_j a_ij)
-    acc[0, i] = inv_n * (a0 - asum * v[0, i])
-    S[0, i] = w0
-    if D > 1:
-        acc[1, i] = inv_n * (a1 - asum * v[1, i])
-        S[1, i] = w1
-    if D > 2:
-        acc[2, i] = inv_n * (a2 - asum * v[2, i])
-        S[2, i] = w2
-    cnt[i] = wsum
-
-
-@njit(fastmath=True, **_FLAGS)
-def _accel(x, v, acc, kcode, delta, ccode, p0, p1, p2, S, cnt, dim):
-    """dv/dt of all agents into ``acc``; ``x, v, acc`` are ``(d, N)``.
-
-    ``dim`` is a tuple of length d: its length is a compile-time constant, so
-    the component branches are resolved when compiling.  ``S`` (d, N) and
-    ``cnt`` (N,) receive the control-weighted sums ``sum_j w_ij v_j`` and
-    ``sum_j w_ij`` of each agent (self included, w_ii = 1).  Each case is a
-    separate small function with one branch-free loop over partners j, so that
-    the compiler optimises (vectorises) each on its own.
-    """
-    D = len(dim)
-    N = x.shape[1]
-    inv_n = 1.0 / N
-    if kcode == 0 and ccode >= 4:
-        _rows_fused(x, v, acc, S, cnt, p1, dim)
-    else:
-        _rows_kernel(x, v, acc, kcode, delta, dim)
-        if ccode >= 3:
-            _rows_weights(x, v, S, cnt, ccode, p1, p2, dim)
-    if ccode == 0:
-        return
-    if ccode == 2:
-        lead = int(p2)
-        for k in range(D):
-            for i in range(N):
-                acc[k, i] += p0 * p1 * (v[k, lead] - v[k, i])
-        return
-    eta = 0.0
-    if ccode == 5:
-        for i in range(N):
-            eta = max(eta, cnt[i])
-    for k in range(D):
-        vbar = 0.0
-        for j in range(N):
-            vbar += v[k, j]
-        vbar *= inv_n
-        for i in range(N):
-            if ccode == 1:
-                acc[k, i] += p0 * (vbar - v[k, i])
-            elif ccode == 3:
-                # Delta_i = (N / sum_j w_ij) sum_j w_ij (v_j - vbar), section 6
-                pert = N * (S[k, i] - cnt[i] * vbar) / cnt[i]
-                acc[k, i] += p0 * (vbar - v[k, i]) - p1 * pert
-            else:
-                norm = cnt[i] if ccode == 4 else eta
-                acc[k, i] += p0 * (S[k, i] - cnt[i] * v[k, i]) / norm
-
-
 @njit(**_FLAGS)
-def _observe(x, v, b, s, out_X, out_V, out_M):
+def observe(x, v, b, s, out_X, out_V, out_M):
     D, N = x.shape
     sx = 0.0
     sv = 0.0
@@ -200,8 +163,44 @@ def _observe(x, v, b, s, out_X, out_V, out_M):
     out_V[b, s] = sv / N
 
 
-@njit(inline="always", **_FLAGS)
-def _stage(xb, vb, xs, vs, a, ax, av, weight, c):
+# The hook-independent pieces of the RK4 step of ``_rk4.py``, compiled (and cached) once.
+
+@njit(**_FLAGS)
+def fresh(x, v, b):
+    """Run b's state as component-major copies, plus the RK4 work arrays."""
+    _, N, D = x.shape
+    xb = np.ascontiguousarray(x[b].T)
+    vb = np.ascontiguousarray(v[b].T)
+    return (xb, vb, np.empty((D, N)), np.empty((D, N)), np.empty((D, N)), np.empty((D, N)),
+            np.empty((D, N)), np.empty((D + 1, N)))
+
+
+@njit(**_FLAGS)
+def save(xb, vb, b, s, out_x, out_v, out_X, out_V, out_M):
+    observe(xb, vb, b, s, out_X, out_V, out_M)
+    if out_x.shape[1] > 0:
+        out_x[b, s] = xb.T
+        out_v[b, s] = vb.T
+
+
+@njit(**_FLAGS)
+def store(x, v, b, xb, vb):
+    x[b] = xb.T
+    v[b] = vb.T
+
+
+@njit(**_FLAGS)
+def start(xb, vb, vs, ax, av):
+    D, N = xb.shape
+    for k in range(D):
+        for i in range(N):
+            ax[k, i] = 0.0
+            av[k, i] = 0.0
+            vs[k, i] = vb[k, i]
+
+
+@njit(**_FLAGS)
+def stage(xb, vb, xs, vs, a, ax, av, weight, c):
     """One RK4 stage: add ``weight`` times the stage slopes (vs, a) to (ax, av), then
     form the next stage state ``(xb + c vs, vb + c a)``."""
     D, N = xb.shape
@@ -214,69 +213,34 @@ def _stage(xb, vb, xs, vs, a, ax, av, weight, c):
 
 
 @njit(**_FLAGS)
-def _run(b, x, v, h, nsteps, save_every, kcode, delta, ccode, p0, p1, p2,
-         out_x, out_v, out_X, out_V, out_M, status, dim):
-    """All steps of run b (a plain function, so it is optimised like a serial loop)."""
-    _, N, D = x.shape
-    store = out_x.shape[1] > 0
-    xb = np.ascontiguousarray(x[b].T)
-    vb = np.ascontiguousarray(v[b].T)
-    xs = np.empty((D, N))
-    vs = np.empty((D, N))
-    a = np.empty((D, N))
-    ax = np.empty((D, N))
-    av = np.empty((D, N))
-    S = np.empty((D, N))
-    cnt = np.empty(N)
-    _observe(xb, vb, b, 0, out_X, out_V, out_M)
-    if store:
-        out_x[b, 0] = xb.T
-        out_v[b, 0] = vb.T
-    for n in range(1, nsteps + 1):
-        ax[:, :] = 0.0
-        av[:, :] = 0.0
-        vs[:, :] = vb
-        _accel(xb, vb, a, kcode, delta, ccode, p0, p1, p2, S, cnt, dim)
-        _stage(xb, vb, xs, vs, a, ax, av, 1.0, 0.5 * h)
-        _accel(xs, vs, a, kcode, delta, ccode, p0, p1, p2, S, cnt, dim)
-        _stage(xb, vb, xs, vs, a, ax, av, 2.0, 0.5 * h)
-        _accel(xs, vs, a, kcode, delta, ccode, p0, p1, p2, S, cnt, dim)
-        _stage(xb, vb, xs, vs, a, ax, av, 2.0, h)
-        _accel(xs, vs, a, kcode, delta, ccode, p0, p1, p2, S, cnt, dim)
-        total = 0.0
-        for k in range(D):
-            for i in range(N):
-                xb[k, i] += h / 6.0 * (ax[k, i] + vs[k, i])
-                vb[k, i] += h / 6.0 * (av[k, i] + a[k, i])
-                total += xb[k, i] + vb[k, i]
-        if not math.isfinite(total):
-            status[b] = n
-            break
-        if n % save_every == 0:
-            s = n // save_every
-            _observe(xb, vb, b, s, out_X, out_V, out_M)
-            if store:
-                out_x[b, s] = xb.T
-                out_v[b, s] = vb.T
-    x[b] = xb.T
-    v[b] = vb.T
+def finish(xb, vb, vs, a, ax, av, h):
+    """Complete the RK4 step in place; False if the new state is not finite."""
+    D, N = xb.shape
+    total = 0.0
+    for k in range(D):
+        for i in range(N):
+            xb[k, i] += h / 6.0 * (ax[k, i] + vs[k, i])
+            vb[k, i] += h / 6.0 * (av[k, i] + a[k, i])
+            total += xb[k, i] + vb[k, i]
+    return math.isfinite(total)
 
 
-@njit(parallel=True, **_FLAGS)
-def _rk4_batch(x, v, dt, nsteps, save_every, kcode, delta, ccode, p0, p1, p2,
-               out_x, out_v, out_X, out_V, out_M, status, dim):
-    for b in prange(x.shape[0]):
-        _run(b, x, v, dt, nsteps, save_every, kcode, delta, ccode, p0, p1, p2,
-             out_x, out_v, out_X, out_V, out_M, status, dim)
+def run_batch(rk4_batch, x, v, dt, nsteps, save_every, kp, wp, cp, outs, status):
+    """Call a compiled ``rk4_batch`` over the batch, split in contiguous slices over
+    ``numba.get_num_threads()`` threads (it releases the GIL).  Runs are
+    independent, so the split does not change any number."""
+    B = x.shape[0]
+    dim = (0,) * x.shape[-1]
+    n = max(1, min(numba.get_num_threads(), B))
+    cuts = [B * k // n for k in range(n + 1)]
+    args = (x, v, dt, nsteps, save_every, kp, wp, cp, *outs, status, dim)
+    if n == 1:
+        rk4_batch(*args, 0, B)
+        return
+    with ThreadPoolExecutor(n) as pool:
+        for f in [pool.submit(rk4_batch, *args, lo, hi) for lo, hi in zip(cuts[:-1], cuts[1:])]:
+            f.result()
 
 
-def rk4_batch(x, v, dt, nsteps, save_every, kcode, delta, ccode, p0, p1, p2,
-              out_x, out_v, out_X, out_V, out_M, status):
-    """Advance every run ``nsteps`` RK4 steps in place, saving every ``save_every``.
-
-    ``x, v`` are ``(B, N, d)``; ``out_*[b, 0]`` receives the initial state.
-    ``status[b]`` is set to the step at which run b became non-finite (that
-    run then stops), else left at -1.  Compiled (and cached) once per d.
-    """
-    _rk4_batch(x, v, dt, nsteps, save_every, kcode, delta, ccode, p0, p1, p2,
-               out_x, out_v, out_X, out_V, out_M, status, (0,) * x.shape[-1])
+_NO_HOOK = "from replication._fast import no_hook as _no_hook\n"
+no_hook = numba.njit(cache=True)(_no_hook)

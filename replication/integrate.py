@@ -1,9 +1,12 @@
 """``simulate``: fixed-step RK4 for the controlled Cucker-Smale model, eq. (cuckersmale).
 
 The paper integrates with "a Runge-Kutta 4th-order scheme" (section 6) and a
-fixed step; so do we.  Built-in kernels and controls run on the compiled batch
-integrator (``_fast.py``); user-supplied ones on the numpy reference
-(``dynamics.py``).  Both give the same numbers to round-off.
+fixed step; so do we.  Every kernel and control with compiled hooks (the
+built-ins and any user subclass of ``kernels.Kernel`` / ``controls.Control``)
+runs on one compiled batch integrator specialised for it (``_fast.py``,
+``_rk4.py``); numpy callables (``Custom(fn)``, ``delta_fn``, a numpy ``psi``)
+and ``backend="numpy"`` run the numpy reference (``dynamics.py``), the oracle
+the compiled path is tested against.  Both give the same numbers to round-off.
 """
 from __future__ import annotations
 
@@ -19,7 +22,8 @@ from .observables import X as _X, V as _V, mean_velocity
 
 
 class NonFiniteStateError(FloatingPointError):
-    """The state became NaN or infinite: the step size is too large for the dynamics."""
+    """The state became NaN or infinite: the step size is too large for the dynamics,
+    or the kernel, the control or its ``delta_fn`` returned NaN/inf (the message says which)."""
 
 
 @dataclass(frozen=True)
@@ -81,17 +85,17 @@ def _check_state(x0, v0):
     return x, v
 
 
-def _fast_codes(kernel, control):
-    """(kcode, delta, ccode, p0, p1, p2) for the compiled path, or None."""
-    if type(kernel) is not _kernels.CuckerSmale:
+def _compiled(kernel, control):
+    """(rk4_batch, kernel params, weight params, control params) of the compiled
+    integrator specialised for this kernel and control, or None (numpy only)."""
+    from ._fast import hook, integrator
+    pair = hook(kernel, "pair")
+    if pair is None or not getattr(control, "compiled", False):
         return None
-    ccode = getattr(control, "fast_code", None)
-    if ccode is None:
-        return None
-    delta = kernel.delta
-    kcode = {1.0: 0, 0.5: 1, 0.0: 2}.get(delta, 3)
-    p = tuple(float(a) for a in control.fast_params()) + (0.0, 0.0, 0.0)
-    return kcode, delta, ccode, p[0], p[1], p[2]
+    weight, apply = hook(control, "weight"), hook(control, "apply")
+    floats = lambda p: tuple(float(a) for a in p)  # noqa: E731
+    return (integrator(pair, weight, apply), floats(kernel.params()),
+            floats(control.weight_params()), floats(control.params()))
 
 
 def _rk4_numpy(kernel, control, x, v, dt):
@@ -107,13 +111,41 @@ def _rk4_numpy(kernel, control, x, v, dt):
             v + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4))
 
 
+def _blame(kernel, control, x, v, dt):
+    """What first returns a non-finite value along one RK4 step from the finite state
+    ``(x, v)`` (batch of one): the kernel, ``delta_fn`` or the control (a phrase),
+    or None when every piece stays finite at moderate states (then dt is too large)."""
+    with np.errstate(all="ignore"):
+        xx, vv, a_prev = x, v, None
+        for c in (0.0, 0.5, 0.5, 1.0):
+            if a_prev is not None:
+                xx, vv = x + c * dt * vv, v + c * dt * a_prev
+            if not np.all(np.abs(xx) < 1e100) or not np.all(np.abs(vv) < 1e100):
+                return None  # the step has already exploded: overflow, not a faulty piece
+            r = dynamics.distances(xx)
+            a = kernel(r)
+            if not np.all(np.isfinite(a)):
+                k = np.flatnonzero(~np.isfinite(a))[0]
+                return (f"the kernel {kernel.describe()['name']} returned {a.flat[k]} at "
+                        f"r = {r.flat[k]:g}")
+            delta_fn = getattr(control, "delta_fn", None)
+            if delta_fn is not None:
+                if not np.all(np.isfinite(np.asarray(delta_fn(xx, vv), dtype=float))):
+                    return "delta_fn returned NaN or inf"
+            u = control.u(xx, vv, r)
+            if not np.all(np.isfinite(u)):
+                return f"the control {control.describe()['name']} returned NaN or inf"
+            a_prev = dynamics.alignment(kernel, xx, vv, r) + u
+    return None
+
+
 def _advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs):
     """Advance (x, v) in place by ``nsteps``; fill ``outs`` = (xs, vs, X, V, M) views
     whose index 0 is the current state.  Returns the per-run failure step (-1 = ok)."""
     status = np.full(x.shape[0], -1, dtype=np.int64)
     if codes is not None:
-        from ._fast import rk4_batch
-        rk4_batch(x, v, dt, nsteps, save_every, *codes, *outs, status)
+        from ._fast import run_batch
+        run_batch(*codes[:1], x, v, dt, nsteps, save_every, *codes[1:], outs, status)
         return status
     xs, vs, Xo, Vo, Mo = outs
     store = xs.shape[1] > 0
@@ -184,10 +216,11 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     B, N, d = x.shape
     if isinstance(control, _controls.Leader) and control.leader >= N:
         raise ValueError(f"leader must be in [0, N-1] = [0, {N - 1}], got {control.leader}")
-    codes = _fast_codes(kernel, control)
+    codes = _compiled(kernel, control)
     if backend == "numba" and codes is None:
-        raise ValueError("backend='numba' supports only CuckerSmale kernels and the built-in "
-                         "controls without user callables; use backend='auto' or 'numpy'")
+        raise ValueError("backend='numba' needs a kernel with a compiled pair function and a "
+                         "control with compiled hooks (not numpy callables such as Custom(fn), "
+                         "delta_fn or a numpy psi); use backend='auto' or 'numpy'")
     if backend == "numpy":
         codes = None
 
@@ -209,6 +242,7 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
         bar = tqdm(total=B * nsteps, unit="step", desc="simulate", unit_scale=True)
     try:
         for s0, s1 in zip(bounds[:-1], bounds[1:]):
+            x_start, v_start = x.copy(), v.copy()
             outs = (xs[:, s0:s1 + 1] if keep else xs, vs[:, s0:s1 + 1] if keep else vs,
                     Xo[:, s0:s1 + 1], Vo[:, s0:s1 + 1], Mo[:, s0:s1 + 1])
             status = _advance(kernel, control, codes, x, v, dt, (s1 - s0) * save_every,
@@ -216,6 +250,14 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
             if (status >= 0).any():
                 b = int(np.argmax(status >= 0))
                 t_bad = (s0 * save_every + int(status[b])) * dt
+                # replay run b (runs are independent) to the last finite state
+                last = simulate(x_start[b], v_start[b], control, kernel=kernel, dt=dt,
+                                t_end=(int(status[b]) - 1) * dt, store="observables",
+                                backend="numpy" if codes is None else "numba", progress=False)
+                culprit = _blame(kernel, control, last.x_final[None], last.v_final[None], dt)
+                if culprit is not None:
+                    raise NonFiniteStateError(f"state became non-finite at t = {t_bad:g} "
+                                              f"(run {b}): {culprit}")
                 raise NonFiniteStateError(
                     f"state became non-finite at t = {t_bad:g} (run {b}) with dt = {dt:g}; "
                     f"reduce the step size dt")

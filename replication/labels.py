@@ -8,19 +8,21 @@ cuckersmale) started from the current state, which is legitimate because the
 system is autonomous:
 
 ``diameter``  The velocity diameter ``D = max |v_i - v_j|`` never grows when
-    every ``dv_i/dt`` is a non-negative combination of ``v_j - v_i`` (all
-    controls here except :class:`~replication.controls.Perturbed`), and
+    every ``dv_i/dt`` is a non-negative combination of ``v_j - v_i`` (controls
+    declaring ``Guarantees(convex=True)``), and
     ``V <= D^2 / 2``.  So ``D^2/2 <= threshold`` gives ``V(T) <= threshold``.
-``monotone``  V is non-increasing for the uncontrolled, total, leader,
-    symmetrised local and weighted controls (Lemma bigv_growth with eq.
-    maintrick), so ``V(t) <= threshold`` already gives the label.
+``monotone``  V is non-increasing for controls declaring ``v_nonincreasing``
+    (Lemma bigv_growth with eq. maintrick), so ``V(t) <= threshold`` already
+    gives the label.
 ``certified`` Theorem th:HaHaKimExtended (Theorem hhk when gamma = 0) from the
     current state: if ``sqrt V <= int_{sqrt X}^{s} k(sqrt(2N) r) dr`` for some
     ``s`` then ``X`` stays below ``s^2`` and ``V(T) <= V exp(-2 kappa (T - t))``
     with ``kappa = k(sqrt(2N) s)``; the run is certified when that bound is
     below the threshold.  For the true local mean the proof is only valid while
     the whole flock fits in the ball (then the control is total feedback), so
-    we require ``sqrt(2N) s <= R``.  Total and leader feedback use their rates.
+    we require ``sqrt(2N) s <= R``.  Controls declaring a ``decay_rate`` (total,
+    leader, farthest-agent feedback) use it instead.  The theorem is read from
+    the control's ``chi_ball`` declaration and the kernel's ``cucker_smale_delta``.
 ``separated`` Two groups A, B split by a gap ``g > R`` along a direction e, with
     the slowest of A ahead of the fastest of B by ``c > 0``.  Across the gap only
     the kernel acts; it changes ``c`` at rate at most ``a(g) D_e`` (``D_e`` the
@@ -30,6 +32,9 @@ system is autonomous:
     ``V(t) >= |A||B|/N^2 c+^2``; the run is labelled no-consensus when that is
     above the threshold.
 ``horizon``   Otherwise the run is integrated to T and labelled by ``V(T)``.
+
+Which rules apply is read from the control's :class:`~replication.controls.Guarantees`;
+a control that declares nothing gets only ``horizon`` (:func:`early_rules`).
 """
 from __future__ import annotations
 
@@ -37,43 +42,56 @@ import math
 
 import numpy as np
 
-from . import controls as C, kernels as K
+from .controls import Guarantees
 from .observables import X as _X, V as _V, diameter
 from .theory import _cs_tail
 
 UNDECIDED, CONSENSUS, NO_CONSENSUS = 0, 1, 2
 
 
+def _declared(control) -> Guarantees:
+    return getattr(control, "guarantees", None) or Guarantees()
+
+
 def _convex(control) -> bool:
-    return not isinstance(control, C.Perturbed)
+    return _declared(control).convex
 
 
 def _monotone(control) -> bool:
-    if isinstance(control, C.Local):
-        return control.form == "symmetric"
-    return isinstance(control, (C.Uncontrolled, C.Total, C.Leader, C.Weighted))
+    return _declared(control).v_nonincreasing
 
 
 def _cs_delta(kernel):
-    return kernel.delta if type(kernel) is K.CuckerSmale else None
+    return getattr(kernel, "cucker_smale_delta", None)
 
 
 def _local_params(control):
     """(gamma, R, needs flock inside R) of the chi-family controls, or None."""
-    if isinstance(control, C.Uncontrolled):
-        return 0.0, 0.0, False
-    if isinstance(control, C.Local):
-        # the true local mean is only covered while the flock fits in the ball,
-        # except for R = 0 where it vanishes (the uncontrolled model)
-        return control.gamma, control.R, control.form == "mean" and control.R > 0
-    return None
+    ball = _declared(control).chi_ball
+    return None if ball is None else (ball.gamma, ball.R, ball.needs_inside)
+
+
+def early_rules(control, kernel) -> tuple:
+    """Names of the early rules of :func:`decide` that can fire for this control and
+    kernel, from their declarations; empty means every run goes to the horizon."""
+    g, delta, params = _declared(control), _cs_delta(kernel), _local_params(control)
+    rules = []
+    if g.convex:
+        rules.append("diameter")
+    if g.v_nonincreasing:
+        rules.append("monotone")
+    if g.decay_rate is not None or (delta is not None and params is not None):
+        rules.append("certified")
+    if delta is not None and delta > 0.5 and params is not None and math.isfinite(params[1]):
+        rules.append("separated")
+    return tuple(rules)
 
 
 def certified(control, kernel, N, X, V, t_left, threshold):
     """Boolean array: Theorem HaHaKimExtended (or a decay rate) certifies ``V(T) <= threshold``."""
     X, V = np.asarray(X, float), np.asarray(V, float)
-    if isinstance(control, (C.Total, C.Leader)):
-        rate = control.gamma * (control.q if isinstance(control, C.Leader) else 1.0)
+    rate = _declared(control).rate(N)
+    if rate is not None:
         return V * np.exp(-2.0 * rate * t_left) <= threshold
     delta = _cs_delta(kernel)
     params = _local_params(control)

@@ -19,6 +19,7 @@ import pytest
 
 from replication import controls as C, kernels as K, simulate
 from replication.initial import initial_conditions
+from replication.integrate import _compiled
 
 INF = math.inf
 
@@ -321,8 +322,8 @@ def test_against_handwritten_reference(name, d):
     xs, vs = _ref_rk4(x0, v0, a_ref, u_ref, dt, n)
     np.testing.assert_allclose(res.x, xs, rtol=0, atol=1e-12, err_msg=f"x, {name}, d={d}")
     np.testing.assert_allclose(res.v, vs, rtol=0, atol=1e-12, err_msg=f"v, {name}, d={d}")
-    if getattr(control, "fast_code", None) is None or type(kern) is not K.CuckerSmale:
-        # user callables have no compiled path and say so when forced
+    if _compiled(kern, control) is None:
+        # numpy callables have no compiled path and say so when forced
         with pytest.raises(ValueError, match="backend"):
             simulate(x0, v0, control, kernel=kern, dt=dt, t_end=dt * n, backend="numba")
 

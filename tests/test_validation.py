@@ -89,7 +89,7 @@ BAD = [
     ("store", _sim(store="some")),
     ("backend", _sim(backend="gpu")),
     ("backend", _sim(kernel=K.Custom(lambda r: 1.0 / (1.0 + np.asarray(r))), backend="numba")),
-    ("backend", _sim(control=C.Weighted(C.PsiEps(1.0)), backend="numba")),
+    ("backend", _sim(control=C.Weighted(lambda r: 1.0 / (1.0 + np.asarray(r))), backend="numba")),
     ("control", _sim(control="total")),
     ("kernel", _sim(kernel=1.0)),
     # simulate: the state
