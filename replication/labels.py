@@ -106,8 +106,65 @@ def certified(control, kernel, N, X, V, t_left, threshold):
         return ok & (V * np.exp(-2.0 * kappa * t_left) <= threshold)
 
 
-def _separated(control, kernel, x, v, threshold):
-    """Boolean array (B,): a proven split into two groups that never reach consensus."""
+def _symmetric_pairs(control) -> bool:
+    """Pair forces are antisymmetric (``w_ij = w_ji``), so a group's mean velocity moves only
+    through forces from outside the group: uncontrolled, symmetrised local (eq.
+    cuckersmale_R), and the true local mean with R = 0 (whose balls are sets of
+    coincident agents, each pulled to its set's mean)."""
+    if isinstance(control, C.Uncontrolled):
+        return True
+    return isinstance(control, C.Local) and (control.form == "symmetric" or control.R == 0)
+
+
+def _flock_certified(control, kernel, Dx, Dv, t_left, threshold):
+    """Boolean array: the diameter form of Theorem th:HaHaKimExtended certifies ``V(T) <= threshold``.
+
+    ``Dx``, ``Dv``: position and velocity diameters (B,).  With ``k = a + gamma chi_[0,R]``,
+    ``Dv' <= -k(Dx) Dv`` (the extreme pair along ``v_i - v_j`` is pulled together by every
+    agent, at least at rate ``a(Dx)``, plus ``gamma`` while the flock fits in the ball,
+    where both local controls are total feedback) and ``Dx' <= Dv``, so
+    ``Dv + int_{Dx(0)}^{Dx} k`` never grows: ``Dx`` stays below ``r*`` with
+    ``int_{Dx(0)}^{r*} k = Dv(0)`` and ``V(T) <= Dv(T)^2/2 <= Dv^2 exp(-2 k(r*) t_left)/2``.
+    We test this for the largest ``r`` whose rate ``k(r)`` is still enough.
+    """
+    delta = _cs_delta(kernel)
+    params = _local_params(control)
+    if delta is None or params is None or not _convex(control) or t_left <= 0:
+        return np.zeros(np.shape(Dv), bool)
+    gamma, R, _ = params
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        need = np.log(Dv * Dv / (2.0 * threshold)) / (2.0 * t_left)   # rate that suffices
+
+        def a_inv(kappa):  # largest r with a(r) >= kappa (-inf: none)
+            r2 = np.where(kappa > 0, kappa ** (-1.0 / delta) - 1.0, np.inf)
+            return np.where(kappa > 1, -np.inf, np.sqrt(np.maximum(r2, 0.0)))
+
+        r_max = a_inv(need)
+        if gamma > 0 and R > 0:
+            r_max = np.maximum(r_max, np.minimum(R, a_inv(need - gamma)))
+        r = np.where(r_max >= Dx, r_max, Dx)
+        gain = gamma * np.clip(np.minimum(r, R) - Dx, 0.0, None) if gamma > 0 else 0.0
+        G = _cs_tail(Dx, delta) - _cs_tail(r, delta) + gain     # int_{Dx}^{r} k
+        return (r_max >= Dx) & (G >= Dv)
+
+
+def _separated(control, kernel, x, v, threshold, t_left=math.inf):
+    """Boolean array (B,): a proven split into two groups with ``V(T) > threshold``.
+
+    Groups A (behind) and B (ahead) along a direction e, gap ``g > R`` between them,
+    ``c`` = slowest of B minus fastest of A along e, ``D`` the velocity spread along e
+    (never grows), ``P`` = mean of B minus mean of A along e.  Across the gap only the
+    kernel acts, so ``c' >= -a(g) P`` (each cross pull is at most ``a(g)`` times a
+    difference whose average is at most ``P``) and ``g' >= c``; for the true local
+    mean ``P`` is only bounded by ``D``.  Then ``c^2 - 2 P int_{g0}^{g} a`` never
+    decreases (the comparison argument of the energy), and the gap grows by at most
+    ``D t_left``: ``c(T)^2 >= c^2 - 2 P (I(g) - I(g + D t_left))``, ``I(g) = int_g^inf a``;
+    or directly ``c(T) >= c - P a(g) t_left``.  While ``c > 0`` for symmetric pair
+    forces, ``P' >= -a(g) P`` as well, and ``int a(g(t)) dt <= (c - c(T)) / P`` by the
+    same substitution, so ``P(T) >= P exp(-(c - c(T))/P)`` (or ``P exp(-a(g) t_left)``).
+    The run is labelled no-consensus when ``|A||B|/N^2 max(c(T), P(T))^2 > threshold``
+    (``V >= |A||B|/N^2 |vbar_B - vbar_A|^2``).
+    """
     delta = _cs_delta(kernel)
     params = _local_params(control)
     B, N, _ = x.shape
@@ -129,12 +186,32 @@ def _separated(control, kernel, x, v, threshold):
     ahead_min = np.minimum.accumulate(pv[..., ::-1], axis=-1)[..., ::-1][..., 1:]
     c = ahead_min - behind_max
     spread_e = (pv.max(-1) - pv.min(-1))[..., None]
-    tail = np.where(gap > R, _cs_tail(np.maximum(gap, 0.0), delta), np.inf)
-    disc = c * c - 4.0 * spread_e * tail
-    c_plus = np.where((c > 0) & (disc >= 0), 0.5 * (c + np.sqrt(np.clip(disc, 0, None))), 0.0)
     sizes = np.arange(1, N)
-    lower = sizes * (N - sizes) / N**2 * c_plus**2
-    return (lower > threshold).any(axis=(1, 2))
+    symmetric = _symmetric_pairs(control)
+    if symmetric:
+        cum = np.cumsum(pv, axis=-1)
+        P = (cum[..., -1:] - cum[..., :-1]) / (N - sizes) - cum[..., :-1] / sizes
+    else:
+        P = spread_e
+    ok = (gap > R) & (c > 0)                   # c > 0 implies P >= c > 0
+    g = np.where(ok, gap, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
+        drop = _cs_tail(g, delta)
+        if math.isfinite(t_left):
+            drop = drop - _cs_tail(g + spread_e * t_left, delta)
+        disc = c * c - 2.0 * P * drop
+        energy = ok & (disc > 0)
+        lin = c - P * kernel(g) * t_left
+        linear = ok & (lin > 0)
+        c_T = np.maximum(np.where(energy, np.sqrt(np.where(energy, disc, 0.0)), 0.0),
+                         np.where(linear, lin, 0.0))
+        low = c_T
+        if symmetric:
+            J = np.minimum(np.where(energy, (c - c_T) / np.where(ok, P, 1.0), np.inf),
+                           np.where(linear, kernel(g) * t_left, np.inf))
+            low = np.maximum(low, np.where(energy | linear, P * np.exp(-J), 0.0))
+    lower = sizes * (N - sizes) / N**2 * low**2
+    return (ok & (lower > threshold)).any(axis=(1, 2))
 
 
 def decide(control, kernel, x, v, t_left, threshold):
@@ -154,15 +231,22 @@ def decide(control, kernel, x, v, t_left, threshold):
         status[new] = value
         reason[new] = why
 
+    Dv = diameter(v)
     if _convex(control):
-        mark(diameter(v) ** 2 / 2.0 <= threshold, CONSENSUS, "diameter")
+        mark(Dv ** 2 / 2.0 <= threshold, CONSENSUS, "diameter")
     if _monotone(control):
         mark(V <= threshold, CONSENSUS, "monotone")
     mark(certified(control, kernel, N, _X(x), V, t_left, threshold), CONSENSUS, "certified")
+    open_ = status == UNDECIDED
+    if open_.any():
+        flock = np.zeros(B, bool)
+        flock[open_] = _flock_certified(control, kernel, diameter(x[open_]), Dv[open_], t_left,
+                                        threshold)
+        mark(flock, CONSENSUS, "certified")
     if (status == UNDECIDED).any():
         open_ = status == UNDECIDED
         sep = np.zeros(B, bool)
-        sep[open_] = _separated(control, kernel, x[open_], v[open_], threshold)
+        sep[open_] = _separated(control, kernel, x[open_], v[open_], threshold, t_left)
         mark(sep, NO_CONSENSUS, "separated")
     return status, reason
 

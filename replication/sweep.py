@@ -89,12 +89,16 @@ class SweepSpec:
 
 
 def _check_times(dt, t_end):
-    """Steps at which to try early decisions: every 20 time units, then every t/4."""
-    times, t = [], CHECK_FIRST
+    """Steps at which to try early decisions: at 0, 5, 10 and 15 time units (a check costs
+    far less than 5 time units of integration, and most runs are decided by t = 20), then
+    every 20 time units, then every t/4."""
+    times = [k * CHECK_FIRST / 4 for k in range(4)]
+    t = CHECK_FIRST
     while t < t_end:
         times.append(t)
         t = max(t + CHECK_FIRST, t * 1.25)
-    return [round(s / dt) for s in times] + [round(t_end / dt)]
+    steps = [round(s / dt) for s in times if s < t_end]
+    return sorted(set(steps)) + [round(t_end / dt)]
 
 
 def point_initial_conditions(spec: SweepSpec, i: int, j: int):
