@@ -21,14 +21,16 @@ system is autonomous:
     below the threshold.  For the true local mean the proof is only valid while
     the whole flock fits in the ball (then the control is total feedback), so
     we require ``sqrt(2N) s <= R``.  Total and leader feedback use their rates.
-``separated`` Two groups A, B split by a gap ``g > R`` along a direction e, with
-    the slowest of A ahead of the fastest of B by ``c > 0``.  Across the gap only
-    the kernel acts; it changes ``c`` at rate at most ``a(g) D_e`` (``D_e`` the
-    velocity spread along e), while ``g`` grows at rate ``>= c``.  If
-    ``c^2 >= 4 D_e I(g)`` with ``I(g) = int_g^inf a``, a continuity argument gives
-    ``c(t) >= c+ = (c + sqrt(c^2 - 4 D_e I(g)))/2`` forever, hence
-    ``V(t) >= |A||B|/N^2 c+^2``; the run is labelled no-consensus when that is
-    above the threshold.
+    Second form, in diameters (:func:`_flock_certified`): ``D_v + int_{D_x(t)}^{D_x} k``
+    never grows, so ``D_v(T) <= D_v exp(-k(r*) (T - t))`` with ``int_{D_x}^{r*} k = D_v``;
+    it needs no ball condition (``k`` counts the control only while ``D_x <= R``).
+``separated`` Two groups A (behind), B (ahead) split by a gap ``g > R`` along a
+    direction e, the slowest of B ahead of the fastest of A by ``c > 0``.  Across
+    the gap only the kernel acts, so ``c' >= -a(g) P`` and ``g' >= c``, with ``P`` the
+    difference of the group means along e for symmetric pair forces and the velocity
+    spread along e otherwise.  Then ``c^2 - 2 P int_{g(t)}^{g} a`` never decreases,
+    which bounds ``c(T)`` (and ``P(T)``) from below (:func:`_separated`); the run is
+    labelled no-consensus when ``V(T) >= |A||B|/N^2 P(T)^2`` is above the threshold.
 ``horizon``   Otherwise the run is integrated to T and labelled by ``V(T)``.
 """
 from __future__ import annotations
@@ -167,7 +169,7 @@ def _separated(control, kernel, x, v, threshold, t_left=math.inf):
     """
     delta = _cs_delta(kernel)
     params = _local_params(control)
-    B, N, _ = x.shape
+    B, N, d = x.shape
     if delta is None or delta <= 0.5 or params is None or not math.isfinite(params[1]):
         return np.zeros(B, bool)
     R = params[1]
@@ -176,42 +178,47 @@ def _separated(control, kernel, x, v, threshold, t_left=math.inf):
     dirs = np.concatenate([vc, xc], axis=1)  # candidate directions e, (B, 2N, d)
     norms = np.linalg.norm(dirs, axis=-1, keepdims=True)
     dirs = np.where(norms > 0, dirs / np.where(norms > 0, norms, 1), 0.0)
-    px = np.einsum("bmk,bnk->bmn", dirs, x)
-    pv = np.einsum("bmk,bnk->bmn", dirs, v)
-    order = np.argsort(px, axis=-1, kind="stable")
-    px = np.take_along_axis(px, order, -1)
-    pv = np.take_along_axis(pv, order, -1)
-    gap = px[..., 1:] - px[..., :-1]                       # split after position s
-    behind_max = np.maximum.accumulate(pv, axis=-1)[..., :-1]
-    ahead_min = np.minimum.accumulate(pv[..., ::-1], axis=-1)[..., ::-1][..., 1:]
-    c = ahead_min - behind_max
-    spread_e = (pv.max(-1) - pv.min(-1))[..., None]
-    sizes = np.arange(1, N)
+    # projections as explicit products and sums (fixed order, no BLAS): the same bits on every CPU
+    px = sum(dirs[:, :, None, k] * x[:, None, :, k] for k in range(d)).reshape(-1, N)
+    pv = sum(dirs[:, :, None, k] * v[:, None, :, k] for k in range(d)).reshape(-1, N)
+    order = np.argsort(px, axis=-1)
+    # agents on the leading axis: the scans below then run over contiguous rows
+    px = np.take_along_axis(px, order, -1).T
+    pv = np.ascontiguousarray(np.take_along_axis(pv, order, -1).T)
+    gap = px[1:] - px[:-1]                                 # split after position s
+    c = np.minimum.accumulate(pv[::-1], axis=0)[::-1][1:] - np.maximum.accumulate(pv, axis=0)[:-1]
+    ok = (gap > R) & (c > 0)                   # c > 0 implies P >= c > 0
+    s, row = np.nonzero(ok)                    # only these splits need the bounds
+    if not s.size:
+        return np.zeros(B, bool)
+    c, g = c[s, row], gap[s, row]
+    spread_e = pv.max(axis=0)[row] - pv.min(axis=0)[row]
+    size = s + 1.0                             # |A|
     symmetric = _symmetric_pairs(control)
     if symmetric:
-        cum = np.cumsum(pv, axis=-1)
-        P = (cum[..., -1:] - cum[..., :-1]) / (N - sizes) - cum[..., :-1] / sizes
+        cum = np.cumsum(pv, axis=0)
+        P = (cum[-1, row] - cum[s, row]) / (N - size) - cum[s, row] / size
     else:
         P = spread_e
-    ok = (gap > R) & (c > 0)                   # c > 0 implies P >= c > 0
-    g = np.where(ok, gap, 0.0)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
         drop = _cs_tail(g, delta)
         if math.isfinite(t_left):
             drop = drop - _cs_tail(g + spread_e * t_left, delta)
         disc = c * c - 2.0 * P * drop
-        energy = ok & (disc > 0)
-        lin = c - P * kernel(g) * t_left
-        linear = ok & (lin > 0)
-        c_T = np.maximum(np.where(energy, np.sqrt(np.where(energy, disc, 0.0)), 0.0),
-                         np.where(linear, lin, 0.0))
-        low = c_T
+        energy = disc > 0
+        c_energy = np.sqrt(np.where(energy, disc, 0.0))
+        pull = kernel(g) * t_left              # bounds int_t^T a(g) while g >= g(t)
+        lin = c - P * pull
+        linear = lin > 0
+        low = np.maximum(c_energy, np.where(linear, lin, 0.0))
         if symmetric:
-            J = np.minimum(np.where(energy, (c - c_T) / np.where(ok, P, 1.0), np.inf),
-                           np.where(linear, kernel(g) * t_left, np.inf))
+            J = np.minimum(np.where(energy, (c - c_energy) / P, np.inf),
+                           np.where(linear, pull, np.inf))
             low = np.maximum(low, np.where(energy | linear, P * np.exp(-J), 0.0))
-    lower = sizes * (N - sizes) / N**2 * low**2
-    return (ok & (lower > threshold)).any(axis=(1, 2))
+    lower = size * (N - size) / N**2 * low**2
+    hit = np.zeros(B, bool)
+    hit[row[lower > threshold] // (2 * N)] = True
+    return hit
 
 
 def decide(control, kernel, x, v, t_left, threshold):
