@@ -53,7 +53,10 @@ class Guarantees:
     mean_conserved  ``sum_i u_i = 0``: vbar is constant;
     decay_rate      ``V(t) <= V(s) exp(-2 rate (t - s))`` (1/time), a number or a
                     function of N;
-    chi_ball        the :class:`ChiBall` of Theorem th:HaHaKimExtended that certifies it.
+    chi_ball        the :class:`ChiBall` of Theorem th:HaHaKimExtended that certifies it;
+    symmetric_pairs ``u_i = sum_j w_ij (v_j - v_i)`` with ``w_ij = w_ji``: the pair forces
+                    cancel inside any group, so a group's mean velocity moves only through
+                    forces from outside it (used by the ``separated`` label).
     """
 
     convex: bool = False
@@ -61,6 +64,7 @@ class Guarantees:
     mean_conserved: bool = False
     decay_rate: Optional[float | Callable[[int], float]] = None
     chi_ball: Optional[ChiBall] = None
+    symmetric_pairs: bool = False
 
     def rate(self, N: int) -> Optional[float]:
         """The declared decay rate for N agents, or None."""
@@ -160,7 +164,7 @@ class Uncontrolled(Control):
     """
 
     guarantees = Guarantees(convex=True, v_nonincreasing=True, mean_conserved=True,
-                            chi_ball=ChiBall(0.0, 0.0, False))
+                            chi_ball=ChiBall(0.0, 0.0, False), symmetric_pairs=True)
     apply = _no_apply
 
     def u(self, x, v, r):
@@ -378,9 +382,11 @@ class Local(Control):
     def guarantees(self):
         if self.form == "symmetric":
             return Guarantees(convex=True, v_nonincreasing=True, mean_conserved=True,
-                              chi_ball=ChiBall(self.gamma, self.R, False))
-        # R = 0 is the uncontrolled model, covered without the ball condition
-        return Guarantees(convex=True, chi_ball=ChiBall(self.gamma, self.R, self.R > 0))
+                              chi_ball=ChiBall(self.gamma, self.R, False), symmetric_pairs=True)
+        # R = 0 is the uncontrolled model, covered without the ball condition; its balls
+        # are sets of coincident agents, each pulled to its set's mean (symmetric pairs)
+        return Guarantees(convex=True, chi_ball=ChiBall(self.gamma, self.R, self.R > 0),
+                          symmetric_pairs=self.R == 0)
 
     def params(self):
         return (self.gamma,)
