@@ -112,7 +112,17 @@ def run_points(spec: SweepSpec, points: Sequence[tuple[int, int]]) -> list[dict]
         xs.append(x)
         vs.append(v)
         meta += [(i, j, k) for k in range(spec.per_point)]
-    x, v = np.concatenate(xs), np.concatenate(vs)
+    labelled = label_states(spec, np.concatenate(xs), np.concatenate(vs))
+    # run (i, j, k) is draw k of SeedSequence(seed, spawn_key=(i, j)): seed + indices rebuild it
+    return [{"ix": i, "iv": j, "rep": k, "seed": spec.seed, "X0": spec.X0[i], "V0": spec.V0[j],
+             **row} for row, (i, j, k) in zip(labelled, meta)]
+
+
+def label_states(spec: SweepSpec, x, v) -> list[dict]:
+    """Integrate and label given initial states ``x, v`` (B, N, d) with the control,
+    kernel, step, horizon, threshold and early decisions of ``spec`` (its grid and
+    seed are not used); one dict per run: consensus, reason, t_decided, V/X_decided."""
+    x, v = np.array(x, float), np.array(v, float)
     n = x.shape[0]
     status = np.zeros(n, int)
     reason = np.full(n, "", dtype=object)
@@ -147,12 +157,9 @@ def run_points(spec: SweepSpec, points: Sequence[tuple[int, int]]) -> list[dict]
         t_dec[idx] = stop * spec.dt
         V_dec[idx], X_dec[idx] = V(v[idx]), X(x[idx])
         active = active[~fin]
-    # run (i, j, k) is draw k of SeedSequence(seed, spawn_key=(i, j)): seed + indices rebuild it
-    return [{"ix": i, "iv": j, "rep": k, "seed": spec.seed, "X0": spec.X0[i], "V0": spec.V0[j],
-             "consensus": bool(status[r] == labels.CONSENSUS), "reason": str(reason[r]),
+    return [{"consensus": bool(status[r] == labels.CONSENSUS), "reason": str(reason[r]),
              "t_decided": float(t_dec[r]), "V_decided": float(V_dec[r]),
-             "X_decided": float(X_dec[r])}
-            for r, (i, j, k) in enumerate(meta)]
+             "X_decided": float(X_dec[r])} for r in range(n)]
 
 
 def _chunks(spec: SweepSpec, runs_per_chunk: int):

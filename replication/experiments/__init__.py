@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import paths as _paths
-from . import leader, local, perturbed, regions, trajectories
+from . import growth, leader, local, perturbed, regions, trajectories, worstcase
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,8 @@ EXPERIMENTS = {
     "local": Experiment("local", trajectories, local.CONFIG, local.QUICK, (5,)),
     "regions2": Experiment("regions2", regions, regions.TWO, regions.TWO_QUICK, (6,)),
     "regions20": Experiment("regions20", regions, regions.MANY, regions.MANY_QUICK, (7, 8)),
+    "worstcase": Experiment("worstcase", worstcase, worstcase.CONFIG, worstcase.QUICK, (9,)),
+    "growth": Experiment("growth", growth, growth.CONFIG, growth.QUICK, (10,)),
 }
 
 
@@ -46,7 +48,9 @@ def ensure(name: str, *, quick: bool = False, seed: int | None = None, force: bo
     if exp.module is regions:
         return regions.run(cfg, data, force=force, checkpoint_dir=_paths.checkpoint_dir(quick),
                            dask_address=dask_address, progress=progress)
-    return trajectories.run(cfg, data, force=force)
+    if exp.module is trajectories:
+        return trajectories.run(cfg, data, force=force)
+    return exp.module.run(cfg, data, force=force, progress=progress)
 
 
 def load(name: str, *, quick: bool = False, seed: int | None = None):
