@@ -138,3 +138,10 @@ def test_no_cluster_configuration_inside_the_certified_region_fails(N, k_frac, X
     x, v = C.cluster_state(N, k, r, w)
     res = simulate(x, v, Local(R=R, gamma=gamma, form=kind), dt=0.05, t_end=40.0, save_every=800)
     assert V(res.v_final) <= V0 * (1 + 1e-9)
+
+
+def test_sharpness_factor_large_N_limit():
+    """Fixed X0 > 0, N -> inf, delta = 1: tail(u) ~ 1/u gives cluster ~ 1/(N^2 X0) and
+    theorem ~ 1/(4 N^2 X0), so the factor tends to 4."""
+    for X0 in (0.1, 0.5):
+        assert float(C.sharpness_factor(X0, 10**8)) == pytest.approx(4.0, rel=1e-6)

@@ -1,4 +1,5 @@
-"""Figures 1-8 of section 6, one module per figure (published numbering, NOTES.md).
+"""Figures 1-8 of section 6 (published numbering, NOTES.md) and figures 9-10 beyond the
+paper (worst-case regions, issue 9), one module per figure.
 
 Every module has ``main(quick=False) -> list[Path]``: it loads the recorded
 logs of its experiment (``experiments.load``; it never simulates), draws the
@@ -15,7 +16,7 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 
-NUMBERS = tuple(range(1, 9))
+NUMBERS = tuple(range(1, 11))
 
 
 def __getattr__(name):
@@ -43,5 +44,5 @@ def render(numbers, quick: bool = False) -> list[Path]:
 
 
 def render_all(quick: bool = False) -> list[Path]:
-    """Render figures 1-8 from the recorded data; the written PNG and PDF paths."""
+    """Render every figure (1-10) from the recorded data; the written PNG and PDF paths."""
     return render(NUMBERS, quick=quick)

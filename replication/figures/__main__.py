@@ -7,7 +7,7 @@ from . import NUMBERS, render
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m replication.figures",
-                                description="Render figures 1-8 from the recorded logs "
+                                description="Render figures 1-10 from the recorded logs "
                                             "(never simulates).")
     p.add_argument("numbers", nargs="*", type=int, metavar="N",
                    help=f"figure numbers (default: all of {list(NUMBERS)})")

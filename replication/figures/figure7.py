@@ -30,14 +30,36 @@ PAIRS_PER_ROW = 2
 
 def main(quick: bool = False) -> list[Path]:
     cfg, data = S.load(EXPERIMENT, quick)
+    fig, _ = draw(cfg, data)
+    return S.save(fig, NAME, quick)
+
+
+def layout(data):
+    """(radii, forms, nrows, ncols, figsize in inches) of the panel grid."""
     radii = sorted({float(k[1]) for k in data if isinstance(k, tuple)})
     forms = [f for f in FORMS if any((f, R) in data for R in radii)] + sorted(
         {k[0] for k in data if isinstance(k, tuple)} - set(FORMS))
-    N, gamma = int(cfg.N), float(cfg.gamma)
     per_row = max(1, min(PAIRS_PER_ROW, len(radii)))
     nrows = max(1, math.ceil(len(radii) / per_row))
     ncols = per_row * len(forms)
-    fig, axes = S.new_figure(nrows, ncols, figsize=(3.25 * ncols + 0.8, 2.95 * nrows + 1.0))
+    return radii, forms, nrows, ncols, (3.25 * ncols + 0.8, 2.95 * nrows + 1.0)
+
+
+def draw(cfg, data, parent=None, overlay=None, extra_handles=()):
+    """Draw the panels into ``parent`` (a Figure or SubFigure; default: a new figure).
+
+    ``overlay(ax, form, R)``, if given, draws on every panel after the figure-7
+    layers and ``extra_handles`` join the legend (figure 9 adds the worst-case
+    layers this way).  Returns (the figure or subfigure, {(form, R): axes}).
+    """
+    radii, forms, nrows, ncols, figsize = layout(data)
+    N, gamma = int(cfg.N), float(cfg.gamma)
+    per_row = ncols // len(forms) if forms else 1
+    if parent is None:
+        fig, axes = S.new_figure(nrows, ncols, figsize=figsize)
+    else:
+        fig, axes = parent, parent.subplots(nrows, ncols, squeeze=False)
+    panels = {}
     mesh = None
     for ax in axes.flat:
         ax.set_visible(False)
@@ -47,6 +69,7 @@ def main(quick: bool = False) -> list[Path]:
                 continue
             ax = axes[k // per_row, (k % per_row) * len(forms) + j]
             ax.set_visible(True)
+            panels[(form, R)] = ax
             frame = data[(form, R)]
             ax.set_title(f"{S.radius_label(R)}\n{FORMS.get(form, form)}", fontsize=8.5)
             m, xc, vc, Pm = P.probability_map(ax, frame)
@@ -64,6 +87,8 @@ def main(quick: bool = False) -> list[Path]:
                         arrowprops=dict(arrowstyle="-", color=S.THEORY_COLOR, lw=0.6))
             if (k % per_row) * len(forms) + j > 0:
                 ax.set_ylabel(r"$V_0$")
+            if overlay is not None:
+                overlay(ax, form, R)
     if mesh is not None:
         fig.colorbar(mesh, ax=axes, shrink=0.7, pad=0.01, aspect=30,
                      label=r"empirical consensus probability ($V(T) \leq 10^{-5}$)")
@@ -75,14 +100,14 @@ def main(quick: bool = False) -> list[Path]:
               label="certified consensus region"),
         Patch(facecolor=S.UNSAMPLED, edgecolor="none", label="not sampled"),
         Line2D([], [], color=S.CONTOUR_COLOR, lw=1.4, path_effects=S.halo(2.8, "black"),
-               label=f"empirical {100 * LEVEL:.0f} % consensus contour")]
+               label=f"empirical {100 * LEVEL:.0f} % consensus contour"), *extra_handles]
     fig.legend(handles=handles, loc="outside lower center", ncols=4, frameon=False,
                handlelength=3)
     per = max([S.runs_per_point(data[k]) for k in data if isinstance(k, tuple)] or [0])
     fig.suptitle(rf"$N = {N}$ agents, local feedback of radius $R$ ($\gamma = {S.fmt(gamma)}$): "
                  rf"empirical consensus probability ({per} runs per grid point) "
                  r"and the theoretical estimate")
-    return S.save(fig, NAME, quick)
+    return fig, panels
 
 
 if __name__ == "__main__":
