@@ -164,6 +164,15 @@ def sharpness_factor(X0, N, R=0.0, gamma=1.0, delta=1.0):
     How much larger the worst-case-tested region is than the certified one of
     Theorem th:HaHaKimExtended (eq. HaHaKimLarge): the true unconditional
     boundary lies between them, so the theorem is sharp up to at most this factor.
+
+    Uncontrolled, ``delta = 1`` (``R = 0`` or ``gamma = 0``): with
+    ``c^2 = 2(N-1)/N`` and ``L = N sqrt(X0/(N-1))`` the factor is
+    ``c^2 (arctan(1/L) / arctan(1/(c L)))^2``; ``arctan`` is concave on ``[0, inf)``
+    and ``c >= 1``, so ``arctan(y/c) >= arctan(y)/c`` and
+    ``2(N-1)/N <= factor <= 4 ((N-1)/N)^2 < 4``, the lower value as ``X0 -> 0``, the
+    upper as ``X0 -> inf``.  With local feedback it can be larger, because the
+    theorem drops the control term once ``sqrt(2N X0) >= R`` while the one-outlier
+    separation ``N sqrt(X0/(N-1))`` is still below ``R``.
     """
     with np.errstate(invalid="ignore"):
         return _out(np.asarray(cluster_bound(X0, N, R, gamma, delta))

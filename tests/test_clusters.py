@@ -145,3 +145,10 @@ def test_sharpness_factor_large_N_limit():
     theorem ~ 1/(4 N^2 X0), so the factor tends to 4."""
     for X0 in (0.1, 0.5):
         assert float(C.sharpness_factor(X0, 10**8)) == pytest.approx(4.0, rel=1e-6)
+
+
+@given(N=st.integers(2, 10**6), X0=st.floats(0.0, 1e6))
+def test_uncontrolled_sharpness_factor_bounds(N, X0):
+    """2(N-1)/N <= factor <= 4((N-1)/N)^2 (concavity of arctan, clusters.sharpness_factor)."""
+    f = float(C.sharpness_factor(X0, N))
+    assert 2 * (N - 1) / N * (1 - 1e-12) <= f <= 4 * ((N - 1) / N) ** 2 * (1 + 1e-12)

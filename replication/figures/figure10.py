@@ -18,10 +18,10 @@ import numpy as np
 
 from .. import clusters, theory
 from ..experiments import growth as G
-from . import _style as S
+from . import _style as S, experiment
 
 NAME = "figure10"
-EXPERIMENT = "growth"
+EXPERIMENT = experiment(NAME)
 WORST_COLOR = "#FF8C00"
 N_CURVE = np.unique(np.geomspace(2, 1000, 200).round().astype(int))
 LEVELS = ((1.0, "o", "random sampling, 100 % boundary"), (0.8, "s", "random sampling, 80 % boundary"))

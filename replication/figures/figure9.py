@@ -23,7 +23,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from .. import clusters, theory
-from . import _panels as P, _style as S, figure7
+from . import _panels as P, _style as S, experiment, figure7
 
 NAME = "figure9"
 WORST_COLOR = "#FF8C00"
@@ -88,7 +88,7 @@ def _gains(ax, search):
 
 def main(quick: bool = False) -> list[Path]:
     cfg7, data7 = S.load(figure7.EXPERIMENT, quick)
-    cfg, worst = S.load("worstcase", quick)
+    cfg, worst = S.load(experiment(NAME), quick)
     N, gamma = int(cfg7.N), float(cfg7.gamma)
     search = worst["search"][lambda t: t.X0 > 0]
     if int(cfg.N) != N:
