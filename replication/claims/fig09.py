@@ -35,7 +35,8 @@ def _key(res) -> str:
 
 
 FIGURE = Figure(
-    number=9, label="beyond:worst", claim="worst case: theorem within a factor 2-4 of sharp (R = 0)",
+    number=9, label="beyond:worst",
+    claim="worst case: theorem within a factor 2-4 of sharp (R = 0)",
     caption="(not in the paper) Figure 7's panels with the one-outlier cluster bound and the "
             "adversarial search points: certified, worst-case and random-sampling regions.",
     experiments=("worstcase", "regions20"), checks=("cluster_reduction", "worst_case_search"),

@@ -28,8 +28,9 @@ configuration plus Gaussian noise, several single outliers leaving one
 cluster, and uniform random draws (the paper's sampling).  Each is scored by
 the smooth failure objective ``log(V(T_s)/V0)`` (larger = further from
 consensus) at a short horizon ``T_s``; at the flagged points, for
-``f = optimise_fraction``, the best candidate is then improved by L-BFGS-B over all positions and velocities
-(forward-difference gradient in one batched integration).  The ``keep`` best
+``f = optimise_fraction``, the best candidate is then improved by L-BFGS-B
+over all positions and velocities (forward-difference gradient in one batched
+integration).  The ``keep`` best
 candidates, the optimiser's result and the one-outlier configuration itself are
 labelled with the paper's test (``V(T) <= 1e-5``, T = 2000, proven early
 decisions of ``labels.py``).
@@ -334,7 +335,7 @@ def load(config: WorstConfig, data_dir: Path) -> dict:
 
 
 CONFIG = WorstConfig()
-QUICK = replace(CONFIG, verify_N=(5,), verify_radii=(0.0, 1.0), verify_t_end=(300.0, 200.0),
-                named=(5, 0.1, 0.0, 200.0), N=5, points=((0.0, "mean", 0.1, True),),
+QUICK = replace(CONFIG, verify_N=(5,), verify_radii=(0.0, 1.0), verify_t_end=(1200.0, 600.0),
+                named=(5, 0.1, 0.0, 6000.0), N=5, points=((0.0, "mean", 0.1, True),),
                 fractions=(0.9,), per_family=3, keep=2, maxiter=2, t_end=200.0,
                 best_save_every=100)

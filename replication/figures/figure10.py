@@ -24,7 +24,8 @@ NAME = "figure10"
 EXPERIMENT = experiment(NAME)
 WORST_COLOR = "#FF8C00"
 N_CURVE = np.unique(np.geomspace(2, 1000, 200).round().astype(int))
-LEVELS = ((1.0, "o", "random sampling, 100 % boundary"), (0.8, "s", "random sampling, 80 % boundary"))
+LEVELS = ((1.0, "o", "random sampling, 100 % boundary"),
+          (0.8, "s", "random sampling, 80 % boundary"))
 
 
 def main(quick: bool = False) -> list[Path]:
