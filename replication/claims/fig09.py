@@ -109,7 +109,11 @@ def _beyond(res) -> str:
         "No configuration found fails below the cluster bound; the local optimiser, started "
         "from the best screened candidate, ends on the one-outlier configuration or next to "
         "it. A positive gain at the screening horizon (with local feedback, a few percent in "
-        "V(T_s)) did not turn into a failure. This is evidence, not a proof, that the "
+        "V(T_s)) did not turn into a failure. The paper's label resolves the boundary only "
+        "to a few percent in V0: a run 3 % above the cluster bound keeps V -> 2.1e-4 V0, "
+        "below 1e-5 whenever V0 < 0.05, and runs just below it are still slow at T = 2000 "
+        "(hence the relative threshold of the verification runs). This is evidence, not a "
+        "proof, that the "
         "one-outlier bound is the true unconditional boundary; what is proved is only that "
         "the true boundary lies between the two curves."])
 
