@@ -49,6 +49,9 @@ _THRESHOLDS = {
     "position_rtol": (1e-6, "relative slack of the position bound sqrt X(t) <= sqrt X0 + "
                       "sqrt V0 (1 - exp(-k t)) / k: RK4 at dt = 0.05 is accurate to ~1e-8 "
                       "relative on these smooth runs, the bound is exact for no run"),
+    "perturbation_effect": (0.5, "a perturbed run tests Theorem perpbound_convergence only when "
+                            "the perturbation term of dV/dt, 2 beta |phi| V, reaches at least "
+                            "half the feedback term 2 alpha V (at 1e-5 it is below 10 %)"),
     "cluster_cut": (2.0, "flocks at T are the components of r_ij(T) <= cut: inside a flock the "
                     "spacing stays O(1) (sqrt(2 X0) = 1.4 at X0 = 1), flocks that never align "
                     "are O(10 - 100) apart at T = 100"),
@@ -286,7 +289,7 @@ def perturbed_rates(runs: Mapping, controls: Mapping[str, C.Perturbed],
     ``>= 2 (alpha - beta phi) - rate_tol``: partial; else not reproduced.
     """
     floor, tol = _thr("rate_floor", thresholds), _thr("rate_tol", thresholds)
-    measured, ok_total, ok_theorem = Measured(), [], []
+    measured, ok_total, ok_theorem, effect = Measured(), [], [], {}
     values = {k: c.alpha for k, c in controls.items()}
     for k in _ordered(values):
         ctl = controls[k]
@@ -303,12 +306,70 @@ def perturbed_rates(runs: Mapping, controls: Mapping[str, C.Perturbed],
         measured["phi_max", tag] = p["phi"]
         measured["abs_phi_max", tag] = p["phi_abs"]
         measured["alpha_over_beta", tag] = ctl.alpha / ctl.beta if ctl.beta else math.inf
+        measured["effect", tag] = effect[k] = _effect(ctl, p)
         ok_total.append(r["min_local"] >= 2.0 * ctl.alpha - tol)
         ok_theorem.append(r["min_local"] >= proven - tol)
     status = REPRODUCED if all(ok_total) else (PARTIAL if all(ok_theorem) else NOT_REPRODUCED)
+    need = _thr("perturbation_effect", thresholds)
+    weak = max(effect.values(), default=0.0) < need
     return Verdict(status, measured,
                    f"smallest frame-to-frame rate of V (frames with V >= {floor:g}) >= "
-                   f"2 alpha - {tol:g} for every alpha (only >= 2 (alpha - beta phi): partial)")
+                   f"2 alpha - {tol:g} for every alpha (only >= 2 (alpha - beta phi): partial)",
+                   note=(f"the perturbation was too weak to test the perturbed theorem: its term "
+                         f"in dV/dt is at most {max(effect.values()):.2g} of the feedback term "
+                         f"(`effect` = beta max|phi| / alpha < {need:g} for every alpha), so these "
+                         "runs are total feedback with gain alpha" if weak else ""))
+
+
+def _effect(ctl, stats) -> float:
+    """Perturbation term over feedback term in dV/dt: beta max|phi| / alpha (eq. smallerror)."""
+    return ctl.beta * stats["phi_abs"] / ctl.alpha if ctl.alpha else math.inf
+
+
+def perturbed_theorem(runs: Mapping, controls: Mapping, thresholds: Mapping | None = None
+                      ) -> Verdict:
+    """Theorem perpbound_convergence on runs where the perturbation matters.
+
+    Per run (``controls[label]``: its Perturbed control), over the saved frames
+    with ``V >= rate_floor``: ``phi`` of eq. smallerror (:func:`perturbation_stats`),
+    the hypothesis ``max phi < alpha / beta``, the theorem's rate
+    ``2 (alpha - beta max(phi, 0))`` against the smallest frame-to-frame rate of
+    V, and ``effect`` = beta max|phi| / alpha.  Every run strong (effect >=
+    perturbation_effect), inside the hypothesis, at or above the rate and in
+    consensus at T: reproduced.  A run too weak or outside the hypothesis:
+    partial (the theorem is not tested there).  A run inside the hypothesis
+    below the rate or not in consensus: not reproduced.
+    """
+    floor, tol, thr, need = (_thr(k, thresholds) for k in
+                             ("rate_floor", "rate_tol", "consensus_V", "perturbation_effect"))
+    measured, untested, failed = Measured(), 0, 0
+    for k in _ordered({k: c.alpha for k, c in controls.items()}):
+        ctl = controls[k]
+        r, p = decay_rate(runs[k], floor), perturbation_stats(runs[k], ctl, floor)
+        proven = 2.0 * (ctl.alpha - ctl.beta * max(p["phi"], 0.0))
+        hyp = p["phi"] < (ctl.alpha / ctl.beta if ctl.beta else math.inf)
+        eff = _effect(ctl, p)
+        VT = float(np.asarray(runs[k].V, float)[-1])
+        tag = f"alpha={ctl.alpha:g}"
+        measured["effect", tag] = eff
+        measured["phi_max", tag] = p["phi"]
+        measured["alpha_over_beta", tag] = ctl.alpha / ctl.beta if ctl.beta else math.inf
+        measured["rate_min_local", tag] = r["min_local"]
+        measured["rate_theorem", tag] = proven
+        measured["rate_total_feedback", tag] = 2.0 * ctl.alpha
+        measured["ell_max", tag] = p["ell"]
+        measured["V_T", tag] = VT
+        if eff < need or not hyp:
+            untested += 1
+        elif r["min_local"] < proven - tol or VT > thr:
+            failed += 1
+    measured["untested_runs"] = untested
+    status = NOT_REPRODUCED if failed else (PARTIAL if untested else REPRODUCED)
+    return Verdict(status, measured,
+                   f"for every run with beta max|phi| / alpha >= {need:g} and max phi < alpha / "
+                   f"beta (the theorem's hypothesis on the saved frames): smallest frame-to-frame "
+                   f"rate of V >= 2 (alpha - beta max(phi, 0)) - {tol:g} and V(T) <= {thr:g} "
+                   "(runs too weak or outside the hypothesis: partial, untested)")
 
 
 def position_bound(runs: Mapping, kappa: Mapping[str, float], what: Mapping[str, str],
@@ -402,6 +463,142 @@ def local_transition(runs: Mapping, radii: Mapping[str, float],
                    f"R_min: V(T) > {thr:g}; some intermediate R: V(T) > {thr:g} with "
                    f"1 < #flocks < #flocks(R_min) (flocks = components of r_ij(T) <= {cut:g}); "
                    f"R_max: V(T) <= {thr:g} and one flock; #flocks non-increasing in R")
+
+
+# =========================================================================== ensembles
+
+def _first_hits(t, V, threshold) -> np.ndarray:
+    """Per member (rows of V), the first saved time with V <= threshold (inf if none)."""
+    hit = V <= threshold
+    first = np.argmax(hit, axis=1)
+    return np.where(hit.any(axis=1), np.asarray(t, float)[first], math.inf)
+
+
+def _median(a, axis=None):
+    """Lower median: a member's own value, so that inf (never) stays inf."""
+    return np.quantile(np.asarray(a, float), 0.5, axis=axis, method="lower")
+
+
+def _quantiles(m: Measured, name: str, panel: str, values) -> None:
+    a = np.asarray(values, float)
+    for q, label in ((0.0, "min"), (0.5, "median"), (1.0, "max")):
+        m[f"{name}_{label}", panel] = (float(np.quantile(a, q, method="lower")) if a.size
+                                       else math.nan)
+
+
+def ensemble_consensus(runs: Mapping, values: Mapping[str, float], what: str,
+                       gain: float = 2.0, thresholds: Mapping | None = None) -> Verdict:
+    """Every member of a seeded ensemble reaches consensus, and V respects the proven
+    decay ``V(t) <= V0 exp(-gain * value * t)`` at every saved frame.
+
+    ``runs[label]``: a batched run (``V`` of shape (members, frames)); the horizon of
+    each setting is where that bound forces ``V <= consensus_V`` for every member,
+    so consensus by T is the bound's prediction.  Frames with ``V < rate_floor``
+    (round-off) are not compared.  Reports the distribution (min / median / max)
+    of the consensus times.  All members in consensus and the bound held:
+    reproduced; all in consensus only: partial; otherwise not reproduced.
+    """
+    thr, floor, tol = (_thr(k, thresholds) for k in ("consensus_V", "rate_floor", "rate_tol"))
+    measured, all_in, bound_ok = Measured(), True, True
+    for k in _ordered(values):
+        r = runs[k]
+        t, V = np.asarray(r.t, float), np.atleast_2d(np.asarray(r.V, float))
+        tag = f"{what}={values[k]:g}"
+        bound = V[:, :1] * np.exp(-(gain * float(values[k]) - tol) * t)[None, :]
+        use = (V >= floor) & (t > 0)[None, :]
+        ratio = float(np.max(np.where(use, V / bound, 0.0)))
+        times = _first_hits(t, V, thr)
+        n_ok = int(np.isfinite(times).sum())
+        measured["members", tag] = V.shape[0]
+        measured["in_consensus", tag] = n_ok
+        measured["T", tag] = float(t[-1])
+        _quantiles(measured, "t_consensus", tag, times)
+        measured["max_V_over_bound", tag] = ratio
+        all_in &= n_ok == V.shape[0]
+        bound_ok &= ratio <= 1.0
+    status = REPRODUCED if all_in and bound_ok else (PARTIAL if all_in else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   f"every member reaches V <= {thr:g} by T, and V(t) <= V0 exp(-({gain:g} "
+                   f"{what} - {tol:g}) t) at every saved frame with V >= {floor:g} (consensus "
+                   "only: partial)")
+
+
+def ensemble_ordering(runs: Mapping, values: Mapping[str, float], what: str,
+                      thresholds: Mapping | None = None) -> Verdict:
+    """A weaker control is slower on every member of an ensemble (same members for
+    every setting): per member, the consensus time strictly decreases as ``what``
+    grows.  Every member: reproduced; only the median times strictly decreasing:
+    partial; otherwise not reproduced."""
+    thr = _thr("consensus_V", thresholds)
+    order = _ordered(values)
+    T = np.stack([_first_hits(runs[k].t, np.atleast_2d(np.asarray(runs[k].V, float)), thr)
+                  for k in order])                       # (settings, members)
+    strict = np.all(T[:-1] > T[1:], axis=0) & np.all(np.isfinite(T), axis=0)
+    med = _median(T, axis=1)
+    med_ok = bool(np.all(med[:-1] > med[1:]))
+    measured = Measured()
+    for k, m in zip(order, med):
+        measured["t_consensus_median", f"{what}={values[k]:g}"] = float(m)
+    measured["members"] = int(T.shape[1])
+    measured["members_strictly_ordered"] = int(strict.sum())
+    status = REPRODUCED if strict.all() else (PARTIAL if med_ok else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   f"for every member the first saved time with V <= {thr:g} strictly decreases "
+                   f"as {what} grows (only the medians: partial)")
+
+
+def ensemble_transition(runs: Mapping, radii: Mapping[str, float],
+                        thresholds: Mapping | None = None) -> Verdict:
+    """Figure 5 on an ensemble: the transition uncontrolled -> partial -> total flocking.
+
+    Per radius, over the members: share in consensus (``V(T) <= consensus_V``)
+    and the number of flocks at T (:func:`clusters`, ``cluster_cut``).
+    * uncontrolled at R_min: no member in consensus;
+    * total at R_max: every member in consensus in one flock;
+    * partial at some intermediate R: the median member is not in consensus and
+      has ``1 < flocks < median flocks at R_min``;
+    * monotone: the median number of flocks never grows and the consensus share
+      never falls as R grows.
+    All four: reproduced; both ends: partial; otherwise not reproduced.
+    """
+    thr, cut = _thr("consensus_V", thresholds), _thr("cluster_cut", thresholds)
+    order = _ordered(radii)
+    info, measured = {}, Measured()
+    for k in order:
+        r = runs[k]
+        VT = np.atleast_2d(np.asarray(r.V, float))[:, -1]
+        xf = np.asarray(r.x_final, float).reshape((len(VT),) + np.shape(r.x_final)[-2:])
+        fl = np.array([clusters(x, cut)[0] for x in xf])
+        share = float(np.mean(VT <= thr))
+        info[k] = {"share": share, "median": float(_median(fl)),
+                   "median_in": bool(_median(VT) <= thr),
+                   "one": bool(np.all((VT <= thr) & (fl == 1)))}
+        tag = f"R={radii[k]:g}"
+        measured["members", tag] = len(VT)
+        measured["consensus_share", tag] = share
+        _quantiles(measured, "flocks", tag, fl)
+        measured["flocks_q25", tag] = float(np.quantile(fl, 0.25, method="lower"))
+        measured["flocks_q75", tag] = float(np.quantile(fl, 0.75, method="lower"))
+        measured["median_V_T", tag] = float(_median(VT))
+    lo, hi = order[0], order[-1]
+    none_lo = info[lo]["share"] == 0.0
+    full_hi = info[hi]["one"]
+    partial = [k for k in order[1:-1] if not info[k]["median_in"]
+               and 1 < info[k]["median"] < info[lo]["median"]]
+    meds = [info[k]["median"] for k in order]
+    shares = [info[k]["share"] for k in order]
+    mono = all(a >= b for a, b in zip(meds, meds[1:])) and all(
+        a <= b for a, b in zip(shares, shares[1:]))
+    measured["partial_flocking_radii"] = len(partial)
+    measured["monotone"] = bool(mono)
+    status = REPRODUCED if none_lo and full_hi and partial and mono else (
+        PARTIAL if none_lo and full_hi else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   f"R_min: no member with V(T) <= {thr:g}; R_max: every member in consensus "
+                   "in one flock; some intermediate R: median member not in consensus with "
+                   "1 < flocks < median flocks at R_min; median flocks non-increasing and "
+                   f"consensus share non-decreasing in R (flocks: components of r_ij(T) <= "
+                   f"{cut:g}; both ends only: partial)")
 
 
 # =========================================================================== region maps
@@ -807,6 +1004,82 @@ def contour_outward(frames: Mapping, form: str, thresholds: Mapping | None = Non
                    f"over the X0 in [0, {xc:g}] where the smaller-R contour stays inside its "
                    "panel is larger for the larger R (all pairs: reproduced; a decrease: not "
                    "reproduced; only inconclusive otherwise: partial)")
+
+
+def covers(bound: Callable, X0, V0, radii) -> Verdict:
+    """The theoretical region grows with R until it covers every grid point ``(X0_i, V0_j)``.
+
+    ``share[R]`` = share of grid points with ``V0 <= bound(X0, R)``.  The share
+    never falls along ``radii`` (sorted) and is 1 at the largest radius:
+    reproduced; growing but not covering: partial; otherwise not reproduced.
+    """
+    X0, V0 = np.asarray(X0, float), np.asarray(V0, float)
+    rs = sorted(float(R) for R in radii)
+    shares = [float(np.mean(V0[None, :] <= _bound_on(bound, X0, R)[:, None])) for R in rs]
+    measured = Measured(("certified_share", f"R={R:g}", v) for R, v in zip(rs, shares))
+    measured["grid_points"] = int(X0.size * V0.size)
+    grows = all(b >= a for a, b in zip(shares, shares[1:]))
+    status = REPRODUCED if grows and shares[-1] >= 1.0 else (PARTIAL if grows else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   "share of grid points under the theoretical bound non-decreasing in R and 1 "
+                   f"at R = {rs[-1]:g} (growing only: partial)")
+
+
+def all_converge(frames: Mapping, thresholds: Mapping | None = None) -> Verdict:
+    """Every run of every panel reaches ``V(T) <= consensus_V`` (labels of plain runs).
+    All panels: reproduced; some: partial; none: not reproduced."""
+    thr = _thr("consensus_V", thresholds)
+    measured, full = Measured(), 0
+    for name in frames:
+        f = frames[name]
+        ok = f.consensus.to_numpy(bool)
+        measured["runs", name] = len(f)
+        measured["consensus_share", name] = float(ok.mean()) if len(f) else math.nan
+        measured["max_V_T", name] = float(f.V_decided.max()) if len(f) else math.nan
+        full += bool(len(f)) and bool(ok.all())
+    status = REPRODUCED if frames and full == len(frames) else (PARTIAL if full else NOT_REPRODUCED)
+    return Verdict(status, measured,
+                   f"every run of every panel ends with V(T) <= {thr:g} (some panels: partial)")
+
+
+def convergence(study: pd.DataFrame, statuses: Mapping, mixed_runs: Mapping | None = None
+                ) -> Verdict:
+    """Step-size and horizon convergence of the region labels.
+
+    ``study``: one row per re-run of a sampled mixed grid point with its recorded
+    label ``consensus`` and the labels at dt/2 and 2T (``consensus_half_dt``,
+    ``consensus_double_T``); flips and flip rates are reported per panel.
+    ``statuses[(variant, check)] = (recorded status, status with the re-run
+    labels substituted)``.  Every verdict unchanged under both variants:
+    reproduced; otherwise not reproduced (the note names the verdicts that move).
+    ``mixed_runs[panel]`` (optional): runs at the panel's mixed points, for the
+    expected number of flips over the whole panel (flip rate x mixed runs).
+    """
+    measured = Measured()
+    keys = study[["experiment", "form", "R"]].drop_duplicates().itertuples(index=False)
+    for e, form, R in sorted(keys, key=lambda k: (k[0], k[1], float(k[2]))):
+        g = study[(study.experiment == e) & (study.form == form) & (study.R == R)]
+        tag = f"{e}:{form},R={float(R):g}"
+        measured["runs", tag] = len(g)
+        for col, name in (("consensus_half_dt", "half_dt"), ("consensus_double_T", "double_T")):
+            old, new = g.consensus.to_numpy(bool), g[col].to_numpy(bool)
+            flips = int((old != new).sum())
+            measured[f"flips_{name}", tag] = flips
+            measured[f"flips_to_consensus_{name}", tag] = int((~old & new).sum())
+            measured[f"flip_rate_{name}", tag] = flips / len(g) if len(g) else math.nan
+            if mixed_runs and tag in mixed_runs:
+                measured[f"expected_flips_{name}", tag] = flips / len(g) * mixed_runs[tag]
+    for col, name in (("consensus_half_dt", "half_dt"), ("consensus_double_T", "double_T")):
+        measured[f"flips_{name}"] = int((study.consensus.to_numpy(bool)
+                                         != study[col].to_numpy(bool)).sum())
+    measured["runs"] = len(study)
+    moved = sorted(f"{c} ({v}: {a} -> {b})" for (v, c), (a, b) in statuses.items() if a != b)
+    measured["verdicts_checked"] = len({c for _, c in statuses})
+    measured["verdicts_moved"] = len(moved)
+    return Verdict(NOT_REPRODUCED if moved else REPRODUCED, measured,
+                   "every verdict of the region figures keeps its status when the re-run labels "
+                   "at dt/2 and at 2T replace the recorded ones",
+                   note="verdicts that move: " + "; ".join(moved) if moved else "")
 
 
 def validation(frames: Mapping[str, pd.DataFrame], thresholds: Mapping | None = None) -> Verdict:

@@ -146,6 +146,22 @@ def test_perturbed_rates_against_two_alpha():
     assert bad.status == N_
 
 
+def test_weak_perturbation_is_said_and_the_theorem_check():
+    # eps = 1e-5 on a synthetic run: the perturbed-rate verdict says it is too weak
+    weak = C.Perturbed(alpha=0.5, beta=10.0, eps=1e-5)
+    v = Ck.perturbed_rates({"a": _perturbed_run(rate=1.2)}, {"a": weak})
+    assert v.measured["effect", "alpha=0.5"] < 0.5 and "too weak" in v.note
+    assert Ck.perturbed_theorem({"a": _perturbed_run(rate=1.2)}, {"a": weak}).status == P_
+    # eps = 1, beta = 1: strong (beta |phi| / alpha ~ 1.9), phi < 0 < alpha / beta, so the
+    # theorem's rate is 2 alpha = 1: met by a fast decay, not by a slow one
+    strong = C.Perturbed(alpha=0.5, beta=1.0, eps=1.0)
+    ok = Ck.perturbed_theorem({"a": _perturbed_run(rate=3.0, frames=21)}, {"a": strong})
+    assert ok.status == R_ and ok.measured["effect", "alpha=0.5"] >= 0.5
+    assert ok.measured["rate_theorem", "alpha=0.5"] == pytest.approx(1.0)
+    bad = Ck.perturbed_theorem({"a": _perturbed_run(rate=0.01, frames=21)}, {"a": strong})
+    assert bad.status == N_
+
+
 def test_perturbation_stats_match_definition():
     run = _perturbed_run(rate=1.0, frames=3)
     ctl = C.Perturbed(alpha=1.0, beta=10.0, eps=0.3)
@@ -201,6 +217,53 @@ def test_position_bound_passes_inside_and_fails_outside():
     assert v.measured["X_T_over_limit", "a"] == pytest.approx(inside[-1] / 9.0)
     w = Ck.position_bound({"a": good, "b": bad}, {"a": k, "b": k}, {"a": "a", "b": "b"})
     assert w.status == N_ and w.measured["max_sqrtX_over_bound", "b"] > 1
+
+
+def _batch(t, V, x_final=None):
+    return SimpleNamespace(t=np.asarray(t, float), V=np.asarray(V, float), x_final=x_final)
+
+
+def test_ensemble_consensus_and_ordering():
+    t = np.arange(0.0, 60.5, 0.5)
+    V0 = np.array([0.5, 1.0, 4.0])[:, None]
+    runs = {f"q{q:g}": _batch(t, np.maximum(V0 * np.exp(-2.2 * q * t), 1e-32)) for q in (0.1, 0.5)}
+    qs = {"q0.1": 0.1, "q0.5": 0.5}
+    v = Ck.ensemble_consensus(runs, qs, "q")
+    assert v.status == R_ and v.measured["in_consensus", "q=0.1"] == 3
+    assert v.measured["max_V_over_bound", "q=0.5"] < 1
+    o = Ck.ensemble_ordering(runs, qs, "q")
+    assert o.status == R_ and o.measured["members_strictly_ordered"] == 3
+    # decay slower than the proven rate: the bound fails although consensus is reached
+    slow = dict(runs, **{"q0.5": _batch(t, np.maximum(V0 * np.exp(-0.9 * t), 1e-32))})
+    assert Ck.ensemble_consensus(slow, qs, "q").status == P_
+    # one member never converges: not reproduced; it also breaks the member ordering
+    stuck = np.maximum(V0 * np.exp(-2.2 * 0.5 * t), 1e-32)
+    stuck[2] = 0.1
+    bad = dict(runs, **{"q0.5": _batch(t, stuck)})
+    assert Ck.ensemble_consensus(bad, qs, "q").status == N_
+    assert Ck.ensemble_ordering(bad, qs, "q").status == P_       # medians still ordered
+    swap = {"q0.1": runs["q0.5"], "q0.5": runs["q0.1"]}
+    assert Ck.ensemble_ordering(swap, qs, "q").status == N_
+
+
+def test_ensemble_transition():
+    rng = np.random.default_rng(3)
+    far = np.array([[0.0, 0.0], [50.0, 0.0], [0.0, 50.0], [50.0, 50.0], [100.0, 0.0], [0.0, 100.0]])
+
+    def members(n_flocks, VT, m=5):
+        xs = np.stack([_cluster_run(far[:n_flocks], 12 // n_flocks, VT).x_final
+                       + rng.normal(0, 0.01, (12, 2))
+                       for _ in range(m)])
+        return _batch([0.0, 10.0], np.tile([1.0, VT], (m, 1)), xs)
+
+    radii = {"R0": 0.0, "R1": 1.0, "R10": 10.0}
+    runs = {"R0": members(6, 0.1), "R1": members(3, 0.05), "R10": members(1, 1e-9)}
+    v = Ck.ensemble_transition(runs, radii)
+    assert v.status == R_ and v.measured["flocks_median", "R=0"] == 6
+    # no partial regime: both ends only
+    assert Ck.ensemble_transition(dict(runs, R1=members(6, 0.1)), radii).status == P_
+    # the largest radius does not reach consensus: not reproduced
+    assert Ck.ensemble_transition(dict(runs, R10=members(2, 0.05)), radii).status == N_
 
 
 def test_clusters_single_linkage():
@@ -347,6 +410,25 @@ def test_conservative_containment_untested_when_the_bound_is_below_the_grid():
     assert Ck.conservative(none, tiny, "mean").status == N_
 
 
+def test_covers_needs_an_unbounded_bound():
+    X0, V0 = grid_values(5, 2.0), grid_values(5, 6.0)
+    radii = (0.0, 3.0, 30.0)
+    v = Ck.covers(lambda x, R: (0.1 + R / 4) * np.ones_like(np.asarray(x, float)), X0, V0, radii)
+    assert v.status == R_ and v.measured["certified_share", "R=30"] == 1
+    saturating = lambda x, R: np.minimum(0.1 + R, 3.0) * np.ones_like(np.asarray(x, float))
+    assert Ck.covers(saturating, X0, V0, radii).status == P_
+    shrinking = lambda x, R: np.exp(-R) * 7 * np.ones_like(np.asarray(x, float))
+    assert Ck.covers(shrinking, X0, V0, radii).status == N_
+
+
+def test_all_converge():
+    ok = sweep_frame([1.0], [1.0, 2.0], lambda x, v, k: True)
+    one_bad = sweep_frame([1.0], [1.0, 2.0], lambda x, v, k: k > 0)
+    assert Ck.all_converge({"a": ok, "b": ok}).status == R_
+    assert Ck.all_converge({"a": ok, "b": one_bad}).status == P_
+    assert Ck.all_converge({"b": one_bad}).status == N_
+
+
 def test_theory_area_is_the_clipped_integral():
     area = Ck.theory_area(lambda X0, R: np.asarray(X0, float) * 2, 0.0, 1.0, V0_max=1.0)
     assert area == pytest.approx(0.75, rel=1e-10)   # int_0^1 min(2x, 1) dx
@@ -408,6 +490,21 @@ def test_thresholds_can_be_overridden():
     runs = {"a": run_from_V(t, np.logspace(0, -4, 11))}
     assert Ck.all_reach_consensus(runs).status == N_
     assert Ck.all_reach_consensus(runs, dict(Ck.THRESHOLDS, consensus_V=1e-3)).status == R_
+
+
+def test_convergence_flip_rates_and_surviving_verdicts():
+    study = pd.DataFrame({"experiment": "e", "form": "mean", "R": [0.0] * 4 + [1.0] * 4,
+                          "consensus": [True, False] * 4,
+                          "consensus_half_dt": [True, False] * 4,
+                          "consensus_double_T": [True, True] + [True, False] * 3})
+    same = {("dt/2", "a"): (R_, R_), ("2T", "a"): (P_, P_)}
+    v = Ck.convergence(study, same, {"e:mean,R=0": 40})
+    assert v.status == R_ and v.measured["flips_double_T"] == 1
+    assert v.measured["flip_rate_double_T", "e:mean,R=0"] == 0.25
+    assert v.measured["expected_flips_double_T", "e:mean,R=0"] == 10
+    moved = {**same, ("2T", "a"): (R_, P_)}
+    w = Ck.convergence(study, moved)
+    assert w.status == N_ and "a (2T" in w.note
 
 
 # --------------------------------------------------------------------------- errata

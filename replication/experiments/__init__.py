@@ -10,7 +10,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import paths as _paths
-from . import growth, leader, local, perturbed, regions, trajectories, worstcase
+from . import (convergence, cover, ensembles, growth, leader, local, perturbed, perturbed_strong,
+               regions, trajectories, worstcase)
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,15 @@ EXPERIMENTS = {
     "local": Experiment("local", trajectories, local.CONFIG, local.QUICK),
     "regions2": Experiment("regions2", regions, regions.TWO, regions.TWO_QUICK),
     "regions20": Experiment("regions20", regions, regions.MANY, regions.MANY_QUICK),
+    "leader_ensemble": Experiment("leader_ensemble", ensembles, ensembles.LEADER,
+                                  ensembles.LEADER_QUICK),
+    "local_ensemble": Experiment("local_ensemble", ensembles, ensembles.LOCAL,
+                                 ensembles.LOCAL_QUICK),
+    "cover": Experiment("cover", cover, cover.COVER, cover.QUICK),
+    "perturbed_strong": Experiment("perturbed_strong", trajectories, perturbed_strong.CONFIG,
+                                   perturbed_strong.QUICK),
+    "convergence": Experiment("convergence", convergence, convergence.CONVERGENCE,
+                              convergence.QUICK),
     "worstcase": Experiment("worstcase", worstcase, worstcase.CONFIG, worstcase.QUICK),
     "growth": Experiment("growth", growth, growth.CONFIG, growth.QUICK),
 }
@@ -47,9 +57,7 @@ def ensure(name: str, *, quick: bool = False, seed: int | None = None, force: bo
     if exp.module is regions:
         return regions.run(cfg, data, force=force, checkpoint_dir=_paths.checkpoint_dir(quick),
                            dask_address=dask_address, progress=progress)
-    if exp.module is trajectories:
-        return trajectories.run(cfg, data, force=force)
-    return exp.module.run(cfg, data, force=force, progress=progress)
+    return exp.module.run(cfg, data, force=force)
 
 
 def load(name: str, *, quick: bool = False, seed: int | None = None):
