@@ -109,7 +109,24 @@ def main(quick: bool = False) -> list[Path]:
     axes = bottom.subplots(1, 2, width_ratios=[1, 2.2])
     _best(axes[0], worst["best"])
     _gains(axes[1], worst["search"])
+    _freeze_layout(fig)
     return S.save(fig, NAME, quick)
+
+
+def _freeze_layout(fig, digits: int = 6):
+    """Solve the constrained layout once and round every panel position.
+
+    With subfigures the layout solution varies in its last bits with the
+    process's string-hash seed, which changed the PDF's text coordinates from one
+    run to the next; positions rounded to 1e-6 of the figure make it reproducible.
+    """
+    fig.draw_without_rendering()
+    fig.set_layout_engine("none")
+    for sub in fig.subfigs:
+        box = sub.bbox_relative
+        sub.bbox_relative.set_points(np.round(box.get_points(), digits))
+    for ax in fig.get_axes():
+        ax.set_position(np.round(ax.get_position(original=False).bounds, digits))
 
 
 if __name__ == "__main__":
