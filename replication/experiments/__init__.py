@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from .. import paths as _paths
-from . import (convergence, cover, ensembles, leader, local, perturbed, perturbed_strong, regions,
-               trajectories)
+from . import (convergence, cover, ensembles, growth, leader, local, perturbed, perturbed_strong,
+               regions, trajectories, worstcase)
 from . import verify as _verify
 
 
@@ -55,6 +55,8 @@ EXPERIMENTS = {
                                    perturbed_strong.QUICK),
     "convergence": Experiment("convergence", convergence, convergence.CONVERGENCE,
                               convergence.QUICK),
+    "worstcase": Experiment("worstcase", worstcase, worstcase.CONFIG, worstcase.QUICK),
+    "growth": Experiment("growth", growth, growth.CONFIG, growth.QUICK),
 }
 
 
