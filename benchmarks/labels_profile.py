@@ -10,7 +10,10 @@ For every panel of ``regions.TWO`` and ``regions.MANY`` this runs
 * wall time inside ``simulate`` versus inside ``labels.decide`` (noisy on a
   shared machine: read the share, not the seconds);
 * label mismatches against the recorded log (whose labels agree with plain RK4,
-  see the validation logs).
+  see the validation logs);
+* "path steps": per chunk of 400 runs, the sum over check intervals of the
+  interval's steps times ``ceil(active / threads)``, the wall-time proxy of the
+  compiled integrator, which runs one run per thread (few active runs idle a core).
 
     python benchmarks/labels_profile.py [--stride 8] [--panels regions20-mean-R0 ...]
 """
@@ -49,6 +52,17 @@ def _instrument(clock):
     return lambda: (setattr(sweep, "simulate", real_sim), setattr(labels, "decide", real_decide))
 
 
+def path_steps(frame, spec, chunk_of, threads=2):
+    """Critical-path steps of each chunk's segments (see module docstring), summed."""
+    ends = np.array([0] + sweep._check_times(spec.dt, spec.t_end))
+    total = 0
+    for _, rows in frame.groupby(chunk_of):
+        steps = np.round(rows.t_decided.to_numpy() / spec.dt)
+        active = (steps[None, :] > ends[:-1, None]).sum(axis=1)
+        total += int((np.diff(ends) * np.ceil(active / threads)).sum())
+    return total
+
+
 def profile_panel(config, form, R, spec, stride, data_dir, chunk=400):
     pts = [p for p in spec.points if (p[0] + p[1]) % stride == 0]
     per = max(1, chunk // spec.per_point)
@@ -66,6 +80,8 @@ def profile_panel(config, form, R, spec, stride, data_dir, chunk=400):
            "steps_new": int(new.steps.sum()), "wall": wall,
            "simulate": clock["simulate"], "decide": clock["decide"]}
     out.update({f"new:{k}": int(v) for k, v in new.groupby("reason").steps.sum().items()})
+    chunk_of = np.arange(len(new)) // (per * spec.per_point)
+    out["path_new"] = path_steps(new, spec, chunk_of)
     path = regions.panel_path(config, data_dir, form, R)
     if path.exists():
         old = logs.load_sweep(str(path)).set_index(["ix", "iv", "rep"]).loc[
@@ -75,6 +91,9 @@ def profile_panel(config, form, R, spec, stride, data_dir, chunk=400):
         out.update({f"old:{k}": int(v) for k, v in
                     pd.Series(old_steps).groupby(old.reason.to_numpy()).sum().items()})
         out["mismatch"] = int((old.consensus.to_numpy() != new.consensus.to_numpy()).sum())
+        # the recorded run decided at t_decided under the schedule it was run with; both
+        # proxies use the current schedule's intervals, close enough for a ratio
+        out["path_old"] = path_steps(old.reset_index(), spec, chunk_of)
     return out, new
 
 
@@ -96,11 +115,14 @@ def main(argv=None):
             share = row["decide"] / max(row["wall"], 1e-9)
             print(f"{name}: runs {row['runs']} steps {row['steps_new'] / 1e6:.2f}M "
                   f"(recorded {row.get('steps_old', 0) / 1e6:.2f}M), wall {row['wall']:.1f}s, "
-                  f"decide {100 * share:.0f}%, mismatches {row.get('mismatch')}", flush=True)
+                  f"decide {100 * share:.0f}%, mismatches {row.get('mismatch')}, path steps "
+              f"{row['path_new'] / 1e6:.2f}M (recorded {row.get('path_old', 0) / 1e6:.2f}M)",
+              flush=True)
     frame = pd.DataFrame(table).fillna(0)
     if args.csv:
         frame.to_csv(args.csv, index=False)
-    tot = frame[["steps_new", "steps_old", "wall", "simulate", "decide"]].sum()
+    tot = frame[[c for c in ("steps_new", "steps_old", "path_new", "path_old", "wall",
+                             "simulate", "decide") if c in frame]].sum()
     print(tot.to_string())
 
 
