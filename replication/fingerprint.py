@@ -24,7 +24,8 @@ import inspect
 
 #: modules whose code determines the numbers of a run (integrator, kernels,
 #: controls, observables, initial conditions, labels and the bounds they use)
-NUMERICS_MODULES = ("replication._fast", "replication.integrate", "replication.dynamics",
+NUMERICS_MODULES = ("replication._fast", "replication._rk4", "replication.clusters",
+                    "replication.integrate", "replication.dynamics",
                     "replication.kernels", "replication.controls", "replication.observables",
                     "replication.initial", "replication.labels", "replication.theory")
 #: in sweep.py only the integrate-and-label loop and what it calls count (the

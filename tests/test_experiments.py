@@ -1,4 +1,5 @@
 """Every experiment end to end with --quick presets: logs written, reused, deterministic."""
+import dataclasses
 import hashlib
 import os
 import subprocess
@@ -7,7 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from replication import experiments as E, logs
+from replication import experiments as E, logs, simulate, theory
+from replication.experiments import regions
 
 
 def _run_cli(root, *args):
@@ -65,17 +67,38 @@ def test_quick_regions_labels_agree_with_plain_rk4(quick_root, monkeypatch):
             assert (val.consensus_plain == val.consensus_early).mean() >= 0.99
 
 
+def _run_spec(cfg, specs, key, row):
+    """(sweep spec, grid index) that drew a row of a panel or of the inside runs."""
+    if key != "inside":
+        return specs[key], row.ix
+    k, m = cfg.radii.index(row.R), row.ix
+    X0 = cfg.inside_X0[m] * cfg.X0_max[k]
+    vmax = float(theory.local_v0_max(X0, cfg.N, row.R, cfg.gamma))
+    return dataclasses.replace(specs[(row.form, row.R)], X0=[X0],
+                               V0=[g * vmax for g in cfg.inside_V0],
+                               spawn_key=(regions.INSIDE, k, m)), 0
+
+
 def test_two_agent_runs_match_the_exact_criterion(quick_root, monkeypatch):
     """For N = 2 the exact criterion (theory) predicts the simulated label.  The quick
     horizon (T = 200) is short: a run the criterion sends to consensus may still be above
-    the threshold at T (labelled at the horizon), but never the other way round, and no
-    proven early label contradicts the criterion."""
+    the threshold at T, but never the other way round.  Such a run is labelled at the
+    horizon or by the finite-horizon separation bound; plain RK4 to T confirms the latter."""
+    from replication.sweep import point_initial_conditions
     monkeypatch.setenv("REPLICATION_ROOT", str(quick_root))
+    cfg = E.EXPERIMENTS["regions2"].quick
+    specs = {(form, R): spec for form, R, spec in cfg.panels()}
     for key, frame in E.load("regions2", quick=True).items():
         if key != "validation":
             differ = frame[frame.exact != frame.consensus]
-            assert differ.exact.all() and (differ.reason == "horizon").all(), key
+            assert differ.exact.all() and differ.reason.isin(["horizon", "separated"]).all(), key
             assert (frame.exact == frame.consensus).mean() >= 0.9, key
+            for row in differ[differ.reason == "separated"].itertuples():
+                spec, i = _run_spec(cfg, specs, key, row)
+                x, v = point_initial_conditions(spec, i, row.iv)
+                res = simulate(x[row.rep], v[row.rep], spec.control, kernel=spec.kernel,
+                               dt=spec.dt, t_end=spec.t_end, store="observables")
+                assert res.V[-1] > spec.threshold, (key, row.ix, row.iv, row.rep)
 
 
 @pytest.mark.parametrize("args", [["run", "nope"], ["run"], ["run", "leader", "--seed", "-1"],
