@@ -5,23 +5,24 @@ printed beside a baseline run in the same process, as a ratio, so the numbers
 compare across machines (and survive a busy machine better than absolutes):
 
 1. built-in controls, compiled against the plain-numpy reference (``backend="numpy"``);
-2. a user-written control and a user-written kernel (defined below, as a user
-   would) against the equivalent built-in: target >= 0.7x, N = 20, 100, 1000;
-3. the cost of bit-identity: the compiled integrator with its strict fastmath
-   flags against the same integrator with ``fastmath=True`` (reassociation and
-   FMA contraction, results that depend on the CPU).
+2. a user-written control and a user-written kernel (subclasses with their own
+   hooks, as a user writes them) against the equivalent built-in: target >= 0.7x,
+   N = 20, 100, 1000;
+3. the cost of bit-identity: the compiled integrator without fastmath against the
+   same integrator with ``fastmath=True`` (reassociation and FMA contraction,
+   results that depend on the CPU).
 
 Target (issue 2): >= 4e5 steps/s for N = 20, d = 2, delta = 1, B = 1000.
 """
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
-from numba import njit
 
 import replication as rp
 from replication import controls as C, kernels as K
@@ -37,32 +38,11 @@ CONTROLS = {
 }
 
 
-# --- what a user writes: the built-in Total feedback and delta = 1 kernel, again ----
-@njit(cache=True)
-def user_total_apply(x, v, W, cnt, acc, p):
-    for k in range(v.shape[0]):
-        s = 0.0
-        for j in range(v.shape[1]):
-            s += v[k, j]
-        vbar = s / v.shape[1]
-        for i in range(v.shape[1]):
-            acc[k, i] += p[0] * (vbar - v[k, i])
-
-
-@dataclass(frozen=True)
-class UserTotal(C.Control):
-    gamma: float = 1.0
-    apply = user_total_apply
-
-
-@njit(cache=True)
-def user_pair(r2, p):
-    return 1.0 / (1.0 + r2)
-
-
-@dataclass(frozen=True)
-class UserKernel(K.Kernel):
-    pair = user_pair
+# what a user writes: the built-in Total feedback and delta = 1 kernel again, as
+# subclasses with their own hooks (shared with tests/test_user_hooks.py, which checks
+# that they give the built-ins' bits)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from test_user_hooks import MyCS1 as UserKernel, MyTotal as UserTotal  # noqa: E402
 
 
 def rate(x, v, control, steps, backend="numba", kernel=None, repeats=3):

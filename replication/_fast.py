@@ -103,7 +103,7 @@ def integrator(pair, weight, apply, fastmath=None):
     head, rest = template.split(_START)
     _, tail = rest.split(_END)
     if fastmath is not None:
-        tail = tail.replace('FASTMATH = {"nnan", "ninf", "nsz"}', f"FASTMATH = {fastmath!r}")
+        tail = tail.replace("FASTMATH = False", f"FASTMATH = {fastmath!r}")
     hooks = {"kernel_pair": pair, "control_weight": weight, "control_apply": apply}
     present = {name: fn for name, fn in hooks.items() if fn is not None}
     places = {name: _where(fn) for name, fn in present.items()}
@@ -116,6 +116,7 @@ def integrator(pair, weight, apply, fastmath=None):
             root, *attrs = qualname.split(".")
             lines.append(f"from {module} import {root} as {name}\n")
             lines += [f"{name} = {name}.{attr}\n" for attr in attrs]
+            lines.append(f"{name} = _inlined({name})\n")
             digest.update(hashlib.sha256(source).digest())
         src = head + _NO_HOOK + "".join(lines) + absent + flags + "CACHE = True\n" + tail
         digest.update(src.encode())
@@ -131,7 +132,7 @@ def integrator(pair, weight, apply, fastmath=None):
     else:
         src = head + _NO_HOOK + absent + flags + "CACHE = False\n" + tail
         namespace = {"__name__": "replication_rk4_uncached"}
-        namespace.update(present)
+        namespace.update({name: inlined(fn) for name, fn in present.items()})
         exec(compile(src, str(_TEMPLATE), "exec"), namespace)
         module = type(sys)("replication_rk4_uncached")
         module.__dict__.update(namespace)
@@ -242,5 +243,16 @@ def run_batch(rk4_batch, x, v, dt, nsteps, save_every, kp, wp, cp, outs, status)
             f.result()
 
 
-_NO_HOOK = "from replication._fast import no_hook as _no_hook\n"
+_NO_HOOK = "from replication._fast import inlined as _inlined, no_hook as _no_hook\n"
+
+
+def inlined(fn):
+    """A fresh copy of hook ``fn`` that numba inlines into the integrator's own IR.
+
+    A hook compiled earlier in the process (or loaded from numba's cache) is machine
+    code that LLVM cannot inline; called once per pair, it would keep the pair loop
+    scalar (2-3x slower).  Re-jitting its Python source with ``inline="always"``
+    makes the integrator's speed independent of that history.
+    """
+    return numba.njit(inline="always")(getattr(fn, "py_func", fn))
 no_hook = numba.njit(cache=True)(_no_hook)

@@ -14,10 +14,11 @@ of length d, a compile-time constant that resolves the component branches.
 The pair loop runs over partners ``j`` outside and agents ``i`` inside, so the
 inner loop is elementwise over ``i`` (no reduction): it vectorises without
 reassociation and every sum is accumulated in the order j = 0, 1, ..., N-1 on
-every CPU.  ``FASTMATH`` allows only flags that cannot change a finite result
-(no reassociation, no contraction into FMA, no reciprocal approximation), so
-the bits are those of IEEE double arithmetic in source order
-(tests/test_bitwise.py replays them in numpy).  Calls into libm (``pow``,
+every CPU.  No fastmath flag is set: reassociation and FMA contraction (chosen
+per host CPU) and ``arcp`` (``x / y`` as ``x * (1/y)``, two roundings) change
+results, and ``nnan``/``ninf``/``nsz`` measured no faster in this loop (``make
+bench`` compares with ``fastmath=True``).  So the bits are those of IEEE double
+arithmetic in source order (tests/test_bitwise.py replays them in numpy).  Calls into libm (``pow``,
 ``exp``: the general-delta kernel, ``Perturbed``, ``PsiEps``, ``PsiRTheta``)
 are the exception: their last bit may differ between libm builds.
 """
@@ -34,7 +35,7 @@ HAS_APPLY = False
 CACHE = True
 # hooks:end
 
-FASTMATH = {"nnan", "ninf", "nsz"}
+FASTMATH = False
 _FLAGS = dict(cache=CACHE, boundscheck=False, error_model="numpy")
 
 
