@@ -322,11 +322,13 @@ class _Grid:
         return [float(a) for a in np.linspace(*self.linear)]
 
 
-CONTROL_CHOICES = ("none", "total", "leader", "perturbed", "local", "local-symmetric")
+CONTROL_CHOICES = ("none", "total", "leader", "perturbed", "local", "local-symmetric",
+                   "farthest")
 #: the options each control takes, with their defaults; the others are refused
 CONTROL_OPTIONS = {"none": {}, "total": {"gamma": 1.0}, "leader": {"q": 0.5, "gamma": 1.0},
                    "perturbed": {"alpha": 1.0, "beta": 10.0, "eps": 1e-5},
-                   "local": {"R": 1.0, "gamma": 1.0}, "local-symmetric": {"R": 1.0, "gamma": 1.0}}
+                   "local": {"R": 1.0, "gamma": 1.0}, "local-symmetric": {"R": 1.0, "gamma": 1.0},
+                   "farthest": {"gamma": 1.0}}
 
 
 def _used_by(option):
@@ -349,12 +351,18 @@ def _register_sweep(sub) -> None:
     p = sub.add_parser("sweep", help="consensus probability over an (X0, V0) grid",
                        formatter_class=_DefaultsFormatter,
                        description="Empirical consensus probability over an (X0, V0) grid "
-                                   "for any built-in control; writes a sweep log.  "
+                                   "for a built-in control or your own (--control "
+                                   "MODULE:CLASS); writes a sweep log.  "
                                    "Interrupted runs resume from their finished chunks "
                                    "(kept in .partial/ beside the output until it is "
                                    "written).")
-    p.add_argument("--control", choices=CONTROL_CHOICES, default="local",
-                   help="the feedback control u (section 2 of the paper)")
+    p.add_argument("--control", default="local", metavar="CONTROL",
+                   help=f"the feedback control u (section 2 of the paper): one of "
+                        f"{', '.join(CONTROL_CHOICES)}, or MODULE:CLASS for your own "
+                        f"control class (a replication.controls.Control; MODULE is "
+                        f"imported from the current folder or the Python path)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="a field of a MODULE:CLASS control, e.g. --param k=3 (repeatable)")
     for opt, unit in (("gamma", "feedback gain (1/time), >= 0"),
                       ("R", "local radius (length), >= 0"),
                       ("q", "leader weight in (0, 1]"),
@@ -388,9 +396,58 @@ def _register_sweep(sub) -> None:
     p.set_defaults(func=run_sweep_command)
 
 
+def _value(text: str):
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def _user_control(a):
+    """Build ``MODULE:CLASS`` with the ``--param NAME=VALUE`` fields."""
+    import importlib
+    import os
+    import sys
+    from . import controls as C
+    module, _, name = a.control.partition(":")
+    if os.getcwd() not in sys.path:  # the console script does not put it there
+        sys.path.insert(0, os.getcwd())
+    try:
+        cls = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as e:
+        raise UsageError(f"--control {a.control}: cannot import {name!r} from {module!r} "
+                         f"({e})") from None
+    if not (isinstance(cls, type) and issubclass(cls, C.Control)):
+        raise UsageError(f"--control {a.control} is not a replication.controls.Control class")
+    fields = {}
+    for item in a.param:
+        key, eq, text = item.partition("=")
+        if not eq or not key:
+            raise UsageError(f"--param must be NAME=VALUE, got {item!r}")
+        fields[key] = _value(text)
+    try:
+        return cls(**fields)
+    except TypeError as e:
+        raise UsageError(f"--param: {e}") from None
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+
+
 def _control_from_args(a):
     from . import controls as C
     given = [o for o in ("gamma", "R", "q", "alpha", "beta", "eps") if getattr(a, o) is not None]
+    if ":" in a.control:
+        if given:
+            raise UsageError(f"--{given[0]} applies to the built-in controls; give the fields "
+                             f"of {a.control} as --param NAME=VALUE")
+        return _user_control(a)
+    if a.control not in CONTROL_CHOICES:
+        raise UsageError(f"--control must be one of {', '.join(CONTROL_CHOICES)} or "
+                         f"MODULE:CLASS, got {a.control!r}")
+    if a.param:
+        raise UsageError("--param applies only to a MODULE:CLASS control")
     for o in given:
         if o not in CONTROL_OPTIONS[a.control]:
             raise UsageError(f"--{o} does not apply to --control {a.control} (it is used by "
@@ -400,7 +457,8 @@ def _control_from_args(a):
             "leader": lambda: C.Leader(k["q"], k["gamma"]),
             "perturbed": lambda: C.Perturbed(k["alpha"], k["beta"], k["eps"]),
             "local": lambda: C.Local(k["R"], k["gamma"], "mean"),
-            "local-symmetric": lambda: C.Local(k["R"], k["gamma"], "symmetric")}[a.control]()
+            "local-symmetric": lambda: C.Local(k["R"], k["gamma"], "symmetric"),
+            "farthest": lambda: C.Farthest(k["gamma"])}[a.control]()
 
 
 def run_sweep_command(args) -> int:

@@ -56,6 +56,10 @@ MAX_T_END = 1e9
 CHUNK_FORMAT = "replication.sweep-chunk/1"
 
 
+class NoEarlyLabels(UserWarning):
+    """The sweep's control declares nothing that an early label could use."""
+
+
 class CheckpointWarning(UserWarning):
     """A checkpoint chunk was damaged or edited; it is recomputed."""
 
@@ -309,6 +313,11 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
     """
     runs_per_chunk = _validate.integer("runs_per_chunk", runs_per_chunk, low=1)
     dask_timeout = _validate.number("dask_timeout", dask_timeout, low=0.0, low_open=True)
+    if spec.early_stop and not labels.early_rules(spec.control, spec.kernel):
+        warnings.warn(NoEarlyLabels(
+            f"{type(spec.control).__name__} declares no guarantees (controls.Guarantees): "
+            f"no early label applies, every run is integrated to t_end = {spec.t_end:g}"),
+            stacklevel=2)
     chunks = _chunks(spec, runs_per_chunk)
     ckpt = None
     if checkpoint_dir is not None:
