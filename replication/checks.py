@@ -652,9 +652,11 @@ def inside_share(frames: Mapping, bound: Callable, thresholds: Mapping | None = 
     """Share of runs with ``V0 <= bound(X0, R)`` that reached consensus (must be 1).
 
     ``bound(X0, R)``: the theorem's largest certified V0.  A failing run is
-    *explained by the horizon* when no proof decided it (``reason == "horizon"``:
-    it was integrated to T and only missed ``V(T) <= consensus_V``) and, for two
-    agents (``use_exact``), the exact criterion says it converges.  Status: share
+    *explained by the horizon* when, for two agents (``use_exact``), the exact
+    criterion says it converges (it only missed ``V(T) <= consensus_V`` at the finite
+    T, whether that was seen at T or proven earlier by the finite-horizon
+    ``separated`` bound); for N > 2, where nothing tells what happens after T, only
+    when no proof decided it (``reason == "horizon"``: integrated to T).  Status: share
     = 1: reproduced; every failure explained by the horizon: partial; no run
     inside any panel: partial (untested); otherwise not reproduced.
     """
@@ -666,9 +668,8 @@ def inside_share(frames: Mapping, bound: Callable, thresholds: Mapping | None = 
         b = _bound_on(bound, f.X0.to_numpy(), key[1])
         ins = f.V0.to_numpy() <= b
         fails = ins & ~f.consensus.to_numpy(bool)
-        explained = fails & (f.reason.to_numpy() == "horizon")
-        if use_exact:
-            explained &= f.exact.to_numpy(bool)
+        explained = fails & (f.exact.to_numpy(bool) if use_exact
+                             else f.reason.to_numpy() == "horizon")
         tag = f"{key[0]},R={float(key[1]):g}"
         n_in, n_fail = int(ins.sum()), int(fails.sum())
         measured["inside_runs", tag] = n_in
@@ -695,8 +696,9 @@ def inside_share(frames: Mapping, bound: Callable, thresholds: Mapping | None = 
         status = NOT_REPRODUCED
     return Verdict(status, measured,
                    f"share of runs with V0 <= theoretical bound reaching V(T) <= {thr:g} "
-                   f">= {need:g} (failures all undecided until T"
-                   + (" and predicted convergent by the exact criterion" if use_exact else "")
+                   f">= {need:g} (failures all "
+                   + ("predicted convergent by the exact criterion" if use_exact
+                      else "undecided until T")
                    + ": partial; no run inside: partial, untested)",
                    note="" if tot_in else "no recorded run lies inside the theoretical region")
 

@@ -306,6 +306,13 @@ def test_inside_failure_is_not_reproduced_or_partial_if_only_the_horizon():
     assert v.status == P_
     assert v.measured["inside_failures_horizon", "mean,R=0.5"] == v.measured[
         "inside_failures", "mean,R=0.5"] > 0
+    # proven early to miss the threshold at T (finite-horizon separation bound), but
+    # convergent by the exact criterion: still only the horizon
+    frames = _two_frames(inside_fail, R, exact=lambda x, v, k: v <= two_bound(x, R) or k > 0,
+                         reason=lambda x, v, k: "separated")
+    assert Ck.inside_share(frames, two_bound, use_exact=True).status == P_
+    # without an exact criterion (N > 2) only a run integrated to T is explained
+    assert Ck.inside_share(frames, two_bound).status == N_
     # no run inside the region at all: untested
     empty = _two_frames(lambda x, v, k: True, R, vmax=50.0)
     far = {k: f[f.V0 > 5.0] for k, f in empty.items()}

@@ -8,17 +8,15 @@ import hashlib
 
 import pytest
 
-from replication import experiments as E, paths
+from replication import paths
 
 
 @pytest.fixture(scope="module")
-def rendered(tmp_path_factory):
-    root = tmp_path_factory.mktemp("figroot")
+def rendered(quick_copy):
+    root = quick_copy("figroot")
     mp = pytest.MonkeyPatch()
     mp.setenv("REPLICATION_ROOT", str(root))
     try:
-        for name in E.EXPERIMENTS:
-            E.ensure(name, quick=True, progress=False)
         from replication import figures
         written = figures.render_all(quick=True)
         digests = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in written}

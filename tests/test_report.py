@@ -2,17 +2,12 @@
 status block is replaced in place and nothing else is touched."""
 import pytest
 
-from replication import claims, experiments as E, paths, report
+from replication import claims, paths, report
 
 
 @pytest.fixture(scope="module")
-def quick_root(tmp_path_factory):
-    root = tmp_path_factory.mktemp("report")
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("REPLICATION_ROOT", str(root))
-        for name in E.EXPERIMENTS:
-            E.ensure(name, quick=True)
-        yield root
+def quick_root(quick_copy):
+    return quick_copy("report")
 
 
 @pytest.fixture

@@ -12,13 +12,8 @@ from replication.initial import initial_conditions
 
 
 @pytest.fixture(scope="module")
-def quick_root(tmp_path_factory):
-    root = tmp_path_factory.mktemp("verify")
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("REPLICATION_ROOT", str(root))
-        for name in E.EXPERIMENTS:
-            E.ensure(name, quick=True)
-    return root
+def quick_root(quick_copy):
+    return quick_copy("verify")
 
 
 @pytest.fixture
@@ -78,7 +73,7 @@ def test_experiments_added_later_are_covered_by_the_generic_check(in_root, capsy
                                                                  monkeypatch):
     cfg = dataclasses.replace(leader.QUICK, name="extra", N=5)
     monkeypatch.setitem(E.EXPERIMENTS, "extra",
-                        E.Experiment("extra", trajectories, cfg, cfg, ()))
+                        E.Experiment("extra", trajectories, cfg, cfg))
     E.ensure("extra", quick=True)
     code, out = _table(capsys, "extra")
     assert code == 0, out

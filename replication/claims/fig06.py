@@ -52,8 +52,8 @@ CLAIMS = (
 def _horizon(res) -> str:
     m = res.verdict("two_inside").measured
     parts = [f"{t}: {fmt(n)} of {fmt(m['inside_runs', t])} runs inside the region missed the "
-             f"threshold, all undecided until T ({fmt(m['inside_failures_horizon', t])} "
-             f"predicted convergent by the exact criterion), V0 / bound <= "
+             f"threshold at T ({fmt(m['inside_failures_horizon', t])} of them predicted "
+             f"convergent by the exact criterion), V0 / bound <= "
              f"{fmt(m['fail_max_V0_over_bound', t])}, V(T) <= "
              f"{fmt(m['fail_max_V_T_over_threshold', t])} x 1e-5"
              for t, n in m.series("inside_failures")]
