@@ -100,18 +100,12 @@ class Measured:
     def __len__(self):
         return len(self._v)
 
-    def get(self, key, default=None):
-        return self._v.get(self._key(key), default)
-
     def rows(self) -> list[tuple]:
         return [(q, p, v) for (q, p), v in self._v.items()]
 
     def series(self, quantity: str) -> list[tuple[str, object]]:
         """``(panel, value)`` of ``quantity`` over its panels (``""`` excluded)."""
         return [(p, v) for (q, p), v in self._v.items() if q == quantity and p]
-
-    def quantities(self) -> list[str]:
-        return list(dict.fromkeys(q for q, _ in self._v))
 
     def frame(self) -> pd.DataFrame:
         return pd.DataFrame(self.rows(), columns=["quantity", "panel", "value"])

@@ -198,14 +198,20 @@ def _experiment_names():
     return list(EXPERIMENTS)
 
 
-def _nonneg_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
-    return value
+def _int_from(low: int):
+    """An argparse type: an integer >= ``low``."""
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < low:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}")
+        return value
+    return parse
+
+
+_nonneg_int = _int_from(0)
 
 
 @command("run")
@@ -322,13 +328,19 @@ class _Grid:
         return [float(a) for a in np.linspace(*self.linear)]
 
 
-CONTROL_CHOICES = ("none", "total", "leader", "perturbed", "local", "local-symmetric",
-                   "farthest")
-#: the options each control takes, with their defaults; the others are refused
+#: the built-in controls and the options each takes, with their defaults; the others are refused
 CONTROL_OPTIONS = {"none": {}, "total": {"gamma": 1.0}, "leader": {"q": 0.5, "gamma": 1.0},
                    "perturbed": {"alpha": 1.0, "beta": 10.0, "eps": 1e-5},
                    "local": {"R": 1.0, "gamma": 1.0}, "local-symmetric": {"R": 1.0, "gamma": 1.0},
                    "farthest": {"gamma": 1.0}}
+CONTROL_CHOICES = tuple(CONTROL_OPTIONS)
+#: the options of the built-in controls, with their help
+CONTROL_FIELDS = {"gamma": "feedback gain (1/time), >= 0",
+                  "R": "local radius (length), >= 0",
+                  "q": "leader weight in (0, 1]",
+                  "alpha": "perturbed control: consensus gain alpha (1/time)",
+                  "beta": "perturbed control: perturbation gain beta (1/time)",
+                  "eps": "perturbed control: weight exponent eps of (1 + r^2)^-eps"}
 
 
 def _used_by(option):
@@ -363,12 +375,7 @@ def _register_sweep(sub) -> None:
                         f"imported from the current folder or the Python path)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="a field of a MODULE:CLASS control, e.g. --param k=3 (repeatable)")
-    for opt, unit in (("gamma", "feedback gain (1/time), >= 0"),
-                      ("R", "local radius (length), >= 0"),
-                      ("q", "leader weight in (0, 1]"),
-                      ("alpha", "perturbed control: consensus gain alpha (1/time)"),
-                      ("beta", "perturbed control: perturbation gain beta (1/time)"),
-                      ("eps", "perturbed control: weight exponent eps of (1 + r^2)^-eps")):
+    for opt, unit in CONTROL_FIELDS.items():
         defaults = sorted({str(CONTROL_OPTIONS[c][opt]) for c in CONTROL_CHOICES
                            if opt in CONTROL_OPTIONS[c]})
         p.add_argument(f"--{opt}", type=float, default=None,
@@ -437,7 +444,7 @@ def _user_control(a):
 
 def _control_from_args(a):
     from . import controls as C
-    given = [o for o in ("gamma", "R", "q", "alpha", "beta", "eps") if getattr(a, o) is not None]
+    given = [o for o in CONTROL_FIELDS if getattr(a, o) is not None]
     if ":" in a.control:
         if given:
             raise UsageError(f"--{given[0]} applies to the built-in controls; give the fields "
@@ -503,7 +510,7 @@ def _register_verify(sub) -> None:
     p.add_argument("names", nargs="*", metavar="NAME",
                    help="experiments to verify (default: all)")
     p.add_argument("--quick", action="store_true", help="verify the quick presets' logs")
-    p.add_argument("--sample", type=_nonneg_int, default=3,
+    p.add_argument("--sample", type=_int_from(1), default=3,
                    help="grid points re-run per sweep panel")
     p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the sample")
     p.set_defaults(func=run_verify)
@@ -515,6 +522,6 @@ def run_verify(args) -> int:
     if unknown:
         raise UsageError(f"unknown experiment {unknown[0]!r}; valid: {', '.join(EXPERIMENTS)}")
     rows = verify.verify(args.names or list(EXPERIMENTS), quick=args.quick,
-                         sample=max(args.sample, 1), seed=args.seed)
+                         sample=args.sample, seed=args.seed)
     print(verify.format_table(rows))
     return 0 if all(r.ok for r in rows) else 1

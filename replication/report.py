@@ -22,7 +22,7 @@ from pathlib import Path
 from . import checks as Ck, claims, labels, paths, sweep
 from . import experiments as E
 from .claims import errata as _errata
-from .claims._text import SIG, fmt, pct, table  # noqa: F401  (re-exported for users)
+from .claims._text import fmt, pct, table  # noqa: F401  (re-exported for users)
 from .experiments import _common, regions as _regions, trajectories as _trajectories
 
 START, END = "<!-- status:start -->", "<!-- status:end -->"
@@ -172,7 +172,7 @@ def experiment_params(name: str, quick: bool) -> str:
 
 # =========================================================================== sections
 
-def _summary(res, report: Path) -> str:
+def _summary(res) -> str:
     figs = claims.figures()
     rows = [[str(n), f"`{f.label}`", f.claim, status_text(res.figure_status(n)),
              f.key_number(res)] for n, f in figs.items()]
@@ -333,7 +333,7 @@ def render(res: claims.Results) -> str:
         L += ["", "**Quick preset**: small N, grids and horizons (tests only); the verdicts "
               "below are not about the paper's settings."]
     shown: dict = {}
-    L += ["", "## Summary", "", _summary(res, report), "", "## Methods", "", _methods(res), "",
+    L += ["", "## Summary", "", _summary(res), "", "## Methods", "", _methods(res), "",
           "## Figures", ""]
     for n in claims.figures():
         L += [_figure_section(n, res, report, shown), ""]

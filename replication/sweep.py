@@ -116,7 +116,7 @@ class SweepSpec:
                     or np.any(values < 0):
                 raise ValueError(f"{name} must be a non-empty list of finite values >= 0")
             object.__setattr__(self, name, tuple(values.tolist()))
-        runs = len(self.X0) * len(self.V0) * self.per_point
+        runs = self.runs
         if runs > MAX_RUNS:
             raise ValueError(f"the grid has {len(self.X0)} x {len(self.V0)} points x "
                              f"{self.per_point} per_point = {runs:,} runs, more than the "

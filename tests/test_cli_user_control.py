@@ -62,7 +62,7 @@ def test_user_control_from_the_command_line(user_module, capsys):
     assert captured.err.count("declares no guarantees") == 1, captured.err
     frame = logs.load_sweep(str(out))
     assert len(frame) == 4 and (frame.reason == "horizon").all()
-    assert "Spring" in captured.out or "4 runs" in captured.out
+    assert "4 runs" in captured.out
 
 
 def test_declared_user_control_gets_early_labels(user_module, capsys):

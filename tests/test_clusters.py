@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from replication import clusters as C, simulate, theory
+from replication import clusters as C, labels, simulate, theory
 from replication.controls import Local, Total, Uncontrolled
+from replication.kernels import CuckerSmale
 from replication.observables import V, X
 
 CONTROLS = st.sampled_from(["none", "total", "mean", "symmetric"])
@@ -128,7 +129,8 @@ def test_envelope_is_attained_at_one_outlier(N, X0, R, gamma):
 def test_no_cluster_configuration_inside_the_certified_region_fails(N, k_frac, X0, frac, angle,
                                                                      R, gamma, kind):
     """Any two-cluster state (any k, any direction of w) with V0 <= the theorem's bound
-    converges: by the exact criterion, and in simulation V keeps falling."""
+    converges: by the exact criterion, and in simulation V decays at least at the rate
+    the theorem certifies, ``V(T) <= V0 exp(-2 kappa T)``."""
     k = 1 + int(k_frac * (N - 2))
     V0 = frac * float(theory.local_v0_max(X0, N, R, gamma))
     r = np.array([float(C.cluster_distance(X0, N, k)), 0.0])
@@ -136,8 +138,16 @@ def test_no_cluster_configuration_inside_the_certified_region_fails(N, k_frac, X
     w = speed * np.array([math.cos(angle), math.sin(angle)])
     assert bool(theory.two_agent_consensus(r, w, 1.0, R, gamma))
     x, v = C.cluster_state(N, k, r, w)
-    res = simulate(x, v, Local(R=R, gamma=gamma, form=kind), dt=0.05, t_end=40.0, save_every=800)
-    assert V(res.v_final) <= V0 * (1 + 1e-9)
+    # T short enough that V0 exp(-2 kappa T) >= V0 exp(-30) (kappa <= 1 + gamma) stays far
+    # above the round-off floor of V (~1e-32 V0)
+    control, kernel, T = Local(R=R, gamma=gamma, form=kind), CuckerSmale(1.0), 5.0
+    res = simulate(x, v, control, kernel=kernel, dt=0.05, t_end=T, save_every=100)
+    # labels.certified(..., T, threshold) holds iff the theorem applies and its bound
+    # V0 exp(-2 kappa T) is <= threshold: it must not hold for a threshold below the
+    # simulated V(T) (1 % allowance for the integration error)
+    threshold = V(res.v_final) / 1.01 - 1e-300
+    assert not bool(labels.certified(control, kernel, N, np.array([X(x)]), np.array([V(v)]),
+                                     T, threshold)[0])
 
 
 def test_sharpness_factor_large_N_limit():

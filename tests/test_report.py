@@ -105,7 +105,8 @@ def test_a_failing_check_is_reported_as_not_reproduced(in_root, monkeypatch):
     assert f"(`{name}`): **NOT reproduced**. Rule: synthetic failure." in md
     assert f"`{name}`: not reproduced" in md
     block = report.readme_block(res)
-    assert "| 1 (`fig:1`) |" in block and (Ck.PARTIAL in block or Ck.NOT_REPRODUCED in block)
+    row = next(line for line in block.splitlines() if line.startswith("| 1 (`fig:1`) |"))
+    assert f"| {res.figure_status(1)} |" in row
     tidy = res.measured()
     assert list(tidy.columns) == ["check", "quantity", "panel", "value"]
     assert set(tidy.check) == set(claims.checks())

@@ -189,11 +189,6 @@ def notes() -> list:
     return _collect("NOTES")
 
 
-def experiments_of(number: int) -> tuple:
-    """The experiments figure ``number`` draws."""
-    return figures()[number].experiments
-
-
 def figures_of(experiment: str) -> tuple:
     """The figures drawn from ``experiment`` or whose checks read it."""
     return tuple(n for n, f in figures().items() if experiment in f.experiments + f.evidence)

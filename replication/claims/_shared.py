@@ -5,6 +5,7 @@ from __future__ import annotations
 import pandas as pd
 
 from .. import theory
+from ..experiments import regions as _regions
 
 
 def with_inside(data) -> dict:
@@ -43,8 +44,8 @@ def many_kink(ctx, name: str = "regions20"):
     return lambda R: (R * R / (2 * N),)
 
 
-def forms(ctx) -> tuple:
-    return tuple(ctx.cfg("regions20").forms)
+FORMS = tuple(_regions.MANY.forms)
+"""Controller forms of the N = 20 maps (the quick preset inherits them): one check per form."""
 
 
 PRIMARY = "mean"

@@ -87,11 +87,8 @@ def random_boundary(frame: pd.DataFrame, X0: float, level: float) -> tuple:
     X0 column of a region panel closest to ``X0`` (0 if the first row fails)."""
     g = Ck.grid(frame)
     i = int(np.argmin(np.abs(g.X0 - X0)))
-    bad = np.nonzero(g.P[i] < level - 1e-12)[0]
-    if not bad.size:
-        return float(g.V0[-1]), math.inf, float(g.X0[i])
-    j = int(bad[0])
-    return (float(g.V0[j - 1]) if j else 0.0), float(g.V0[j]), float(g.X0[i])
+    first = float(Ck.first_failure(g, level)[i])
+    return float(g.V0[g.V0 < first].max(initial=0.0)), first, float(g.X0[i])
 
 
 NAMED = ((0.0, 0.1), (0.0, 0.5), (2.0, 0.1), (2.0, 1.0))

@@ -275,9 +275,9 @@ ERRATA = (psi_R_theta, not_modified_by_R, psi_eps_omegas, hahadecay, distance_es
 def from_results(res) -> list[Erratum]:
     """Every erratum, with the measured leader rates and perturbation sizes of the
     recorded runs (verdicts ``leader_rate`` and ``perturbed_rate``)."""
-    q = {lab: c.q for lab, c in res.ctx.cfg("leader").runs}
-    rates = {float(q[k]): Ck.decay_rate(run, Ck.THRESHOLDS["rate_floor"])["min_local"]
-             for k, run in res.ctx.data("leader").items()}
+    from .fig01 import leader_q as run_q  # (leader_q here is the erratum)
+    lr = res.verdict("leader_rate").measured
+    rates = {float(q): lr["rate_min_local", f"q={q:g}"] for q in run_q(res.ctx).values()}
     pm = res.verdict("perturbed_rate").measured
     beta = float(next(iter(res.ctx.cfg("perturbed").runs))[1].beta)
     measured = {

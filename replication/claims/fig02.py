@@ -6,10 +6,6 @@ from . import Check, Figure
 from ._text import fmt
 from .fig01 import leader_q
 
-def _qc(ctx) -> dict:
-    return {lab: (float(c.q), c) for lab, c in ctx.cfg("leader").runs}
-
-
 CHECKS = (
     Check("leader_rate", "Decay at least at the proven rate",
           run=lambda ctx: Ck.proven_rate_respected(ctx.data("leader"), leader_q(ctx), "q",
@@ -19,8 +15,8 @@ CHECKS = (
               "section 6 convention, gamma = 1), so between any two saved frames"),
     Check("leader_X_bound", "X(t) within the bound of the proofs",
           run=lambda ctx: Ck.position_bound(
-              ctx.data("leader"), {k: q * c.gamma for k, (q, c) in _qc(ctx).items()},
-              {k: f"q={q:g}" for k, (q, _) in _qc(ctx).items()}),
+              ctx.data("leader"), {k: c.q * c.gamma for k, c in ctx.cfg("leader").runs},
+              {k: f"q={q:g}" for k, q in leader_q(ctx).items()}),
           thresholds=("position_rtol",),
           why="figure 2 plots X(t); with V <= V0 exp(-2 q t) and d sqrt X/dt <= sqrt V the "
               "theory bounds X for all times, so the flock stays bounded and X converges"),

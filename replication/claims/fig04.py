@@ -7,9 +7,10 @@ from ._text import fmt
 
 def _kappa(ctx) -> dict:
     """run label -> the half-rate alpha - beta max(phi, 0) that Theorem
-    perpbound_convergence proves with the perturbation measured on the saved frames."""
-    data, floor = ctx.data("perturbed"), Ck.THRESHOLDS["rate_floor"]
-    return {k: c.alpha - c.beta * max(Ck.perturbation_stats(data[k], c, floor)["phi"], 0.0)
+    perpbound_convergence proves with the perturbation measured on the saved frames
+    (read from the ``perturbed_rate`` verdict, which measured it)."""
+    m = ctx.verdict("perturbed_rate").measured
+    return {k: m["rate_theorem_with_measured_phi", f"alpha={c.alpha:g}"] / 2.0
             for k, c in ctx.cfg("perturbed").runs}
 
 

@@ -2,13 +2,9 @@
 from __future__ import annotations
 
 from .. import checks as Ck
-from ..experiments import regions as _regions
 from . import Check, Claim, Figure
-from ._shared import PRIMARY, forms, many_bound, many_kink, with_inside
+from ._shared import FORMS, PRIMARY, many_bound, many_kink, with_inside
 from ._text import fmt, pct
-
-FORMS = tuple(_regions.MANY.forms)
-
 
 def _conservative(form):
     return Check(f"N20_conservative_{form}", f"Conservative, form `{form}`",
@@ -107,7 +103,7 @@ def _reach(res) -> str:
     c = res.ctx.cfg("regions20")
     reach = ", ".join(f"{t}: {fmt(v)}" for t, v in Ck.bound_reach(
         res.ctx.data("regions20"), many_bound(res.ctx)).items())
-    ins = {f: res.verdict(f"N20_inside_{f}").measured for f in forms(res.ctx)}
+    ins = {f: res.verdict(f"N20_inside_{f}").measured for f in FORMS}
     return (f"**N = {c.N} theoretical region versus the grid.** The certified region of "
             "Theorem HaHaKimExtended is tiny compared with the empirical one: the largest "
             "certified V0 over each panel's X0 values, in units of the panel's lowest grid "
@@ -125,7 +121,7 @@ def _forms(res) -> str:
             "for the symmetrised form, which conserves vbar and never increases V. The true "
             "local mean does neither (erratum table, star configuration). Figures 5 and 6 use "
             f"the true local mean (for N = 2 the two coincide); for N = {c.N} we record both "
-            "forms (" + ", ".join(f"`{f}`" for f in forms(res.ctx)) + ") and judge the paper's "
+            "forms (" + ", ".join(f"`{f}`" for f in FORMS) + ") and judge the paper's "
             f"claims on `{PRIMARY}`, the theorem's validity on `symmetric`.")
 
 

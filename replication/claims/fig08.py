@@ -3,9 +3,8 @@ from __future__ import annotations
 
 from .. import checks as Ck
 from . import Check, Claim, Figure
-from ._shared import PRIMARY, forms
+from ._shared import FORMS, PRIMARY
 from ._text import fmt
-from .fig07 import FORMS
 
 
 def _contour(form):
@@ -47,7 +46,7 @@ CLAIMS = (
 
 def _censored(res) -> str:
     n = res.ctx.cfg("regions20").n_X
-    cens = ", ".join(f"{t}: {fmt(v)}/{n}" for f in forms(res.ctx)
+    cens = ", ".join(f"{t}: {fmt(v)}/{n}" for f in FORMS
                      for t, v in res.verdict(f"contour_{f}").measured.series("censored_columns"))
     return ("**80 % contour at small X0.** At small X0 the empirical probability stays >= 0.8 "
             "up to the top of some panels, so there the contour is censored (a lower bound); "

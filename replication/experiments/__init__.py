@@ -87,11 +87,12 @@ def ensure(name: str, *, quick: bool = False, seed: int | None = None, force: bo
 def stale(name: str, *, quick: bool = False, seed: int | None = None) -> list[Path]:
     """The logs of experiment ``name`` that :func:`ensure` would recompute: missing, or
     recorded with other inputs (config, numerics version or runner code)."""
-    from ._common import up_to_date
+    from ._common import config_hash, recorded_hash
     exp = EXPERIMENTS[name]
     cfg = exp.pick(quick, seed)
+    want = config_hash(cfg)
     return [Path(p) for p in exp.module.paths(cfg, data_dir(quick, seed))
-            if not up_to_date([p], cfg)]
+            if recorded_hash(p) != want]
 
 
 def load(name: str, *, quick: bool = False, seed: int | None = None):

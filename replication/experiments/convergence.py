@@ -5,7 +5,8 @@ The maps label each run by RK4 at dt to horizon T.  For every panel of every
 studied region experiment, a seeded sample of its *mixed* grid points (empirical
 probability strictly between 0 and 1, the only points whose label a small
 numerical change can move) is re-run twice with the same initial conditions
-(``SeedSequence(panel seed, spawn_key=(i, j))``): at dt/2 (same T) and at 2T
+(``sweep.point_initial_conditions`` of the panel's spec: ``SeedSequence(seed,
+spawn_key=(regions.PANEL, k, i, j))``): at dt/2 (same T) and at 2T
 (same dt), with the same proven early decisions (``labels.py``).  The sample of
 panel k of study s is drawn by ``default_rng(SeedSequence(seed, spawn_key=(s,
 k)))`` among the mixed points of the recorded panel, so the study reads the

@@ -21,7 +21,7 @@ import pandas as pd
 from .. import kernels as K, logs
 from ..controls import Uncontrolled
 from ..sweep import SweepSpec, probability_table, run_sweep
-from ._common import config_hash, up_to_date
+from ._common import log_meta, up_to_date
 
 
 @dataclass(frozen=True)
@@ -55,8 +55,8 @@ def paths(config: GrowthConfig, data_dir: Path) -> list[Path]:
     return [Path(data_dir) / f"{config.name}.mcap"]
 
 
-def run(config: GrowthConfig, data_dir: Path, *, force: bool = False, progress=None,
-        **_) -> list[Path]:
+def run(config: GrowthConfig, data_dir: Path, *, force: bool = False,
+        progress=None) -> list[Path]:
     out = paths(config, data_dir)
     if not force and up_to_date(out, config):
         return out
@@ -67,7 +67,7 @@ def run(config: GrowthConfig, data_dir: Path, *, force: bool = False, progress=N
         frame.insert(0, "N", N)
         frames.append(frame)
     logs.write_sweep(str(out[0]), pd.concat(frames, ignore_index=True),
-                     meta={"experiment": config.name, "config_hash": config_hash(config)})
+                     meta={"experiment": config.name, **log_meta(config)})
     return out
 
 

@@ -21,7 +21,6 @@ see ``_common.config_hash``) is reported ``stale``: compare after ``make data``.
 """
 from __future__ import annotations
 
-import inspect
 import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -186,9 +185,9 @@ def recompute_all(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
         for other in Path(data_dir).glob("*.mcap"):
             if other.name not in rows:
                 (Path(tmp) / other.name).symlink_to(other.resolve())
-        takes = inspect.signature(exp.module.run).parameters
+        from . import _run_options
         exp.module.run(config, Path(tmp), force=True,
-                       **({"progress": False} if "progress" in takes else {}))
+                       **({"progress": False} if "progress" in _run_options(exp.name) else {}))
         out = []
         for p in recorded:
             if rows[p.name] is not None:

@@ -49,7 +49,7 @@ from ..controls import Local
 from ..integrate import simulate
 from ..observables import V as _V, X as _X
 from ..sweep import SweepSpec, label_states
-from ._common import config_hash, up_to_date
+from ._common import log_meta, up_to_date
 
 FAMILIES = ("two clusters", "several clusters", "outlier + noise", "several outliers",
             "uniform")
@@ -180,8 +180,13 @@ def _outlier(N, X0, V0):
     return clusters.cluster_state(N, 1, np.array([dist, 0.0]), np.array([speed, 0.0]))
 
 
-def _family(name, rng, n, N, X0, V0):
-    """``n`` candidate states of one family and a short description of each."""
+def _family(name, rng, n, N, X0, V0, ref=None):
+    """``n`` candidate states of one family and a short description of each.
+
+    ``ref``: the normalised one-outlier configuration ``(x, v)``, each (1, N, d), at
+    (X0, V0) (``_normalise`` of ``_outlier``); computed here if not given."""
+    if ref is None and name == "outlier + noise":
+        ref = _normalise(*(a[None] for a in _outlier(N, X0, V0)), X0, V0)
     xs, vs, what = [], [], []
     for _ in range(n):
         if name == "two clusters":
@@ -198,9 +203,8 @@ def _family(name, rng, n, N, X0, V0):
             what.append(f"{m} clusters, sizes {np.bincount(label, minlength=m).tolist()}")
         elif name == "outlier + noise":
             sigma = float(rng.choice([0.01, 0.03, 0.1, 0.3]))
-            x, v = _normalise(*(a[None] for a in _outlier(N, X0, V0)), X0, V0)
-            x = x[0] + sigma * np.sqrt(X0) * rng.normal(size=(N, 2))
-            v = v[0] + sigma * np.sqrt(V0) * rng.normal(size=(N, 2))
+            x = ref[0][0] + sigma * np.sqrt(X0) * rng.normal(size=(N, 2))
+            v = ref[1][0] + sigma * np.sqrt(V0) * rng.normal(size=(N, 2))
             what.append(f"sigma={sigma:g}")
         elif name == "several outliers":
             m = int(rng.integers(2, 5))
@@ -260,19 +264,20 @@ def search(config: WorstConfig):
         v_thm = float(theory.local_v0_max(X0, N, R, config.gamma))
         v_cl = float(clusters.cluster_bound(X0, N, R, config.gamma))
         V0 = v_thm + f * (v_cl - v_thm)
+        ref_x, ref_v = _normalise(*(a[None] for a in _outlier(N, X0, V0)), X0, V0)
         xs, vs, fams, what = [], [], [], []
         for q, fam in enumerate(FAMILIES):
             rng = np.random.default_rng(np.random.SeedSequence(config.seed, spawn_key=(p, q)))
-            x, v, w = _family(fam, rng, config.per_family, N, X0, V0)
+            x, v, w = _family(fam, rng, config.per_family, N, X0, V0, (ref_x, ref_v))
             xs.append(x)
             vs.append(v)
             fams += [fam] * len(w)
             what += w
         x, v = np.concatenate(xs), np.concatenate(vs)
         score = _objective(x, v, control, config, V0)
-        ref_x, ref_v = _normalise(*(a[None] for a in _outlier(N, X0, V0)), X0, V0)
         ref_score = float(_objective(ref_x, ref_v, control, config, V0)[0])
-        top = np.argsort(-score, kind="stable")[:config.keep]
+        order = np.argsort(-score, kind="stable")
+        top, rest = order[:config.keep], order[config.keep:]
         cand_x, cand_v = [x[top], ref_x], [v[top], ref_v]
         cand = [(fams[i], what[i], float(score[i])) for i in top]
         cand.append(("one outlier", "k=1, separating", ref_score))
@@ -288,7 +293,7 @@ def search(config: WorstConfig):
         labelled = label_states(spec, sx, sv)
         base = {"point": p, "R": float(R), "form": form, "X0": X0, "V0": V0, "fraction": f,
                 "V0_theorem": v_thm, "V0_cluster": v_cl}
-        for i in np.argsort(-score, kind="stable")[config.keep:]:
+        for i in rest:
             rows.append({**base, "family": fams[i], "detail": what[i], "objective": float(score[i]),
                          "objective_outlier": ref_score, "labelled": False, "consensus": False,
                          "reason": "", "t_decided": float("nan")})
@@ -307,15 +312,13 @@ def search(config: WorstConfig):
     return table, best
 
 
-def run(config: WorstConfig, data_dir: Path, *, force: bool = False, progress=None,
-        **_) -> list[Path]:
+def run(config: WorstConfig, data_dir: Path, *, force: bool = False) -> list[Path]:
     """Run both parts unless the logs are current; returns the three log paths."""
     out = paths(config, data_dir)
     if not force and up_to_date(out, config):
         return out
     Path(data_dir).mkdir(parents=True, exist_ok=True)
-    h = config_hash(config)
-    meta = {"experiment": config.name, "config_hash": h}
+    meta = {"experiment": config.name, **log_meta(config)}
     logs.write_sweep(str(out[0]), verify(config), meta=meta)
     table, (gain, bx, bv, control, info) = search(config)
     logs.write_sweep(str(out[1]), table, meta=meta)

@@ -56,6 +56,9 @@ matplotlib.rcParams.update(RC)
 COLORS = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#D55E00", "#56B4E9", "#000000")
 #: colours of the theoretical boundary curve and the empirical/exact contour lines
 THEORY_COLOR = "#E8000B"
+#: colour and dash of the worst-case cluster bound (figures 9 and 10)
+WORST_COLOR = "#FF8C00"
+WORST_LS = (0, (5, 2))
 CONTOUR_COLOR = "white"
 PROB_CMAP = "viridis"
 UNSAMPLED = "0.80"          # background of map regions outside the sampled grid

@@ -22,7 +22,6 @@ from . import _style as S, experiment
 
 NAME = "figure10"
 EXPERIMENT = experiment(NAME)
-WORST_COLOR = "#FF8C00"
 N_CURVE = np.unique(np.geomspace(2, 1000, 200).round().astype(int))
 LEVELS = ((1.0, "o", "random sampling, 100 % boundary"),
           (0.8, "s", "random sampling, 80 % boundary"))
@@ -39,9 +38,9 @@ def main(quick: bool = False) -> list[Path]:
         thm = np.array([float(theory.hhk_v0_max(X0, n)) for n in N_CURVE])
         worst = np.array([float(clusters.cluster_bound(X0, n)) for n in N_CURVE])
         ax.plot(N_CURVE, thm, color=S.THEORY_COLOR, lw=2.0, label="Theorem thm:hhk (certified)")
-        ax.plot(N_CURVE, worst, color=WORST_COLOR, lw=2.0, ls=(0, (5, 2)),
+        ax.plot(N_CURVE, worst, color=S.WORST_COLOR, lw=2.0, ls=S.WORST_LS,
                 label="cluster bound (one outlier fails above)")
-        ax.fill_between(N_CURVE, thm, worst, color=WORST_COLOR, alpha=0.15, lw=0,
+        ax.fill_between(N_CURVE, thm, worst, color=S.WORST_COLOR, alpha=0.15, lw=0,
                         label="unconditional boundary lies here")
         color = S.COLORS[k]
         for j, (level, marker, label) in enumerate(LEVELS):

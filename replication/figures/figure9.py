@@ -26,7 +26,6 @@ from .. import clusters, theory
 from . import _panels as P, _style as S, experiment, figure7
 
 NAME = "figure9"
-WORST_COLOR = "#FF8C00"
 FAMILY_MARKERS = {"two clusters": "s", "several clusters": "^", "outlier + noise": "o",
                   "several outliers": "v", "uniform": "x", "optimised": "*"}
 BOTTOM_HEIGHT = 3.6
@@ -41,7 +40,7 @@ def _overlay(search, N, gamma):
         x_hi = ax.get_xlim()[1]
         _, Vb, _ = P.boundary(ax, 1e-3 * x_hi, x_hi,
                               lambda X: clusters.cluster_bound(X, N, R, gamma),
-                              color=WORST_COLOR, lw=2.0, ls=(0, (5, 2)))
+                              color=S.WORST_COLOR, lw=2.0, ls=S.WORST_LS)
         # log V0: the certified and worst-case regions are thin strips on figure 7's axes
         # (figure 7's linear-axis label of the certified height is dropped)
         for text in list(ax.texts):
@@ -51,7 +50,7 @@ def _overlay(search, N, gamma):
         here = points[(points.R == R) & ((points.form == form) | (points.R == 0))]
         for fails, sub in here.groupby("fails"):
             ax.scatter(sub.X0, sub.V0, s=26, marker="o", zorder=9, linewidths=1.1,
-                       facecolors=WORST_COLOR if fails else "white", edgecolors="black")
+                       facecolors=S.WORST_COLOR if fails else "white", edgecolors="black")
     return draw
 
 
@@ -75,7 +74,7 @@ def _gains(ax, search):
                        facecolors="none" if marker not in "x*" else None,
                        edgecolors="0.15" if marker not in "x*" else None,
                        color="0.15" if marker in "x*" else None, zorder=3)
-    ax.axhline(0.0, color=WORST_COLOR, lw=1.6, label="one-outlier configuration")
+    ax.axhline(0.0, color=S.WORST_COLOR, lw=1.6, label="one-outlier configuration")
     ax.set_yscale("symlog", linthresh=1e-3)
     ax.set_xticks(pts.index, [f"R={S.fmt(r)} {fo[:3]}\nX0={S.fmt(x)} f={S.fmt(f)}"
                               for r, fo, x, f in pts.to_numpy()], fontsize=5.5, rotation=90)
@@ -96,11 +95,11 @@ def main(quick: bool = False) -> list[Path]:
     *_, (w, h) = figure7.layout(data7)
     fig = Figure(figsize=(w, h + BOTTOM_HEIGHT), layout="constrained")
     top, bottom = fig.subfigures(2, 1, height_ratios=[h, BOTTOM_HEIGHT])
-    extra = [Line2D([], [], color=WORST_COLOR, lw=2.0, ls=(0, (5, 2)), path_effects=S.halo(3.6),
+    extra = [Line2D([], [], color=S.WORST_COLOR, lw=2.0, ls=S.WORST_LS, path_effects=S.halo(3.6),
                     label="cluster bound: one agent leaving N-1 fails above it"),
              Line2D([], [], ls="none", marker="o", mfc="white", mec="black",
                     label="adversarial search point, all candidates converge"),
-             Line2D([], [], ls="none", marker="o", mfc=WORST_COLOR, mec="black",
+             Line2D([], [], ls="none", marker="o", mfc=S.WORST_COLOR, mec="black",
                     label="adversarial search point, a candidate fails")]
     figure7.draw(cfg7, data7, parent=top, overlay=_overlay(search, N, gamma),
                  extra_handles=extra)
