@@ -33,6 +33,8 @@ def test_report_is_deterministic_and_complete(in_root):
     for section in ("## Summary", "## Methods", "## Further checks",
                     "## Errata and mismatches", "## Obstacles and deviations", "## Recorded data"):
         assert section in md
+    # the errata that need recorded numbers get them (the leader erratum, from leader_rate)
+    assert "measured_min_rate[q=" in md
     # repository-relative paths only, links relative to the report's folder
     assert str(in_root) not in md and "/tmp" not in md
     assert "`data/quick/leader-q1.mcap`" in md and "(../../data/quick/leader-q1.mcap)" in md
