@@ -60,7 +60,7 @@ def rate(x, v, control, steps, backend="numba", kernel=None, repeats=3):
 
 def rate_raw(fn, x, v, steps, hooks_params, repeats=3):
     """Steps/s of a given compiled ``rk4_batch`` (to compare two compilations)."""
-    from replication._fast import run_batch
+    from replication.engine.compiled import run_batch
     B, N, d = x.shape
     best = 0.0
     for _ in range(repeats + 1):
@@ -105,7 +105,7 @@ def user_vs_builtin():
 
 
 def fastmath_cost():
-    from replication._fast import hook, integrator
+    from replication.engine.compiled import hook, integrator
     from replication.integrate import _compiled
     print(f"\n{'N':>5} {'case':<18} {'strict':>10} {'fastmath=True':>14} {'strict/fast':>12}")
     for n, (batch, steps) in SIZES.items():

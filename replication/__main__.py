@@ -1,7 +1,5 @@
-"""``python -m replication``: see :mod:`replication.cli`."""
-import sys
-
-from .cli import main
+"""``python -m replication``: the command line (:mod:`replication.paper.cli`)."""
+from .paper.cli import main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -3,7 +3,7 @@ hand-written per-pair implementation of eq. (cuckersmale) with its controls.
 
 Three implementations of the same right-hand side:
 
-* ``replication._fast`` (numba, batch RK4) -- ``backend="numba"``;
+* ``replication.engine.compiled`` (numba, batch RK4) -- ``backend="numba"``;
 * ``replication.dynamics`` + ``controls.*.u`` (numpy broadcasting) -- ``backend="numpy"``;
 * ``_ref_accel`` below: plain Python loops over agents and pairs, written from the
   paper's formulas (eq. cuckersmale, eq. truncated_perturbation, eq. normalizingR /

@@ -58,8 +58,8 @@ def test_roots_follow_what_they_call_and_ignore_the_rest():
 
 
 def test_numerics_cover_integrator_kernels_controls_and_labels():
-    for m in ("_fast", "integrate", "kernels", "controls", "labels", "dynamics"):
-        assert f"replication.{m}" in F.NUMERICS_MODULES
+    for m in ("compiled", "integrate", "kernels", "controls", "labels", "model"):
+        assert f"replication.engine.{m}" in F.NUMERICS_MODULES
     assert "run_points" in F.SWEEP_ROOTS[1]
     assert len(F.numerics_version()) == 16
 
@@ -102,8 +102,10 @@ def test_every_module_is_classified_as_numerics_or_not():
     from pathlib import Path
     import replication
     pkg = Path(replication.__file__).parent
-    found = {"replication"} | {f"replication.{p.stem}" for p in pkg.glob("*.py")
-                               if p.stem != "__init__"}
+    found = {"replication", "replication.engine", "replication.paper"} | {
+        f"replication.{p.parent.relative_to(pkg).as_posix().replace('/', '.')}.{p.stem}".replace(
+            "replication...", "replication.") for p in [*pkg.glob("*.py"), *pkg.glob("*/*.py")]
+        if p.stem != "__init__"}
     numerics = set(F.NUMERICS_MODULES) | {F.SWEEP_ROOTS[0]}
     assert not numerics & set(F.NOT_NUMERICS)
     assert found == numerics | set(F.NOT_NUMERICS), found ^ (numerics | set(F.NOT_NUMERICS))

@@ -1,0 +1,26 @@
+"""The engine: the controlled Cucker-Smale model, batched over initial conditions.
+
+Reusable on its own; it knows nothing of the paper built on it
+(``replication.paper``), and ``tests/test_layers.py`` fails if it ever imports it.
+
+- ``model``: right-hand side in numpy (the reference), ``observables``: X, V, vbar;
+- ``kernels``, ``controls``: frozen dataclasses with compiled hooks;
+- ``integrate.simulate``: fixed-step RK4 on one compiled path (``compiled``,
+  specialised from ``rk4_template``);
+- ``labels``: proven early consensus labels, ``sweep``: consensus-probability maps;
+- ``logs``: MCAP logs, ``keys``: the one content-addressed reuse key;
+- ``initial``: seeded initial conditions, ``validate``: input checks.
+"""
+from importlib.metadata import PackageNotFoundError, version as _version
+
+from . import controls, kernels, logs, observables, sweep  # noqa: F401
+from .initial import initial_conditions
+from .integrate import NonFiniteStateError, Result, simulate
+
+try:
+    __version__ = _version("replication")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0.0.0"
+
+__all__ = ["simulate", "initial_conditions", "Result", "NonFiniteStateError", "controls",
+           "kernels", "logs", "observables", "sweep", "__version__"]

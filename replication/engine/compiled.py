@@ -1,0 +1,258 @@
+"""One compiled integrator per (kernel, control): the template ``_rk4.py`` with the
+kernel's ``pair`` and the control's ``weight`` / ``apply`` inlined.
+
+numba cannot cache a function that receives other compiled functions as
+arguments or closes over them (it recompiles in every process, seconds per
+combination), so the specialisation is done in source: the hook imports of
+``_rk4.py`` are rewritten and the module is written to a cache folder under a
+name that hashes the template, the sources of the modules that define the
+hooks, and the numba version.  Editing a control's module therefore compiles
+afresh instead of reusing a stale integrator.  Hooks that cannot be imported
+by name (defined in a notebook, an ``exec`` or a function body) are bound
+directly into an uncached module: same code, compiled once per process.
+
+Override the cache folder with ``REPLICATION_CACHE_DIR``.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import importlib.util
+import os
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+import numba
+from numba import njit
+
+_TEMPLATE = Path(__file__).with_name("rk4_template.py")
+_START, _END = "# hooks:start\n", "# hooks:end\n"
+_built: dict = {}
+
+
+def hook(obj, name):
+    """The compiled function ``name`` declared by a kernel or control class (or None).
+
+    Looked up on the class, so a plain function, a ``staticmethod`` or a
+    ``property`` returning the function (hooks that depend on parameters, as
+    ``CuckerSmale.pair`` on delta) all work.
+    """
+    for cls in type(obj).__mro__:
+        if name in cls.__dict__:
+            raw = cls.__dict__[name]
+            if isinstance(raw, property):
+                raw = raw.fget(obj)
+            if isinstance(raw, staticmethod):
+                raw = raw.__func__
+            return raw
+    return None
+
+
+def _where(fn):
+    """(module, qualname, module source) if ``fn`` can be imported by name, else None."""
+    py = getattr(fn, "py_func", None)
+    if py is None or "<locals>" in py.__qualname__:
+        return None
+    mod = sys.modules.get(py.__module__)
+    path = getattr(mod, "__file__", None)
+    if mod is None or path is None or not os.path.exists(path):
+        return None
+    obj = mod
+    for part in py.__qualname__.split("."):
+        obj = getattr(obj, part, None)
+    if isinstance(obj, staticmethod):
+        obj = obj.__func__
+    if obj is not fn:
+        return None
+    return py.__module__, py.__qualname__, Path(path).read_bytes()
+
+
+def _cache_dir() -> Path:
+    root = os.environ.get("REPLICATION_CACHE_DIR")
+    if root is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        root = os.path.join(base, "replication", "rk4")
+    try:
+        os.makedirs(root, exist_ok=True)
+        probe = Path(root) / f".probe-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError:
+        root = os.path.join(tempfile.gettempdir(), f"replication-rk4-{os.getuid()}")
+        os.makedirs(root, exist_ok=True)
+    return Path(root)
+
+
+def _no_hook(*args):  # placeholder for an absent hook; its call is compiled out
+    return 0.0
+
+
+def integrator(pair, weight, apply, fastmath=None):
+    """The compiled ``rk4_batch`` for these hooks (``weight``/``apply`` may be None).
+
+    ``fastmath`` overrides the template's flags (``make bench`` measures their cost).
+    """
+    key = (pair, weight, apply, None if fastmath is None else repr(fastmath))
+    if key in _built:
+        return _built[key]
+    template = _TEMPLATE.read_text()
+    head, rest = template.split(_START)
+    _, tail = rest.split(_END)
+    if fastmath is not None:
+        tail = tail.replace("FASTMATH = False", f"FASTMATH = {fastmath!r}")
+    hooks = {"kernel_pair": pair, "control_weight": weight, "control_apply": apply}
+    present = {name: fn for name, fn in hooks.items() if fn is not None}
+    places = {name: _where(fn) for name, fn in present.items()}
+    absent = "".join(f"{name} = _no_hook\n" for name in hooks if name not in present)
+    flags = f"HAS_WEIGHT = {weight is not None}\nHAS_APPLY = {apply is not None}\n"
+    if all(p is not None for p in places.values()):
+        lines = []
+        digest = hashlib.sha256(numba.__version__.encode() + Path(__file__).read_bytes())
+        for name, (module, qualname, source) in sorted(places.items()):
+            root, *attrs = qualname.split(".")
+            lines.append(f"from {module} import {root} as {name}\n")
+            lines += [f"{name} = {name}.{attr}\n" for attr in attrs]
+            lines.append(f"{name} = _inlined({name})\n")
+            digest.update(hashlib.sha256(source).digest())
+        src = head + _NO_HOOK + "".join(lines) + absent + flags + "CACHE = True\n" + tail
+        digest.update(src.encode())
+        path = _cache_dir() / f"rk4_{digest.hexdigest()[:24]}.py"
+        if not path.exists() or path.read_text() != src:
+            tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
+            tmp.write_text(src)
+            os.replace(tmp, path)
+        spec = importlib.util.spec_from_file_location(f"replication_rk4_{path.stem}", path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module
+        spec.loader.exec_module(module)
+    else:
+        src = head + _NO_HOOK + absent + flags + "CACHE = False\n" + tail
+        namespace = {"__name__": "replication_rk4_uncached"}
+        namespace.update({name: inlined(fn) for name, fn in present.items()})
+        exec(compile(src, str(_TEMPLATE), "exec"), namespace)
+        module = type(sys)("replication_rk4_uncached")
+        module.__dict__.update(namespace)
+    _built[key] = module.rk4_batch
+    return module.rk4_batch
+
+
+_FLAGS = dict(cache=True, boundscheck=False, error_model="numpy")
+
+
+@njit(**_FLAGS)
+def observe(x, v, b, s, out_X, out_V, out_M):
+    D, N = x.shape
+    sx = 0.0
+    sv = 0.0
+    for k in range(D):
+        mx = 0.0
+        mv = 0.0
+        for i in range(N):
+            mx += x[k, i]
+            mv += v[k, i]
+        mx /= N
+        mv /= N
+        out_M[b, s, k] = mv
+        for i in range(N):
+            sx += (x[k, i] - mx) ** 2
+            sv += (v[k, i] - mv) ** 2
+    out_X[b, s] = sx / N
+    out_V[b, s] = sv / N
+
+
+# The hook-independent pieces of the RK4 step of ``_rk4.py``, compiled (and cached) once.
+
+@njit(**_FLAGS)
+def fresh(x, v, b):
+    """Run b's state as component-major copies, plus the RK4 work arrays."""
+    _, N, D = x.shape
+    xb = np.ascontiguousarray(x[b].T)
+    vb = np.ascontiguousarray(v[b].T)
+    return (xb, vb, np.empty((D, N)), np.empty((D, N)), np.empty((D, N)), np.empty((D, N)),
+            np.empty((D, N)), np.empty((D + 1, N)))
+
+
+@njit(**_FLAGS)
+def save(xb, vb, b, s, out_x, out_v, out_X, out_V, out_M):
+    observe(xb, vb, b, s, out_X, out_V, out_M)
+    if out_x.shape[1] > 0:
+        out_x[b, s] = xb.T
+        out_v[b, s] = vb.T
+
+
+@njit(**_FLAGS)
+def store(x, v, b, xb, vb):
+    x[b] = xb.T
+    v[b] = vb.T
+
+
+@njit(**_FLAGS)
+def start(xb, vb, vs, ax, av):
+    D, N = xb.shape
+    for k in range(D):
+        for i in range(N):
+            ax[k, i] = 0.0
+            av[k, i] = 0.0
+            vs[k, i] = vb[k, i]
+
+
+@njit(**_FLAGS)
+def stage(xb, vb, xs, vs, a, ax, av, weight, c):
+    """One RK4 stage: add ``weight`` times the stage slopes (vs, a) to (ax, av), then
+    form the next stage state ``(xb + c vs, vb + c a)``."""
+    D, N = xb.shape
+    for k in range(D):
+        for i in range(N):
+            ax[k, i] += weight * vs[k, i]
+            av[k, i] += weight * a[k, i]
+            xs[k, i] = xb[k, i] + c * vs[k, i]
+            vs[k, i] = vb[k, i] + c * a[k, i]
+
+
+@njit(**_FLAGS)
+def finish(xb, vb, vs, a, ax, av, h):
+    """Complete the RK4 step in place; False if the new state is not finite."""
+    D, N = xb.shape
+    total = 0.0
+    for k in range(D):
+        for i in range(N):
+            xb[k, i] += h / 6.0 * (ax[k, i] + vs[k, i])
+            vb[k, i] += h / 6.0 * (av[k, i] + a[k, i])
+            total += xb[k, i] + vb[k, i]
+    return math.isfinite(total)
+
+
+def run_batch(rk4_batch, x, v, dt, nsteps, save_every, kp, wp, cp, outs, status):
+    """Call a compiled ``rk4_batch`` over the batch, split in contiguous slices over
+    ``numba.get_num_threads()`` threads (it releases the GIL).  Runs are
+    independent, so the split does not change any number."""
+    B = x.shape[0]
+    dim = (0,) * x.shape[-1]
+    n = max(1, min(numba.get_num_threads(), B))
+    cuts = [B * k // n for k in range(n + 1)]
+    args = (x, v, dt, nsteps, save_every, kp, wp, cp, *outs, status, dim)
+    if n == 1:
+        rk4_batch(*args, 0, B)
+        return
+    with ThreadPoolExecutor(n) as pool:
+        for f in [pool.submit(rk4_batch, *args, lo, hi) for lo, hi in zip(cuts[:-1], cuts[1:])]:
+            f.result()
+
+
+_NO_HOOK = "from replication.engine.compiled import inlined as _inlined, no_hook as _no_hook\n"
+
+
+def inlined(fn):
+    """A fresh copy of hook ``fn`` that numba inlines into the integrator's own IR.
+
+    A hook compiled earlier in the process (or loaded from numba's cache) is machine
+    code that LLVM cannot inline; called once per pair, it would keep the pair loop
+    scalar (2-3x slower).  Re-jitting its Python source with ``inline="always"``
+    makes the integrator's speed independent of that history.
+    """
+    return numba.njit(inline="always")(getattr(fn, "py_func", fn))
+no_hook = numba.njit(cache=True)(_no_hook)

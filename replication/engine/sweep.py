@@ -1,0 +1,406 @@
+"""Consensus-region sweeps: empirical consensus probability over an (X0, V0) grid.
+
+For every grid point ``(X0[i], V0[j])`` we draw ``per_point`` initial conditions
+(section 6: uniform in [-1, 1], rescaled to (X0, V0)), integrate with RK4 and
+label each run with the paper's test ``V(T) <= threshold``.  Runs are decided
+early where a theorem fixes the label (``labels.py``), which is what makes
+region maps affordable; ``early_stop=False`` integrates every run to T.
+
+Seeding convention (every experiment module follows it)
+-------------------------------------------------------
+All randomness derives from one integer seed through ``numpy.random.SeedSequence``
+spawn keys, never by seed arithmetic (``seed + 1000 k`` would make seed 20,
+panel 1 draw what seed 1020, panel 0 draws).  A sweep draws the runs of grid
+point ``(i, j)`` from ``SeedSequence(seed, spawn_key=spawn_key + (i, j))``; a
+caller running several sweeps from one seed gives each its own ``spawn_key``
+prefix (``SweepSpec.spawn_key``), e.g. ``(0, k)`` for panel ``k`` and ``(1, k, m)``
+for the m-th extra sweep of that panel (``experiments/regions.py``).  Prefixes
+of one seed must differ, and none may be a prefix of another plus a grid index.
+
+Work is split into chunks of grid points.  A chunk's seeds derive only from
+the spec and the grid indices, so results do not depend on chunking, worker
+count or order.  Finished chunks are checkpointed (one atomically written file
+each, with its grid points, row count and a SHA-256 of its content, so a
+damaged or edited chunk is detected and recomputed, never used), and the
+checkpoints outlive the output: :func:`run_sweep` with ``out=`` removes them
+only after the log has been renamed into place.  The parallelism is numba's
+threads over the runs of a chunk, or a Dask cluster (``dask_address``).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import sys
+import warnings
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
+
+import numpy as np
+import pandas as pd
+
+from . import validate as _validate, labels, kernels as K
+from .keys import numerics_version
+from .initial import initial_conditions
+from .integrate import simulate
+from .observables import V, X
+
+CHECK_FIRST = 20.0  # time units before the first early-decision check
+
+
+#: refuse sweeps with more runs than this (the result table is held in memory)
+MAX_RUNS = 10**6
+#: refuse horizons longer than this (time units); also keeps log times in int64 ns
+MAX_T_END = 1e9
+CHUNK_FORMAT = "replication.sweep-chunk/1"
+
+
+class NoEarlyLabels(UserWarning):
+    """The sweep's control declares nothing that an early label could use."""
+
+
+class CheckpointWarning(UserWarning):
+    """A checkpoint chunk was damaged or edited; it is recomputed."""
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """Everything that determines a sweep's result (its config hash covers all of it,
+    and the numerics version of the code, :mod:`replication.fingerprint`).
+
+    ``X0``, ``V0``: grid values (length^2, velocity^2); ``per_point`` initial
+    conditions per point; ``dt``, ``t_end`` in time units; ``threshold`` on V(T);
+    ``spawn_key``: prefix of the seed spawn keys (see the module docstring).
+    """
+
+    control: object
+    N: int
+    X0: Sequence[float]
+    V0: Sequence[float]
+    kernel: object = field(default_factory=lambda: K.CuckerSmale(1.0))
+    d: int = 2
+    per_point: int = 20
+    seed: int = 0
+    dt: float = 0.05
+    t_end: float = 2000.0
+    threshold: float = 1e-5
+    early_stop: bool = True
+    spawn_key: tuple = ()
+
+    def __post_init__(self):
+        if not hasattr(self.control, "u") or not hasattr(self.control, "describe"):
+            raise ValueError(f"control must be a control from replication.controls, "
+                             f"got {self.control!r}")
+        if not callable(self.kernel) or not hasattr(self.kernel, "describe"):
+            raise ValueError(f"kernel must be a kernel from replication.kernels, "
+                             f"got {self.kernel!r}")
+        _validate.integer("N", self.N, low=2)
+        if self.d not in (1, 2, 3) or isinstance(self.d, bool):
+            raise ValueError(f"d must be 1, 2 or 3, got {self.d!r}")
+        _validate.integer("per_point", self.per_point, low=1)
+        _validate.integer("seed", self.seed, low=0)
+        if not isinstance(self.spawn_key, (tuple, list)):
+            raise ValueError(f"spawn_key must be a tuple of integers >= 0, "
+                             f"got {self.spawn_key!r}")
+        object.__setattr__(self, "spawn_key", tuple(
+            _validate.integer("spawn_key entries", a, low=0) for a in self.spawn_key))
+        _validate.number("dt", self.dt, low=0.0, low_open=True)
+        _validate.number("t_end", self.t_end, low=0.0, low_open=True, high=MAX_T_END)
+        _validate.number("threshold", self.threshold, low=0.0, low_open=True)
+        if not isinstance(self.early_stop, (bool, np.bool_)):
+            raise ValueError(f"early_stop must be True or False, got {self.early_stop!r}")
+        for name in ("X0", "V0"):
+            values = _validate.real_array(name, getattr(self, name))
+            if values.ndim != 1 or not values.size or not np.all(np.isfinite(values)) \
+                    or np.any(values < 0):
+                raise ValueError(f"{name} must be a non-empty list of finite values >= 0")
+            object.__setattr__(self, name, tuple(values.tolist()))
+        runs = self.runs
+        if runs > MAX_RUNS:
+            raise ValueError(f"the grid has {len(self.X0)} x {len(self.V0)} points x "
+                             f"{self.per_point} per_point = {runs:,} runs, more than the "
+                             f"limit of {MAX_RUNS:,}: use a coarser grid or split the sweep")
+        _validate.steps(self.dt, self.t_end)
+        if abs(round(self.t_end / self.dt) * self.dt - self.t_end) > 1e-9 * self.t_end:
+            raise ValueError(f"t_end must be a whole multiple of dt, got {self.t_end}, {self.dt}")
+
+    def config(self) -> dict:
+        return {"control": self.control.describe(), "kernel": self.kernel.describe(),
+                "N": self.N, "d": self.d, "X0": list(self.X0), "V0": list(self.V0),
+                "per_point": self.per_point, "seed": self.seed,
+                "spawn_key": list(self.spawn_key), "dt": self.dt,
+                "t_end": self.t_end, "threshold": self.threshold, "early_stop": self.early_stop,
+                "numerics": numerics_version()}
+
+    def config_hash(self) -> str:
+        text = json.dumps(self.config(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    @property
+    def points(self) -> list[tuple[int, int]]:
+        return [(i, j) for i in range(len(self.X0)) for j in range(len(self.V0))]
+
+    @property
+    def runs(self) -> int:
+        return len(self.X0) * len(self.V0) * self.per_point
+
+
+def _check_times(dt, t_end):
+    """Steps at which to try early decisions: at 0, 5, 10 and 15 time units (a check costs
+    far less than 5 time units of integration, and most runs are decided by t = 20), then
+    every 20 time units, then every t/4."""
+    times = [k * CHECK_FIRST / 4 for k in range(4)]
+    t = CHECK_FIRST
+    while t < t_end:
+        times.append(t)
+        t = max(t + CHECK_FIRST, t * 1.25)
+    steps = [round(s / dt) for s in times if s < t_end]
+    return sorted(set(steps)) + [round(t_end / dt)]
+
+
+def point_initial_conditions(spec: SweepSpec, i: int, j: int):
+    """The ``per_point`` initial conditions ``(x, v)`` of grid point ``(X0[i], V0[j])``;
+    run ``rep`` of a sweep row is ``x[rep], v[rep]``."""
+    ss = np.random.SeedSequence(spec.seed, spawn_key=spec.spawn_key + (int(i), int(j)))
+    return initial_conditions(ss, spec.per_point, spec.N, spec.d, spec.X0[i], spec.V0[j])
+
+
+def run_points(spec: SweepSpec, points: Sequence[tuple[int, int]]) -> list[dict]:
+    """Integrate and label every run of the given grid points; one dict per run."""
+    xs, vs, meta = [], [], []
+    for i, j in points:
+        x, v = point_initial_conditions(spec, i, j)
+        xs.append(x)
+        vs.append(v)
+        meta += [(i, j, k) for k in range(spec.per_point)]
+    labelled = label_states(spec, np.concatenate(xs), np.concatenate(vs))
+    # run (i, j, k) is draw k of point_initial_conditions(spec, i, j): spec + indices rebuild it
+    return [{"ix": i, "iv": j, "rep": k, "seed": spec.seed, "X0": spec.X0[i], "V0": spec.V0[j],
+             **row} for row, (i, j, k) in zip(labelled, meta)]
+
+
+def label_states(spec: SweepSpec, x, v) -> list[dict]:
+    """Integrate and label given initial states ``x, v`` (B, N, d) with the control,
+    kernel, step, horizon, threshold and early decisions of ``spec`` (its grid and
+    seed are not used); one dict per run: consensus, reason, t_decided, V/X_decided."""
+    x, v = np.array(x, float), np.array(v, float)
+    n = x.shape[0]
+    status = np.zeros(n, int)
+    reason = np.full(n, "", dtype=object)
+    t_dec = np.full(n, spec.t_end)
+    V_dec = np.zeros(n)
+    X_dec = np.zeros(n)
+    active = np.arange(n)
+    done_steps = 0
+    total_steps = round(spec.t_end / spec.dt)
+    checks = _check_times(spec.dt, spec.t_end) if spec.early_stop else [total_steps]
+    for stop in checks:
+        seg = stop - done_steps
+        if seg > 0 and active.size:
+            res = simulate(x[active], v[active], spec.control, kernel=spec.kernel, dt=spec.dt,
+                           t_end=seg * spec.dt, save_every=seg, store="observables",
+                           progress=False)
+            x[active], v[active] = res.x_final, res.v_final
+        done_steps = stop
+        if not active.size:
+            break
+        t_left = (total_steps - stop) * spec.dt
+        if stop == total_steps:
+            st = np.where(labels.final_label(V(v[active]), spec.threshold),
+                          labels.CONSENSUS, labels.NO_CONSENSUS)
+            why = np.full(active.size, "horizon", dtype=object)
+        else:
+            st, why = labels.decide(spec.control, spec.kernel, x[active], v[active], t_left,
+                                    spec.threshold)
+        fin = st != labels.UNDECIDED
+        idx = active[fin]
+        status[idx], reason[idx] = st[fin], why[fin]
+        t_dec[idx] = stop * spec.dt
+        V_dec[idx], X_dec[idx] = V(v[idx]), X(x[idx])
+        active = active[~fin]
+    return [{"consensus": bool(status[r] == labels.CONSENSUS), "reason": str(reason[r]),
+             "t_decided": float(t_dec[r]), "V_decided": float(V_dec[r]),
+             "X_decided": float(X_dec[r])} for r in range(n)]
+
+
+def _chunks(spec: SweepSpec, runs_per_chunk: int):
+    per = max(1, runs_per_chunk // spec.per_point)
+    pts = spec.points
+    return [pts[k:k + per] for k in range(0, len(pts), per)]
+
+
+def _write_json_atomic(path, obj):
+    from .logs import atomic_write_file
+    atomic_write_file(path, lambda f: json.dump(obj, f), mode="w")
+
+
+def _load_checkpoint(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return None
+
+
+def _digest(points, rows) -> str:
+    text = json.dumps({"points": points, "rows": rows}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _chunk_record(spec: SweepSpec, points, rows) -> dict:
+    pts = [list(p) for p in points]
+    return {"format": CHUNK_FORMAT, "config_hash": spec.config_hash(), "points": pts,
+            "rows": rows, "sha256": _digest(pts, rows)}
+
+
+def _chunk_problem(spec: SweepSpec, points, got) -> Optional[str]:
+    """Why the checkpoint record ``got`` of a chunk cannot be used, or None if it can."""
+    if got is None:
+        return "unreadable"
+    if not isinstance(got, dict) or got.get("format") != CHUNK_FORMAT:
+        return "not a checkpoint chunk"
+    pts, rows = got.get("points"), got.get("rows")
+    if pts != [list(p) for p in points]:
+        return "grid points differ"
+    if got.get("config_hash") != spec.config_hash():
+        return "written for another sweep"
+    if not isinstance(rows, list) or len(rows) != len(points) * spec.per_point:
+        return (f"{len(rows) if isinstance(rows, list) else 'no'} rows, expected "
+                f"{len(points) * spec.per_point}")
+    want = [(i, j, k) for i, j in points for k in range(spec.per_point)]
+    try:
+        have = [(r["ix"], r["iv"], r["rep"]) for r in rows]
+    except (TypeError, KeyError):
+        return "malformed rows"
+    if have != want:
+        return "rows are not the runs of its grid points"
+    if got.get("sha256") != _digest(pts, rows):
+        return "checksum mismatch (content edited or corrupt)"
+    return None
+
+
+def checkpoint_path(spec: SweepSpec, checkpoint_dir) -> str:
+    """The folder holding the finished chunks of ``spec`` under ``checkpoint_dir``."""
+    return os.path.join(os.fspath(checkpoint_dir), spec.config_hash())
+
+
+def clear_checkpoint(spec: SweepSpec, checkpoint_dir) -> None:
+    """Remove the chunks of ``spec`` (and ``checkpoint_dir`` itself once it is empty).
+    Call it only after the sweep's output is safely written."""
+    shutil.rmtree(checkpoint_path(spec, checkpoint_dir), ignore_errors=True)
+    try:
+        os.rmdir(checkpoint_dir)
+    except OSError:
+        pass  # not empty (other sweeps' chunks) or already gone
+
+
+def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
+              out: Optional[str] = None, meta: Optional[dict] = None,
+              dask_address: Optional[str] = None, dask_timeout: float = 30.0,
+              runs_per_chunk: int = 100, progress: Optional[bool] = None) -> pd.DataFrame:
+    """Run (or resume) a sweep; returns one row per run, ordered by (ix, iv, rep).
+
+    ``checkpoint_dir``: where finished chunks are kept (in a folder named by the
+    config hash).  ``out``: write the sweep log there (``logs.write_sweep`` with
+    ``meta``) and only then remove the checkpoints; without ``out`` they stay
+    until :func:`clear_checkpoint`, so a caller that writes the result itself
+    loses nothing if that write fails.  ``dask_address``: run chunks on that
+    Dask scheduler (needs the ``dask`` extra), waiting at most ``dask_timeout``
+    seconds for a worker.  ``runs_per_chunk`` bounds the work between two
+    checkpoints (and so the delay before Ctrl-C takes effect, and the work it
+    drops).  ``progress``: a tqdm bar (default: on a terminal).
+    """
+    runs_per_chunk = _validate.integer("runs_per_chunk", runs_per_chunk, low=1)
+    dask_timeout = _validate.number("dask_timeout", dask_timeout, low=0.0, low_open=True)
+    if spec.early_stop and not labels.early_rules(spec.control, spec.kernel):
+        warnings.warn(NoEarlyLabels(
+            f"{type(spec.control).__name__} declares no guarantees (controls.Guarantees): "
+            f"no early label applies, every run is integrated to t_end = {spec.t_end:g}"),
+            stacklevel=2)
+    chunks = _chunks(spec, runs_per_chunk)
+    ckpt = None
+    if checkpoint_dir is not None:
+        ckpt = checkpoint_path(spec, checkpoint_dir)
+        os.makedirs(ckpt, exist_ok=True)
+    results: dict[int, list] = {}
+    if ckpt:
+        for k in range(len(chunks)):
+            path = os.path.join(ckpt, f"chunk-{k:05d}.json")
+            if not os.path.exists(path):
+                continue
+            got = _load_checkpoint(path)
+            why = _chunk_problem(spec, chunks[k], got)
+            if why is None:
+                results[k] = got["rows"]
+            else:
+                warnings.warn(f"{path}: damaged checkpoint chunk ({why}); recomputing it",
+                              CheckpointWarning, stacklevel=2)
+    todo = [k for k in range(len(chunks)) if k not in results]
+    from tqdm import tqdm
+    bar = tqdm(total=spec.runs, unit="run", desc="sweep",
+               initial=sum(len(r) for r in results.values()),
+               disable=(not sys.stderr.isatty()) if progress is None else not progress)
+
+    def finish(k, rows):
+        results[k] = rows
+        if ckpt:
+            _write_json_atomic(os.path.join(ckpt, f"chunk-{k:05d}.json"),
+                               _chunk_record(spec, chunks[k], rows))
+        bar.update(len(rows))
+
+    try:
+        if dask_address:
+            for k, rows in _dask_map(dask_address, spec, [(k, chunks[k]) for k in todo],
+                                     dask_timeout):
+                finish(k, rows)
+        else:
+            for k in todo:
+                finish(k, run_points(spec, chunks[k]))
+    finally:
+        bar.close()
+    frame = pd.DataFrame([row for k in range(len(chunks)) for row in results[k]])
+    frame = frame.sort_values(["ix", "iv", "rep"], kind="stable").reset_index(drop=True)
+    frame.attrs["config"] = spec.config()
+    frame.attrs["config_hash"] = spec.config_hash()
+    if out is not None:
+        from . import logs
+        logs.write_sweep(out, frame, meta=meta)
+        if checkpoint_dir is not None:
+            clear_checkpoint(spec, checkpoint_dir)
+    return frame
+
+
+def _dask_chunk(spec, k, points):
+    return k, run_points(spec, points)
+
+
+def _dask_map(address, spec, work, timeout):
+    try:
+        from distributed import Client, as_completed
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise ValueError("--dask needs the optional dependency 'distributed' "
+                         "(pip install 'replication[dask]')") from exc
+    try:
+        client = Client(address, timeout="5s", set_as_default=True)
+    except (OSError, TimeoutError) as exc:
+        raise ValueError(f"dask scheduler at {address!r} is unreachable: {exc}") from None
+    try:
+        try:
+            client.wait_for_workers(1, timeout=timeout)
+        except (TimeoutError, OSError):
+            raise ValueError(f"dask scheduler at {address!r} has no workers (waited "
+                             f"{timeout:g} s); start one with: dask worker {address}") from None
+        futures = [client.submit(_dask_chunk, spec, k, pts, pure=False) for k, pts in work]
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        client.close()
+
+
+def probability_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """Empirical consensus probability per grid point: columns X0, V0, p, n."""
+    g = frame.groupby(["ix", "iv"], sort=True)
+    out = g.agg(X0=("X0", "first"), V0=("V0", "first"), p=("consensus", "mean"),
+                n=("consensus", "size")).reset_index()
+    return out
