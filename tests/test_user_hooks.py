@@ -16,7 +16,7 @@ from replication.integrate import _compiled
 # --- a topological control (the README example), defined in a module: cached path ---
 @njit(cache=True)
 def nearest_apply(x, v, W, cnt, acc, p):
-    k, gamma = int(p[0]), p[1]
+    k, gamma = p.k, p.gamma
     D, N = x.shape
     r2 = np.empty(N)
     for i in range(N):
@@ -57,7 +57,7 @@ def nearest_reference(x, v, k, gamma):
 # --- user rewrites of built-ins: must give the built-ins' bits -----------------------
 @njit(cache=True)
 def my_total_apply(x, v, W, cnt, acc, p):
-    gamma = p[0]
+    gamma = p.gamma
     for k in range(v.shape[0]):
         s = 0.0
         for j in range(v.shape[1]):
@@ -90,6 +90,7 @@ def my_ball(r2, p):
 
 @njit(cache=True)
 def my_local_mean(x, v, W, cnt, acc, p):
+    # positional reads still work (fields in declaration order: R, gamma)
     for k in range(v.shape[0]):
         for i in range(v.shape[1]):
             acc[k, i] += p[1] * W[k, i] / cnt[i]

@@ -27,7 +27,7 @@ from typing import Callable, NamedTuple, Optional
 import numpy as np
 from numba import njit
 
-from . import validate as _validate
+from . import params as _params, validate as _validate
 
 _JIT = dict(cache=True)
 
@@ -98,12 +98,12 @@ class Control:
     guarantees = Guarantees()
 
     def params(self) -> tuple:
-        """The tuple ``p`` passed to ``apply``: the numeric fields, in declaration order."""
-        return tuple(float(getattr(self, f.name)) for f in fields(self)
-                     if isinstance(getattr(self, f.name), (int, float)))
+        """The parameters ``p`` passed to ``apply``, read by name (``p.gamma``): the
+        numeric fields as a NamedTuple (:func:`replication.engine.params.of`)."""
+        return _params.of(self)
 
     def weight_params(self) -> tuple:
-        """The tuple passed to ``weight`` (default: ``params()``)."""
+        """The parameters passed to ``weight`` (default: ``params()``)."""
         return self.params()
 
     @property
@@ -173,7 +173,7 @@ class Uncontrolled(Control):
 
 @njit(**_JIT)
 def _total_apply(x, v, W, cnt, acc, p):
-    gamma = p[0]
+    gamma = p.gamma
     for k in range(v.shape[0]):
         vbar = _mean_velocity(v, k)
         for i in range(v.shape[1]):
@@ -205,7 +205,7 @@ class Total(Control):
 
 @njit(**_JIT)
 def _leader_apply(x, v, W, cnt, acc, p):
-    gain, lead = p[0] * p[1], int(p[2])
+    gain, lead = p.gamma * p.q, p.leader
     for k in range(v.shape[0]):
         for i in range(v.shape[1]):
             acc[k, i] += gain * (v[k, lead] - v[k, i])
@@ -236,9 +236,6 @@ class Leader(Control):
     def guarantees(self):
         return Guarantees(convex=True, v_nonincreasing=True, decay_rate=self.gamma * self.q)
 
-    def params(self):
-        return (self.gamma, self.q, float(self.leader))
-
     def u(self, x, v, r):
         if self.leader >= v.shape[-2]:
             raise ValueError(f"leader must be in [0, N-1] = [0, {v.shape[-2] - 1}], "
@@ -248,12 +245,12 @@ class Leader(Control):
 
 @njit(**_JIT)
 def _omega(r2, p):
-    return (1.0 + r2) ** (-p[2])
+    return (1.0 + r2) ** (-p.eps)
 
 
 @njit(**_JIT)
 def _perturbed_apply(x, v, W, cnt, acc, p):
-    alpha, beta = p[0], p[1]
+    alpha, beta = p.alpha, p.beta
     N = v.shape[1]
     for k in range(v.shape[0]):
         vbar = _mean_velocity(v, k)
@@ -298,9 +295,6 @@ class Perturbed(Control):
     def apply(self):
         return _perturbed_apply if self.delta_fn is None else None
 
-    def params(self):
-        return (self.alpha, self.beta, self.eps)
-
     def perturbation(self, x, v, r):
         """Delta_i of section 6 (or of ``delta_fn``), shape ``(B, N, d)``."""
         if self.delta_fn is not None:
@@ -321,12 +315,12 @@ class Perturbed(Control):
 
 @njit(**_JIT)
 def _ball(r2, p):
-    return 1.0 if r2 <= p[0] else 0.0
+    return 1.0 if r2 <= p.R2 else 0.0
 
 
 @njit(**_JIT)
 def _local_mean_apply(x, v, W, cnt, acc, p):
-    gamma = p[0]
+    gamma = p.gamma
     for k in range(v.shape[0]):
         for i in range(v.shape[1]):
             acc[k, i] += gamma * W[k, i] / cnt[i]
@@ -334,7 +328,7 @@ def _local_mean_apply(x, v, W, cnt, acc, p):
 
 @njit(**_JIT)
 def _symmetrised_apply(x, v, W, cnt, acc, p):
-    gamma = p[0]
+    gamma = p.gamma
     eta = 0.0
     for i in range(v.shape[1]):
         eta = max(eta, cnt[i])
@@ -388,11 +382,8 @@ class Local(Control):
         return Guarantees(convex=True, chi_ball=ChiBall(self.gamma, self.R, self.R > 0),
                           symmetric_pairs=self.R == 0)
 
-    def params(self):
-        return (self.gamma,)
-
     def weight_params(self):
-        return (self.R * self.R if math.isfinite(self.R) else math.inf,)
+        return _params.named(R2=self.R * self.R if math.isfinite(self.R) else math.inf)
 
     def u(self, x, v, r):
         chi = (r <= self.R).astype(float)
@@ -411,7 +402,7 @@ def _symmetrised(w, v, gamma):
 
 @njit(**_JIT)
 def _farthest_apply(x, v, W, cnt, acc, p):
-    gamma = p[0]
+    gamma = p.gamma
     D, N = v.shape
     vbar = np.empty(D)
     for k in range(D):
@@ -464,9 +455,9 @@ class Farthest(Control):
 
 @njit(**_JIT)
 def _psi_eps(r2, p):
-    if math.isinf(p[0]):
+    if math.isinf(p.eps):
         return 1.0 if r2 == 0.0 else 0.0
-    return (1.0 + r2) ** (-p[0])
+    return (1.0 + r2) ** (-p.eps)
 
 
 @dataclass(frozen=True)
@@ -483,7 +474,7 @@ class PsiEps:
                                                           allow_inf=True))
 
     def params(self):
-        return (self.eps,)
+        return _params.of(self)
 
     def __call__(self, r):
         r = np.asarray(r, dtype=float)
@@ -497,7 +488,7 @@ class PsiEps:
 
 @njit(**_JIT)
 def _psi_r_theta(r2, p):
-    R, theta = p[0], p[1]
+    R, theta = p.R, p.theta
     r = math.sqrt(r2)
     if r <= R:
         return 1.0
@@ -521,7 +512,7 @@ class PsiRTheta:
                                                             low_open=True, allow_inf=True))
 
     def params(self):
-        return (self.R, self.theta)
+        return _params.of(self)
 
     def __call__(self, r):
         r = np.asarray(r, dtype=float)
@@ -569,11 +560,8 @@ class Weighted(Control):
     def apply(self):
         return _symmetrised_apply if self.weight is not None else None
 
-    def params(self):
-        return (self.gamma,)
-
     def weight_params(self):
-        return tuple(float(a) for a in self.psi.params())
+        return self.psi.params()
 
     def u(self, x, v, r):
         return _symmetrised(np.asarray(self.psi(r), dtype=float), v, self.gamma)

@@ -73,9 +73,8 @@ def _compiled(kernel, control):
     if pair is None or not getattr(control, "compiled", False):
         return None
     weight, apply = hook(control, "weight"), hook(control, "apply")
-    floats = lambda p: tuple(float(a) for a in p)  # noqa: E731
-    return (integrator(pair, weight, apply), floats(kernel.params()),
-            floats(control.weight_params()), floats(control.params()))
+    return (integrator(pair, weight, apply), kernel.params(), control.weight_params(),
+            control.params())
 
 
 def _rk4_numpy(kernel, control, x, v, dt):

@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 from scipy import special as _special
 
-from . import validate as _validate
+from . import params as _params, validate as _validate
 
 _JIT = dict(cache=True)
 
@@ -50,8 +50,9 @@ class Kernel:
     cucker_smale_delta: Optional[float] = None
 
     def params(self) -> tuple:
-        """The tuple ``p`` passed to ``pair``: the float fields, in declaration order."""
-        return tuple(float(getattr(self, f.name)) for f in fields(self))
+        """The parameters ``p`` passed to ``pair``, read by name (``p.delta``): the
+        numeric fields as a NamedTuple (:func:`replication.engine.params.of`)."""
+        return _params.of(self)
 
     def __post_init__(self):
         r = np.linspace(0.0, 100.0, 2001)
@@ -87,7 +88,7 @@ def _cs_delta0(r2, p):
 
 @njit(**_JIT)
 def _cs_pow(r2, p):
-    return (1.0 + r2) ** (-p[0])
+    return (1.0 + r2) ** (-p.delta)
 
 
 @dataclass(frozen=True)
