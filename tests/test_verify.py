@@ -5,6 +5,7 @@ import dataclasses
 
 import pytest
 
+from replication.engine import keys
 from replication import cli, controls as C, logs, simulate
 from replication import experiments as E
 from replication.experiments import _common, leader, regions, trajectories, verify
@@ -63,7 +64,7 @@ def test_missing_and_stale_logs_are_reported(in_root, capsys, monkeypatch):
         assert code == 1 and "missing" in next(l for l in out.splitlines() if path.name in l)
     finally:
         path.write_bytes(original)
-    monkeypatch.setattr(_common, "numerics_version", lambda: "0123456789abcdef")
+    monkeypatch.setattr(keys, "versions", lambda: {"numpy": "0.0-other"})
     code, out = _table(capsys, "local", "regions2")
     assert code == 1
     assert all(" stale " in l for l in out.splitlines()[1:-1]), out

@@ -1,21 +1,22 @@
-"""One compiled integrator per (kernel, control): the template ``_rk4.py`` with the
-kernel's ``pair`` and the control's ``weight`` / ``apply`` inlined.
+"""One compiled integrator per (kernel, control): the template ``rk4_template.py``
+with the kernel's ``pair`` and the control's ``weight`` / ``apply`` inlined.
 
 numba cannot cache a function that receives other compiled functions as
 arguments or closes over them (it recompiles in every process, seconds per
 combination), so the specialisation is done in source: the hook imports of
-``_rk4.py`` are rewritten and the module is written to a cache folder under a
-name that hashes the template, the sources of the modules that define the
-hooks, and the numba version.  Editing a control's module therefore compiles
-afresh instead of reusing a stale integrator.  Hooks that cannot be imported
-by name (defined in a notebook, an ``exec`` or a function body) are bound
-directly into an uncached module: same code, compiled once per process.
+the template are rewritten and the module is written to a cache folder under
+its reuse key (:func:`keys.reuse_key`): the generated source, and the content
+of every module that the hooks' modules and this one import, transitively,
+with the numba version.  Editing a control's module, or a helper module its
+hook calls, therefore compiles afresh instead of reusing a stale integrator.
+Hooks that cannot be imported by name (defined in a notebook, an ``exec`` or
+a function body) are bound directly into an uncached module: same code,
+compiled once per process.
 
 Override the cache folder with ``REPLICATION_CACHE_DIR``.
 """
 from __future__ import annotations
 
-import hashlib
 import math
 import importlib.util
 import os
@@ -29,7 +30,8 @@ import numpy as np
 import numba
 from numba import njit
 
-_TEMPLATE = Path(__file__).with_name("rk4_template.py")
+from . import keys
+
 _START, _END = "# hooks:start\n", "# hooks:end\n"
 _built: dict = {}
 
@@ -53,7 +55,7 @@ def hook(obj, name):
 
 
 def _where(fn):
-    """(module, qualname, module source) if ``fn`` can be imported by name, else None."""
+    """(module, qualname) if ``fn`` can be imported by name from a source file, else None."""
     py = getattr(fn, "py_func", None)
     if py is None or "<locals>" in py.__qualname__:
         return None
@@ -68,7 +70,7 @@ def _where(fn):
         obj = obj.__func__
     if obj is not fn:
         return None
-    return py.__module__, py.__qualname__, Path(path).read_bytes()
+    return py.__module__, py.__qualname__
 
 
 def _cache_dir() -> Path:
@@ -99,7 +101,8 @@ def integrator(pair, weight, apply, fastmath=None):
     key = (pair, weight, apply, None if fastmath is None else repr(fastmath))
     if key in _built:
         return _built[key]
-    template = _TEMPLATE.read_text()
+    from . import rk4_template  # not run: its source is the template
+    template = Path(rk4_template.__file__).read_text()
     head, rest = template.split(_START)
     _, tail = rest.split(_END)
     if fastmath is not None:
@@ -111,16 +114,15 @@ def integrator(pair, weight, apply, fastmath=None):
     flags = f"HAS_WEIGHT = {weight is not None}\nHAS_APPLY = {apply is not None}\n"
     if all(p is not None for p in places.values()):
         lines = []
-        digest = hashlib.sha256(numba.__version__.encode() + Path(__file__).read_bytes())
-        for name, (module, qualname, source) in sorted(places.items()):
+        for name, (module, qualname) in sorted(places.items()):
             root, *attrs = qualname.split(".")
             lines.append(f"from {module} import {root} as {name}\n")
             lines += [f"{name} = {name}.{attr}\n" for attr in attrs]
             lines.append(f"{name} = _inlined({name})\n")
-            digest.update(hashlib.sha256(source).digest())
         src = head + _NO_HOOK + "".join(lines) + absent + flags + "CACHE = True\n" + tail
-        digest.update(src.encode())
-        path = _cache_dir() / f"rk4_{digest.hexdigest()[:24]}.py"
+        # the generated source, and every module the hooks and this one import
+        digest = keys.reuse_key({"source": src}, __name__, *present.values())
+        path = _cache_dir() / f"rk4_{digest}.py"
         if not path.exists() or path.read_text() != src:
             tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
             tmp.write_text(src)
@@ -133,7 +135,7 @@ def integrator(pair, weight, apply, fastmath=None):
         src = head + _NO_HOOK + absent + flags + "CACHE = False\n" + tail
         namespace = {"__name__": "replication_rk4_uncached"}
         namespace.update({name: inlined(fn) for name, fn in present.items()})
-        exec(compile(src, str(_TEMPLATE), "exec"), namespace)
+        exec(compile(src, rk4_template.__file__, "exec"), namespace)
         module = type(sys)("replication_rk4_uncached")
         module.__dict__.update(namespace)
     _built[key] = module.rk4_batch

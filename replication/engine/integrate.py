@@ -5,7 +5,7 @@ fixed step; so do we.  Every kernel and control with compiled hooks (the
 built-ins and any user subclass of ``kernels.Kernel`` / ``controls.Control``)
 runs on one compiled batch integrator specialised for it (``_fast.py``,
 ``_rk4.py``); numpy callables (``Custom(fn)``, ``delta_fn``, a numpy ``psi``)
-and ``backend="numpy"`` run the numpy reference (``dynamics.py``), the oracle
+and ``backend="numpy"`` run the numpy reference (``model.py``), the oracle
 the compiled path is tested against.  Both give the same numbers to round-off.
 """
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 
-from . import validate as _validate, controls as _controls, model as dynamics, kernels as _kernels
+from . import controls as _controls, keys, kernels as _kernels, model, validate as _validate
 from .observables import X as _X, V as _V, mean_velocity
 
 
@@ -62,7 +62,9 @@ class Result:
         return {"control": self.control.describe(), "kernel": self.kernel.describe(),
                 "dt": self.dt, "t_end": self.t_end, "save_every": self.save_every,
                 "N": int(n), "d": int(d),
-                "batch": int(self.X.shape[0]) if self.batched else None}
+                "batch": int(self.X.shape[0]) if self.batched else None,
+                "code": {"control": keys.provenance(self.control),
+                         "kernel": keys.provenance(self.kernel)}}
 
 
 def _compiled(kernel, control):
@@ -78,7 +80,7 @@ def _compiled(kernel, control):
 
 
 def _rk4_numpy(kernel, control, x, v, dt):
-    f = lambda xx, vv: dynamics.acceleration(kernel, control, xx, vv)  # noqa: E731
+    f = lambda xx, vv: model.acceleration(kernel, control, xx, vv)  # noqa: E731
     a1 = f(x, v)
     x2, v2 = x + 0.5 * dt * v, v + 0.5 * dt * a1
     a2 = f(x2, v2)
@@ -101,7 +103,7 @@ def _blame(kernel, control, x, v, dt):
                 xx, vv = x + c * dt * vv, v + c * dt * a_prev
             if not np.all(np.abs(xx) < 1e100) or not np.all(np.abs(vv) < 1e100):
                 return None  # the step has already exploded: overflow, not a faulty piece
-            r = dynamics.distances(xx)
+            r = model.distances(xx)
             a = kernel(r)
             if not np.all(np.isfinite(a)):
                 k = np.flatnonzero(~np.isfinite(a))[0]
@@ -114,7 +116,7 @@ def _blame(kernel, control, x, v, dt):
             u = control.u(xx, vv, r)
             if not np.all(np.isfinite(u)):
                 return f"the control {control.describe()['name']} returned NaN or inf"
-            a_prev = dynamics.alignment(kernel, xx, vv, r) + u
+            a_prev = model.alignment(kernel, xx, vv, r) + u
     return None
 
 

@@ -41,7 +41,7 @@ import numpy as np
 import pandas as pd
 
 from . import validate as _validate, labels, kernels as K
-from .keys import numerics_version
+from . import keys
 from .initial import initial_conditions
 from .integrate import simulate
 from .observables import V, X
@@ -67,7 +67,7 @@ class CheckpointWarning(UserWarning):
 @dataclass(frozen=True)
 class SweepSpec:
     """Everything that determines a sweep's result (its config hash covers all of it,
-    and the numerics version of the code, :mod:`replication.fingerprint`).
+    and the content of all the code that runs, :func:`replication.engine.keys.reuse_key`).
 
     ``X0``, ``V0``: grid values (length^2, velocity^2); ``per_point`` initial
     conditions per point; ``dt``, ``t_end`` in time units; ``threshold`` on V(T);
@@ -131,11 +131,21 @@ class SweepSpec:
                 "per_point": self.per_point, "seed": self.seed,
                 "spawn_key": list(self.spawn_key), "dt": self.dt,
                 "t_end": self.t_end, "threshold": self.threshold, "early_stop": self.early_stop,
-                "numerics": numerics_version()}
+                "code": self.code_key()}
+
+    def code_key(self):
+        """:func:`keys.code_key` of what runs: this module (the integrate-and-label loop),
+        the control and the kernel; None for code without a source file (a notebook)."""
+        try:
+            return keys.code_key(__name__, self.control, self.kernel)
+        except keys.NoKeyError:
+            return None
 
     def config_hash(self) -> str:
-        text = json.dumps(self.config(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+        """The reuse key of the sweep (its checkpoints are found under it): the config,
+        code included.  Code without a source file has no key, so such a sweep never
+        resumes from checkpoints (:func:`run_sweep` says so)."""
+        return keys.digest(self.config())
 
     @property
     def points(self) -> list[tuple[int, int]]:
@@ -320,6 +330,12 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
             stacklevel=2)
     chunks = _chunks(spec, runs_per_chunk)
     ckpt = None
+    if checkpoint_dir is not None and spec.code_key() is None:
+        warnings.warn(CheckpointWarning(
+            f"{type(spec.control).__name__} or its kernel has no source file (defined in a "
+            f"notebook or an exec): its code cannot be keyed, so no checkpoint is kept or "
+            f"resumed"), stacklevel=2)
+        checkpoint_dir = None
     if checkpoint_dir is not None:
         ckpt = checkpoint_path(spec, checkpoint_dir)
         os.makedirs(ckpt, exist_ok=True)

@@ -1,23 +1,21 @@
 """Shared machinery of the experiments: config hashing and log reuse.
 
 Compute once, plot many: every log an experiment writes carries, in its
-metadata, the hash of the experiment's inputs: its frozen config, the numerics
-version of the engine (:func:`replication.fingerprint.numerics_version`) and a
-fingerprint of the code of the module defining the config's class (the
-experiment's runner: how it derives seeds, which runs it makes).
-``up_to_date`` reuses the recorded logs only while all of them carry the
-current hash, so a code change that can alter the numbers makes them stale,
+metadata, the reuse key of the experiment's inputs
+(:func:`replication.engine.keys.reuse_key`): its frozen config and the content
+of all the code that runs from the module defining the config's class (the
+experiment's runner, and through its imports the engine and the bounds it
+uses).  ``up_to_date`` reuses the recorded logs only while all of them carry
+the current key, so a code change that can alter the numbers makes them stale,
 while a comment or docstring edit does not.
 """
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 from pathlib import Path
 
-from ...engine import logs
-from ...engine.keys import module_fingerprint, numerics_version
+from ...engine import keys, logs
 
 
 def describe(obj):
@@ -34,15 +32,13 @@ def describe(obj):
 
 
 def code_version(config) -> str:
-    """Numerics version of the engine plus the fingerprint of the config's module."""
-    return f"{numerics_version()}-{module_fingerprint(type(config).__module__)}"
+    """:func:`keys.code_key` of the config's module and everything it imports."""
+    return keys.code_key(type(config))
 
 
 def config_hash(config) -> str:
-    """The reuse key of an experiment's logs: config, engine numerics and runner code."""
-    key = {"config": describe(config), "code": code_version(config)}
-    text = json.dumps(key, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    """The reuse key of an experiment's logs: its config and the code that runs."""
+    return keys.reuse_key(describe(config), type(config))
 
 
 def recorded_hash(path: Path):
@@ -61,4 +57,4 @@ def up_to_date(paths, config) -> bool:
 
 def log_meta(config) -> dict:
     """What every log of an experiment records about its inputs (see the module docstring)."""
-    return {"config_hash": config_hash(config), "numerics": code_version(config)}
+    return {"config_hash": config_hash(config), "experiment_code": code_version(config)}

@@ -1,0 +1,192 @@
+"""The one reuse key (issue 14 item 2, issue 15 item 1): compiled integrators, sweep
+checkpoints and recorded logs are reused only under the content of all the code that
+runs, found by following imports (a user's helper modules included), the parameters,
+and the versions of the libraries that change numbers."""
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from replication import controls, kernels, logs, sweep
+from replication.engine import keys
+from replication.experiments import _common
+
+CODE = '''
+"""Module docstring."""
+import math
+
+SCALE = 2.0
+
+
+def helper(x):
+    return SCALE * x
+
+
+def rk4(x, dt: float) -> float:
+    """Docstring."""
+    # a comment
+    return x + dt * helper(x)
+'''
+
+
+def test_comments_docstrings_and_layout_do_not_count():
+    edited = CODE.replace('"""Docstring."""', '"""Another docstring,\n    longer."""') \
+        .replace("# a comment", "# why this is right") \
+        .replace("return x + dt * helper(x)", "return x + dt * helper(  x  )  # note") \
+        .replace('"""Module docstring."""', "")
+    edited += '\n"""An attribute docstring."""\n'
+    assert keys.source_fingerprint(edited) == keys.source_fingerprint(CODE)
+
+
+def test_code_edits_count():
+    base = keys.source_fingerprint(CODE)
+    for old, new in (("x + dt", "x - dt"), ("SCALE = 2.0", "SCALE = 2.5"),
+                     ("import math", "import cmath"), ("dt: float", "dt: int")):
+        assert keys.source_fingerprint(CODE.replace(old, new)) != base, (old, new)
+
+
+def test_the_closure_is_found_not_listed():
+    """From the regions experiment: the engine, the bounds it uses, its runner; not the
+    report, the figures or the command line, and no library."""
+    found = keys.module_closure(["replication.paper.experiments.regions"])
+    for name in ("replication.engine.integrate", "replication.engine.rk4_template",
+                 "replication.engine.labels", "replication.engine.kernels",
+                 "replication.paper.theory", "replication.paper.experiments._common"):
+        assert name in found, name
+    for name in ("replication.paper.report", "replication.paper.cli", "numpy", "numba"):
+        assert name not in found, name
+    # an alias of the flat layout is the module itself
+    assert keys.code_key("replication.controls") == keys.code_key("replication.engine.controls")
+
+
+def _user_package(folder, gain):
+    (folder / "gainlib.py").write_text(textwrap.dedent(f"""
+        from numba import njit
+
+        GAIN = {gain!r}
+
+
+        @njit(cache=True)
+        def gain():
+            return GAIN
+        """))
+    (folder / "usercontrol.py").write_text(textwrap.dedent("""
+        from dataclasses import dataclass
+
+        from numba import njit
+
+        from replication import controls
+        from gainlib import gain
+
+
+        @njit(cache=True)
+        def pull_apply(x, v, W, cnt, acc, p):
+            g = gain() * p.gamma
+            D, N = v.shape
+            for c in range(D):
+                m = 0.0
+                for j in range(N):
+                    m += v[c, j]
+                m /= N
+                for i in range(N):
+                    acc[c, i] += g * (m - v[c, i])
+
+
+        @dataclass(frozen=True)
+        class Pull(controls.Control):
+            gamma: float = 0.1
+            apply = pull_apply
+        """))
+
+
+RUN = """
+import json, sys
+import replication as rp
+from replication import sweep
+from replication.engine import keys
+from usercontrol import Pull
+x0, v0 = rp.initial_conditions(seed=3, batch=2, N=6, d=2, X0=0.5, V0=0.5)
+res = rp.simulate(x0, v0, Pull(), dt=0.05, t_end=1.0, store="observables")
+spec = sweep.SweepSpec(Pull(), N=4, X0=[0.1], V0=[0.1], per_point=2, t_end=20.0)
+rp.logs.write_run(sys.argv[1], res)
+print(json.dumps({"V": res.V[:, -1].tolist(), "sweep": spec.config_hash(),
+                  "code": keys.code_key(Pull)}))
+"""
+
+
+def _run(folder, cache, out):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(folder), os.getcwd()]),
+               REPLICATION_CACHE_DIR=str(cache))
+    done = subprocess.run([sys.executable, "-c", RUN, str(out)], cwd=folder, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def test_editing_a_helper_module_of_a_user_control_is_never_stale(tmp_path):
+    """The hook calls ``gain()`` from another module: editing it recompiles the
+    integrator and changes the sweep's checkpoint key, and the rerun equals a clean run
+    (a fresh cache folder)."""
+    cache = tmp_path / "cache"
+    _user_package(tmp_path, 1.0)
+    first = _run(tmp_path, cache, tmp_path / "a.mcap")
+    _user_package(tmp_path, 5.0)
+    edited = _run(tmp_path, cache, tmp_path / "b.mcap")
+    clean = _run(tmp_path, tmp_path / "clean-cache", tmp_path / "c.mcap")
+    assert edited["V"] != first["V"]           # the edit reached the compiled code ...
+    assert edited["V"] == clean["V"]           # ... exactly as a clean run
+    assert edited["sweep"] != first["sweep"] and edited["code"] != first["code"]
+    assert edited["sweep"] == clean["sweep"]
+    # the log says which code ran
+    code = logs.load_run(str(tmp_path / "b.mcap")).params["code"]["control"]
+    assert code == {"module": "usercontrol", "qualname": "Pull", "source": edited["code"]}
+
+
+def test_the_key_covers_versions_and_parameters(monkeypatch):
+    spec = sweep.SweepSpec(controls.Local(1.0), N=4, X0=[0.1], V0=[0.1], per_point=2,
+                           t_end=20.0)
+    h = spec.config_hash()
+    assert sweep.SweepSpec(controls.Local(1.5), N=4, X0=[0.1], V0=[0.1], per_point=2,
+                           t_end=20.0).config_hash() != h
+    monkeypatch.setattr(keys, "versions", lambda: {"numpy": "0.0-other"})
+    assert spec.config_hash() != h
+
+
+def test_code_held_by_fields_counts():
+    """A Custom kernel's numpy fn lives in the user's module: it is part of the key."""
+    custom = kernels.Custom(lambda r: 1.0 / (1.0 + r * r))
+    assert __name__ in keys.module_closure([keys._module_of(r) for r in keys._roots(custom)])
+
+
+def test_code_without_a_source_file_has_no_key():
+    namespace = {"__name__": "not_a_file"}
+    exec("class Ghost:\n    pass\n", namespace)
+    with pytest.raises(keys.NoKeyError, match="not_a_file"):
+        keys.code_key(namespace["Ghost"])
+
+
+def test_stale_log_is_recomputed(tmp_path, monkeypatch, capsys):
+    """A log recorded by other code or library versions is not reused (the command says
+    so), and the new one records the key it was made with."""
+    from replication import cli, experiments
+    monkeypatch.setenv("REPLICATION_ROOT", str(tmp_path))
+    paths = experiments.ensure("local", quick=True)
+    before = {p: os.stat(p).st_mtime_ns for p in paths}
+    assert experiments.ensure("local", quick=True) == paths  # current: reused
+    assert before == {p: os.stat(p).st_mtime_ns for p in paths}
+    old = json.loads(logs.read_index(str(paths[0])).metadata["params"]["experiment_code"])
+    monkeypatch.setattr(keys, "versions", lambda: {"numpy": "0.0-other"})
+    assert experiments.stale("local", quick=True) == paths
+    capsys.readouterr()
+    assert cli.main(["run", "local", "--quick"]) == 0
+    assert "recomputing" in capsys.readouterr().err
+    assert experiments.stale("local", quick=True) == []
+    for p in paths:
+        assert os.stat(p).st_mtime_ns != before[p], p
+        meta = logs.read_index(str(p)).metadata["params"]
+        assert json.loads(meta["experiment_code"]) != old
+        assert json.loads(meta["config_hash"]) == _common.config_hash(
+            experiments.EXPERIMENTS["local"].quick)
