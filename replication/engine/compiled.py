@@ -91,12 +91,14 @@ def _no_hook(*args):  # placeholder for an absent hook; its call is compiled out
     return 0.0
 
 
-def integrator(pair, weight, apply, fastmath=None):
+def integrator(pair, weight, apply, fastmath=None, cost=False):
     """The compiled ``rk4_batch`` for these hooks (``weight``/``apply`` may be None).
 
-    ``fastmath`` overrides the template's flags (``make bench`` measures their cost).
+    ``fastmath`` overrides the template's flags (``make bench`` measures their cost);
+    ``cost=True`` compiles the accumulation of the running costs in (a separate
+    specialisation, so runs without it pay nothing).
     """
-    key = (pair, weight, apply, None if fastmath is None else repr(fastmath))
+    key = (pair, weight, apply, None if fastmath is None else repr(fastmath), bool(cost))
     if key in _built:
         return _built[key]
     template = _TEMPLATE.read_text()
@@ -108,7 +110,8 @@ def integrator(pair, weight, apply, fastmath=None):
     present = {name: fn for name, fn in hooks.items() if fn is not None}
     places = {name: _where(fn) for name, fn in present.items()}
     absent = "".join(f"{name} = _no_hook\n" for name in hooks if name not in present)
-    flags = f"HAS_WEIGHT = {weight is not None}\nHAS_APPLY = {apply is not None}\n"
+    flags = (f"HAS_WEIGHT = {weight is not None}\nHAS_APPLY = {apply is not None}\n"
+             f"COST = {bool(cost)}\n")
     if all(p is not None for p in places.values()):
         lines = []
         digest = hashlib.sha256(numba.__version__.encode() + Path(__file__).read_bytes())
@@ -144,6 +147,21 @@ _FLAGS = dict(cache=True, boundscheck=False, error_model="numpy")
 
 
 @njit(**_FLAGS)
+def spread(v):
+    """``V`` of a component-major ``(d, N)`` velocity array (observables.V)."""
+    D, N = v.shape
+    s = 0.0
+    for k in range(D):
+        m = 0.0
+        for i in range(N):
+            m += v[k, i]
+        m /= N
+        for i in range(N):
+            s += (v[k, i] - m) ** 2
+    return s / N
+
+
+@njit(**_FLAGS)
 def observe(x, v, b, s, out_X, out_V, out_M):
     D, N = x.shape
     sx = 0.0
@@ -173,7 +191,7 @@ def fresh(x, v, b):
     xb = np.ascontiguousarray(x[b].T)
     vb = np.ascontiguousarray(v[b].T)
     return (xb, vb, np.empty((D, N)), np.empty((D, N)), np.empty((D, N)), np.empty((D, N)),
-            np.empty((D, N)), np.empty((D + 1, N)))
+            np.empty((D, N)), np.empty((D + 1, N)), np.empty((D, N)))
 
 
 @njit(**_FLAGS)
@@ -226,15 +244,17 @@ def finish(xb, vb, vs, a, ax, av, h):
     return math.isfinite(total)
 
 
-def run_batch(rk4_batch, x, v, dt, nsteps, save_every, kp, wp, cp, outs, status):
+def run_batch(rk4_batch, x, v, dt, nsteps, save_every, kp, wp, cp, outs, status, cost=None):
     """Call a compiled ``rk4_batch`` over the batch, split in contiguous slices over
     ``numba.get_num_threads()`` threads (it releases the GIL).  Runs are
-    independent, so the split does not change any number."""
+    independent, so the split does not change any number.  ``cost`` (B, 3)
+    accumulates the running costs (an integrator compiled with ``cost=True``)."""
     B = x.shape[0]
     dim = (0,) * x.shape[-1]
     n = max(1, min(numba.get_num_threads(), B))
     cuts = [B * k // n for k in range(n + 1)]
-    args = (x, v, dt, nsteps, save_every, kp, wp, cp, *outs, status, dim)
+    cost = np.zeros((B, 3)) if cost is None else cost
+    args = (x, v, dt, nsteps, save_every, kp, wp, cp, *outs, cost, status, dim)
     if n == 1:
         rk4_batch(*args, 0, B)
         return

@@ -18,6 +18,7 @@ from typing import Optional
 import numpy as np
 
 from . import validate as _validate, controls as _controls, model as dynamics, kernels as _kernels
+from .cost import Cost
 from .observables import X as _X, V as _V, mean_velocity
 
 
@@ -32,7 +33,9 @@ class Result:
 
     ``t`` (T,) in time units; ``x``, ``v`` (B, T, N, d) or (T, N, d), or None when
     only observables were kept; ``X``, ``V`` (B, T) or (T,); ``vbar`` mean velocity
-    (B, T, d) or (T, d); ``x_final``, ``v_final`` the state at ``t[-1]``.
+    (B, T, d) or (T, d); ``x_final``, ``v_final`` the state at ``t[-1]``;
+    ``cost`` the running-cost integrals over [0, t_end] (:class:`Cost`) when
+    ``simulate(..., cost=True)``, else None.
     """
 
     t: np.ndarray
@@ -47,6 +50,7 @@ class Result:
     kernel: object = field(repr=False)
     dt: float = 0.05
     save_every: int = 1
+    cost: Optional[Cost] = None
 
     @property
     def batched(self) -> bool:
@@ -65,7 +69,7 @@ class Result:
                 "batch": int(self.X.shape[0]) if self.batched else None}
 
 
-def _compiled(kernel, control):
+def _compiled(kernel, control, cost=False):
     """(rk4_batch, kernel params, weight params, control params) of the compiled
     integrator specialised for this kernel and control, or None (numpy only)."""
     from .compiled import hook, integrator
@@ -74,21 +78,32 @@ def _compiled(kernel, control):
         return None
     weight, apply = hook(control, "weight"), hook(control, "apply")
     floats = lambda p: tuple(float(a) for a in p)  # noqa: E731
-    return (integrator(pair, weight, apply), floats(kernel.params()),
+    return (integrator(pair, weight, apply, cost=cost), floats(kernel.params()),
             floats(control.weight_params()), floats(control.params()))
 
 
+def _slope(kernel, control, x, v):
+    """dv/dt and the running costs ``(V, (1/N) sum |u_i|^2, (1/N) sum |u_i|)``, (B, 3)."""
+    r = dynamics.distances(x)
+    u = control.u(x, v, r)
+    norm2 = np.einsum("...ik,...ik->...i", u, u)
+    costs = np.stack([_V(v), norm2.mean(axis=-1), np.sqrt(norm2).mean(axis=-1)], axis=-1)
+    return dynamics.alignment(kernel, x, v, r) + u, costs
+
+
 def _rk4_numpy(kernel, control, x, v, dt):
-    f = lambda xx, vv: dynamics.acceleration(kernel, control, xx, vv)  # noqa: E731
-    a1 = f(x, v)
+    """One RK4 step and the step's increment of the cost integrals (B, 3)."""
+    f = lambda xx, vv: _slope(kernel, control, xx, vv)  # noqa: E731
+    a1, c1 = f(x, v)
     x2, v2 = x + 0.5 * dt * v, v + 0.5 * dt * a1
-    a2 = f(x2, v2)
+    a2, c2 = f(x2, v2)
     x3, v3 = x + 0.5 * dt * v2, v + 0.5 * dt * a2
-    a3 = f(x3, v3)
+    a3, c3 = f(x3, v3)
     x4, v4 = x + dt * v3, v + dt * a3
-    a4 = f(x4, v4)
+    a4, c4 = f(x4, v4)
     return (x + dt / 6.0 * (v + 2 * v2 + 2 * v3 + v4),
-            v + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4))
+            v + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4),
+            dt / 6.0 * (c1 + 2 * c2 + 2 * c3 + c4))
 
 
 def _blame(kernel, control, x, v, dt):
@@ -119,13 +134,14 @@ def _blame(kernel, control, x, v, dt):
     return None
 
 
-def _advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs):
+def _advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs, cost):
     """Advance (x, v) in place by ``nsteps``; fill ``outs`` = (xs, vs, X, V, M) views
-    whose index 0 is the current state.  Returns the per-run failure step (-1 = ok)."""
+    whose index 0 is the current state; add the steps' cost integrals to ``cost``
+    (B, 3).  Returns the per-run failure step (-1 = ok)."""
     status = np.full(x.shape[0], -1, dtype=np.int64)
     if codes is not None:
         from .compiled import run_batch
-        run_batch(*codes[:1], x, v, dt, nsteps, save_every, *codes[1:], outs, status)
+        run_batch(*codes[:1], x, v, dt, nsteps, save_every, *codes[1:], outs, status, cost)
         return status
     xs, vs, Xo, Vo, Mo = outs
     store = xs.shape[1] > 0
@@ -138,7 +154,8 @@ def _advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs):
     save(0)
     with np.errstate(all="ignore"):
         for n in range(1, nsteps + 1):
-            x[...], v[...] = _rk4_numpy(kernel, control, x, v, dt)
+            x[...], v[...], dc = _rk4_numpy(kernel, control, x, v, dt)
+            cost += dc
             bad = ~np.isfinite(x.sum(axis=(1, 2)) + v.sum(axis=(1, 2)))
             if bad.any():
                 status[bad & (status < 0)] = n
@@ -150,7 +167,7 @@ def _advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs):
 
 def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: float = 10.0,
              save_every: int = 1, store: str = "all", backend: str = "auto",
-             progress: Optional[bool] = None) -> Result:
+             progress: Optional[bool] = None, cost: bool = False) -> Result:
     """Integrate eq. (cuckersmale) with RK4 at fixed step ``dt`` up to ``t_end``.
 
     Parameters
@@ -166,6 +183,9 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
         X, V and vbar (plus the final state), for long runs.
     backend : ``"auto"`` (compiled when available), ``"numba"`` or ``"numpy"``.
     progress : show a progress bar (default: only for long runs on a terminal).
+    cost : also integrate the running costs ``V(t)``, ``(1/N) sum_i |u_i|^2`` and
+        ``(1/N) sum_i |u_i|`` over [0, t_end] (``Result.cost``, a :class:`Cost`),
+        inside the RK4 stages; ``u_i`` is the control's part of dv_i/dt.
 
     Raises ``ValueError`` on bad input and :class:`NonFiniteStateError` (naming
     ``dt``) if the state blows up.
@@ -184,6 +204,8 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
         raise ValueError(f"store must be 'all' or 'observables', got {store!r}")
     if backend not in ("auto", "numba", "numpy"):
         raise ValueError(f"backend must be 'auto', 'numba' or 'numpy', got {backend!r}")
+    if not isinstance(cost, (bool, np.bool_)):
+        raise ValueError(f"cost must be True or False, got {cost!r}")
     nsteps = _validate.steps(dt, t_end)
     if abs(nsteps * dt - t_end) > 1e-9 * max(t_end, dt):
         raise ValueError(f"t_end must be a whole multiple of dt, got t_end={t_end}, dt={dt}")
@@ -196,7 +218,7 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     B, N, d = x.shape
     if isinstance(control, _controls.Leader) and control.leader >= N:
         raise ValueError(f"leader must be in [0, N-1] = [0, {N - 1}], got {control.leader}")
-    codes = _compiled(kernel, control)
+    codes = _compiled(kernel, control, cost=bool(cost))
     if backend == "numba" and codes is None:
         raise ValueError("backend='numba' needs a kernel with a compiled pair function and a "
                          "control with compiled hooks (not numpy callables such as Custom(fn), "
@@ -209,6 +231,7 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     xs = np.zeros((B, nsave if keep else 0, N, d))
     vs = np.zeros_like(xs)
     Xo, Vo, Mo = np.zeros((B, nsave)), np.zeros((B, nsave)), np.zeros((B, nsave, d))
+    integrals = np.zeros((B, 3))
 
     work = B * nsteps * N * N
     if progress is None:
@@ -226,7 +249,7 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
             outs = (xs[:, s0:s1 + 1] if keep else xs, vs[:, s0:s1 + 1] if keep else vs,
                     Xo[:, s0:s1 + 1], Vo[:, s0:s1 + 1], Mo[:, s0:s1 + 1])
             status = _advance(kernel, control, codes, x, v, dt, (s1 - s0) * save_every,
-                              save_every, outs)
+                              save_every, outs, integrals)
             if (status >= 0).any():
                 b = int(np.argmax(status >= 0))
                 t_bad = (s0 * save_every + int(status[b])) * dt
@@ -252,4 +275,5 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     return Result(t=t, x=unbatch(xs) if keep else None, v=unbatch(vs) if keep else None,
                   X=unbatch(Xo), V=unbatch(Vo), vbar=unbatch(Mo), x_final=unbatch(x),
                   v_final=unbatch(v), control=control, kernel=kernel, dt=dt,
-                  save_every=save_every)
+                  save_every=save_every,
+                  cost=Cost(*unbatch(integrals).T) if cost else None)

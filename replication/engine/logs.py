@@ -41,8 +41,12 @@ Metadata records (string maps):
   JSON (sorted keys, no spaces) of the nested ``params`` dict.  Nothing comes
   from the clock or the host, so equal inputs give byte-identical files.
 * ``layout``: what the loader checks the file against (format, runs, steps,
-  agents, dim, states, topics, meta keys; for sweeps the ordered columns and
-  their dtypes), JSON-encoded values.
+  agents, dim, states, topics, meta keys, ``"cost": true`` when there is a
+  ``cost`` record; for sweeps the ordered columns and their dtypes),
+  JSON-encoded values.
+* ``cost`` (only for a run simulated with ``cost=True``): keys ``V``, ``u2``,
+  ``u1``, each the JSON list of the run's cost integrals (one per run,
+  ``integrate.Cost``), exact float reprs.
 
 Chunks are zstd-compressed; chunk, data-section and summary CRCs are all
 written and all checked on load, along with the summary statistics and the
@@ -66,6 +70,8 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Optional
 
 import numpy as np
+
+from .cost import Cost
 
 __all__ = ["LogError", "RunLog", "write_run", "load_run", "write_sweep", "load_sweep",
            "validate", "read_index", "bench_load", "RUN_FORMAT", "SWEEP_FORMAT"]
@@ -363,6 +369,13 @@ def _check_result(result):
             raise ValueError(f"result.{name} must be finite")
     if (result.x is None) != (result.v is None):
         raise ValueError("result.x and result.v must both be arrays or both be None")
+    cost = getattr(result, "cost", None)
+    if cost is not None:
+        for name in ("V", "u2", "u1"):
+            a = _f64(f"cost.{name}", getattr(cost, name), lead)
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"result.cost.{name} must be finite")
+            arrays["cost_" + name] = a
     if result.x is not None:
         for name in ("x", "v"):
             a = _f64(name, getattr(result, name), lead + (T, N, d))
@@ -400,6 +413,9 @@ def write_run(path, result, *, meta: Optional[dict] = None) -> str:
               "dim": d, "states": states, "meta_keys": meta_keys,
               "point_fields": _field_names(d),
               "topics": [list(p) for p in topics]}
+    has_cost = "cost_V" in arrays
+    if has_cost:
+        layout["cost"] = True
     t = arrays["t"]
     ns = [_ns(s) for s in t]
     if states == "all":
@@ -415,6 +431,9 @@ def write_run(path, result, *, meta: Optional[dict] = None) -> str:
         w.add_metadata("params", flat)
         w.add_metadata("provenance", _provenance(merged, RUN_FORMAT))
         w.add_metadata("layout", _layout_record(layout))
+        if has_cost:
+            w.add_metadata("cost", {name: _canon(arrays["cost_" + name].tolist())
+                                    for name in ("V", "u2", "u1")})
         pc_schema = w.register_schema(POINTCLOUD_SCHEMA, "protobuf", _pointcloud_schema())
         obs_schema = w.register_schema(OBSERVABLES_SCHEMA, "jsonschema", _observables_schema(d))
         chans = [(w.register_channel(a, "protobuf", pc_schema),
@@ -739,7 +758,8 @@ class RunLog:
 
     ``x``, ``v`` are None when the run kept only observables (``x_final``,
     ``v_final`` are always there).  ``params`` holds the run parameters and the
-    writer's ``meta`` (decoded JSON), ``meta`` only the latter.
+    writer's ``meta`` (decoded JSON), ``meta`` only the latter; ``cost`` the
+    :class:`~replication.engine.cost.Cost` integrals when the run had them, else None.
     """
 
     t: np.ndarray
@@ -754,6 +774,7 @@ class RunLog:
     meta: dict
     provenance: dict
     path: str
+    cost: Optional[Any] = None
 
     @property
     def batched(self) -> bool:
@@ -905,12 +926,41 @@ def _load_run(info: FileIndex) -> RunLog:
     x_final, v_final = x[:, -1].copy(), v[:, -1].copy()
     if states == "final":
         x = v = None
+    cost = _decode_cost(info, layout, B)
     if not batched:
         x, v = (None, None) if x is None else (x[0], v[0])
         X, V, vbar, x_final, v_final = X[0], V[0], vbar[0], x_final[0], v_final[0]
+        cost = None if cost is None else Cost(*(a[0] for a in cost))
+    elif cost is not None:
+        cost = Cost(*cost)
     return RunLog(t=ts[0], x=x, v=v, X=X, V=V, vbar=vbar, x_final=x_final, v_final=v_final,
                   params=params, meta=meta, provenance=dict(info.metadata["provenance"]),
-                  path=path)
+                  path=path, cost=cost)
+
+
+def _decode_cost(info: FileIndex, layout: dict, B: int):
+    """The (V, u2, u1) arrays (B,) of the ``cost`` record, or None for a log without one."""
+    path = info.path
+    flag = layout.get("cost", False)
+    if flag is not True and flag is not False:
+        _fail(path, "metadata record 'layout': bad 'cost'")
+    if not flag:
+        if "cost" in info.metadata:
+            _fail(path, "a 'cost' metadata record that the layout does not list")
+        return None
+    record = info.metadata.get("cost")
+    if record is None or sorted(record) != ["V", "u1", "u2"]:
+        _fail(path, "metadata record 'cost' missing or without exactly the keys V, u2, u1")
+    out = []
+    for name in ("V", "u2", "u1"):
+        try:
+            values = [_dec_float(a) for a in json.loads(record[name])]
+        except (ValueError, TypeError):
+            _fail(path, f"metadata record 'cost': {name!r} is not a list of numbers")
+        if len(values) != B or not all(math.isfinite(a) for a in values):
+            _fail(path, f"metadata record 'cost': {name!r} needs {B} finite numbers")
+        out.append(np.array(values))
+    return out
 
 
 # --------------------------------------------------------------------------- sweeps

@@ -22,16 +22,19 @@ arithmetic in source order (tests/test_bitwise.py replays them in numpy).  Calls
 ``exp``: the general-delta kernel, ``Perturbed``, ``PsiEps``, ``PsiRTheta``)
 are the exception: their last bit may differ between libm builds.
 """
+import math
+
 from numba import njit
 
 from replication.engine.compiled import fresh as _fresh, save as _save, stage as _stage, \
-    start as _start, finish as _finish, store as _store
+    start as _start, finish as _finish, store as _store, spread as _spread
 
 # hooks:start
 from replication.engine.kernels import _cs_delta1 as kernel_pair
 from replication.engine.controls import _no_weight as control_weight, _no_apply as control_apply
 HAS_WEIGHT = False
 HAS_APPLY = False
+COST = False
 CACHE = True
 # hooks:end
 
@@ -40,14 +43,18 @@ _FLAGS = dict(cache=CACHE, boundscheck=False, error_model="numpy")
 
 
 @njit(fastmath=FASTMATH, **_FLAGS)
-def _accel(x, v, acc, W, kp, wp, cp, dim):
-    """dv/dt of all agents into ``acc``; ``x, v, acc, W`` are ``(d, N)``.
+def _accel(x, v, acc, W, U, kp, wp, cp, dim):
+    """dv/dt of all agents into ``acc``; ``x, v, acc, W, U`` are ``(d, N)``.
 
     ``acc_i = (1/N) sum_j a(r_ij^2) (v_j - v_i)`` (eq. cuckersmale), then the
     control adds ``u_i``.  A control with a ``weight`` gets
     ``W_i = sum_j w_ij (v_j - v_i)`` and ``cnt_i = sum_j w_ij`` (self included),
     rows ``0..d-1`` and ``d`` of one array ``W``: with fewer arrays written, LLVM's
     runtime overlap checks stay within budget and the loop is vectorised.
+
+    Returns the running costs of this state, ``(V, (1/N) sum_i |u_i|^2,
+    (1/N) sum_i |u_i|)``, with ``u_i`` the control's part of ``acc`` (kept in ``U``
+    before ``apply``), when ``COST``; zeros otherwise (compiled out).
     """
     D = len(dim)
     N = x.shape[1]
@@ -95,27 +102,47 @@ def _accel(x, v, acc, W, kp, wp, cp, dim):
     for k in range(D):
         for i in range(N):
             acc[k, i] *= inv_n
+    if COST:
+        for k in range(D):
+            for i in range(N):
+                U[k, i] = acc[k, i]
     if HAS_APPLY:
         control_apply(x, v, W[:D], W[D], acc, cp)
+    u2 = u1 = 0.0
+    if COST:
+        for i in range(N):
+            s = 0.0
+            for k in range(D):
+                s += (acc[k, i] - U[k, i]) ** 2
+            u2 += s
+            u1 += math.sqrt(s)
+        return _spread(v), u2 * inv_n, u1 * inv_n
+    return 0.0, u2, u1
 
 
 @njit(nogil=True, **_FLAGS)
 def rk4_batch(x, v, h, nsteps, save_every, kp, wp, cp,
-              out_x, out_v, out_X, out_V, out_M, status, dim, lo, hi):
+              out_x, out_v, out_X, out_V, out_M, out_C, status, dim, lo, hi):
     """All steps of runs ``lo <= b < hi``, one run after the other (each run's state
-    stays in cache); ``_fast.run_batch`` spreads the batch over threads."""
+    stays in cache); ``_fast.run_batch`` spreads the batch over threads.
+
+    With ``COST``, ``out_C[b]`` accumulates the integrals over the steps of the three
+    running costs of ``_accel``, as three more ODE states with the RK4 weights."""
     for b in range(lo, hi):
-        xb, vb, xs, vs, a, ax, av, W = _fresh(x, v, b)
+        xb, vb, xs, vs, a, ax, av, W, U = _fresh(x, v, b)
         _save(xb, vb, b, 0, out_x, out_v, out_X, out_V, out_M)
         for n in range(1, nsteps + 1):
             _start(xb, vb, vs, ax, av)
-            _accel(xb, vb, a, W, kp, wp, cp, dim)
+            c1 = _accel(xb, vb, a, W, U, kp, wp, cp, dim)
             _stage(xb, vb, xs, vs, a, ax, av, 1.0, 0.5 * h)
-            _accel(xs, vs, a, W, kp, wp, cp, dim)
+            c2 = _accel(xs, vs, a, W, U, kp, wp, cp, dim)
             _stage(xb, vb, xs, vs, a, ax, av, 2.0, 0.5 * h)
-            _accel(xs, vs, a, W, kp, wp, cp, dim)
+            c3 = _accel(xs, vs, a, W, U, kp, wp, cp, dim)
             _stage(xb, vb, xs, vs, a, ax, av, 2.0, h)
-            _accel(xs, vs, a, W, kp, wp, cp, dim)
+            c4 = _accel(xs, vs, a, W, U, kp, wp, cp, dim)
+            if COST:
+                for m in range(3):
+                    out_C[b, m] += h / 6.0 * (c1[m] + 2.0 * c2[m] + 2.0 * c3[m] + c4[m])
             if not _finish(xb, vb, vs, a, ax, av, h):
                 status[b] = n
                 break
