@@ -22,12 +22,12 @@ import pytest
 def quick_data(tmp_path_factory):
     """Every experiment's ``--quick`` logs, recorded once per test session.  Treat it
     as read-only; a module that writes into a root takes :func:`quick_copy`."""
-    from replication import experiments as E
+    from replication import experiments
     root = tmp_path_factory.mktemp("quick-data")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("REPLICATION_ROOT", str(root))
-        for name in E.EXPERIMENTS:
-            E.ensure(name, quick=True, progress=False)
+        for name in experiments.EXPERIMENTS:
+            experiments.ensure(name, quick=True, progress=False)
     return root
 
 

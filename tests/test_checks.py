@@ -1,5 +1,5 @@
-"""The verdicts of replication.checks on synthetic data whose answer is known,
-including data on which a check must fail."""
+"""The verdicts of replication.checks and of the claim declarations on synthetic data
+whose answer is known, including data on which a check must fail."""
 import math
 from types import SimpleNamespace
 
@@ -7,10 +7,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from replication import checks as Ck, controls as C, theory
-from replication.claims import errata as Er
+from replication import checks, controls, theory
+from replication.claims import _regions as region_maps
+from replication.claims import convergence as convergence_study
+from replication.claims import errata, fig01, fig02, fig04, fig05, fig06, fig07, fig08, methods
 
-R_, P_, N_ = Ck.REPRODUCED, Ck.PARTIAL, Ck.NOT_REPRODUCED
+R_, P_, N_ = checks.REPRODUCED, checks.PARTIAL, checks.NOT_REPRODUCED
 
 
 # --------------------------------------------------------------------------- helpers
@@ -55,19 +57,27 @@ def two_bound(X0, R):
 
 def test_verdict_rejects_unknown_status_and_combine():
     with pytest.raises(ValueError, match="status"):
-        Ck.Verdict("fine", {}, "rule")
-    v = {s: Ck.Verdict(s, {}, "") for s in Ck.STATUSES}
-    assert Ck.combine(v[R_], v[R_]) == R_
-    assert Ck.combine(v[N_], v[N_]) == N_
-    assert Ck.combine(v[R_], v[N_]) == P_
-    assert Ck.combine(v[P_]) == P_
+        checks.Verdict("fine", {}, "rule")
+    v = {s: checks.Verdict(s, {}, "") for s in checks.STATUSES}
+    assert checks.combine(v[R_], v[R_]) == R_
+    assert checks.combine(v[N_], v[N_]) == N_
+    assert checks.combine(v[R_], v[N_]) == P_
+    assert checks.combine(v[P_]) == P_
 
 
 def test_every_threshold_is_documented_and_used():
+    """Every threshold is read by some verdict function (not only listed in a
+    declaration's ``thresholds``) in checks.py, _regions.py or a claim module."""
     import inspect
-    src = inspect.getsource(Ck)
-    for key in Ck.THRESHOLDS:
-        assert src.count(f'"{key}"') >= 2, key   # defined once, used at least once
+    from replication import claims
+    mods = (checks, region_maps) + claims.modules()
+    code = [line for m in mods for line in inspect.getsource(m).splitlines()
+            if "thresholds=" not in line]
+    defined = inspect.getsource(checks).split("THRESHOLDS = {k: v")[0]
+    for key in checks.THRESHOLDS:
+        assert f'"{key}"' in defined and checks.REASONS[key], key
+        uses = sum(line.count(f'"{key}"') for line in code) - defined.count(f'"{key}"')
+        assert uses >= 1, key
 
 
 # --------------------------------------------------------------------------- leader / perturbed
@@ -75,18 +85,18 @@ def test_every_threshold_is_documented_and_used():
 def test_all_reach_consensus():
     t = np.linspace(0, 10, 11)
     good = {"a": run_from_V(t, np.logspace(0, -8, 11)), "b": run_from_V(t, np.logspace(0, -6, 11))}
-    assert Ck.all_reach_consensus(good).status == R_
+    assert checks.all_reach_consensus(good).status == R_
     some = dict(good, c=run_from_V(t, np.logspace(0, -3, 11)))
-    v = Ck.all_reach_consensus(some)
+    v = checks.all_reach_consensus(some)
     assert v.status == P_ and v.measured["runs_in_consensus"] == 2
     none = {"c": run_from_V(t, np.logspace(0, -3, 11))}
-    assert Ck.all_reach_consensus(none).status == N_
+    assert checks.all_reach_consensus(none).status == N_
 
 
 def test_faster_with_monotone_times():
     runs = exp_runs([0.2, 0.5, 1.0, 2.0])        # faster decay for larger parameter
     q = {"k0": 0.05, "k1": 0.1, "k2": 0.25, "k3": 1.0}
-    v = Ck.faster_with(runs, q, "q")
+    v = checks.faster_with(runs, q, "q")
     assert v.status == R_
     times = [v.measured["t_consensus", f"q={x:g}"] for x in (0.05, 0.1, 0.25, 1.0)]
     assert times == sorted(times, reverse=True)
@@ -96,29 +106,29 @@ def test_faster_with_monotone_times():
 def test_faster_with_fails_when_not_monotone():
     runs = exp_runs([0.2, 1.0, 0.5, 2.0])        # third parameter slower than the second
     q = {"k0": 0.05, "k1": 0.1, "k2": 0.25, "k3": 1.0}
-    assert Ck.faster_with(runs, q, "q").status == N_
+    assert checks.faster_with(runs, q, "q").status == N_
     tied = exp_runs([0.2, 0.5, 0.5, 2.0])
-    assert Ck.faster_with(tied, q, "q").status == P_
+    assert checks.faster_with(tied, q, "q").status == P_
     never = exp_runs([1e-3, 1e-3, 1.0, 2.0])     # two runs never reach 1e-5: no order
-    assert Ck.faster_with(never, q, "q").status == N_
+    assert checks.faster_with(never, q, "q").status == N_
 
 
 def test_proven_rate_respected():
     q = {"k0": 0.05, "k1": 0.5}
     ok = exp_runs([2 * 0.05 * 1.1, 2 * 0.5 * 1.3])
-    v = Ck.proven_rate_respected(ok, q, "q")
+    v = fig02.proven_rate_respected(ok, q, "q")
     assert v.status == R_
     assert v.measured["rate_fit", "q=0.05"] == pytest.approx(0.11, rel=1e-9)
     # the floor: the fit stops before V reaches round-off
     assert v.measured["rate_fit", "q=0.5"] == pytest.approx(1.3, rel=1e-9)
     slow = exp_runs([2 * 0.05 * 0.8, 2 * 0.5 * 1.3])
-    assert Ck.proven_rate_respected(slow, q, "q").status == N_
+    assert fig02.proven_rate_respected(slow, q, "q").status == N_
     # fast on average but one interval slower than 2q: only the fit respects the bound
     t = np.arange(0.0, 150.5, 0.5)
     logV = -0.2 * t
     logV[t > 20] += 0.05 * np.minimum(t[t > 20] - 20, 1.0)    # V briefly decays at rate 0.15
     kinked = {"k0": run_from_V(t, np.exp(logV))}
-    assert Ck.proven_rate_respected(kinked, {"k0": 0.09}, "q").status == P_
+    assert fig02.proven_rate_respected(kinked, {"k0": 0.09}, "q").status == P_
 
 
 def _perturbed_run(rate, N=6, frames=41, dt=0.5, seed=0):
@@ -135,37 +145,37 @@ def _perturbed_run(rate, N=6, frames=41, dt=0.5, seed=0):
 
 
 def test_perturbed_rates_against_two_alpha():
-    ctl = {"a": C.Perturbed(alpha=0.5, beta=10.0, eps=1e-5)}
-    v = Ck.perturbed_rates({"a": _perturbed_run(rate=1.2)}, ctl)
+    ctl = {"a": controls.Perturbed(alpha=0.5, beta=10.0, eps=1e-5)}
+    v = fig04.perturbed_rates({"a": _perturbed_run(rate=1.2)}, ctl)
     assert v.status == R_
     assert v.measured["rate_fit", "alpha=0.5"] == pytest.approx(1.2, rel=1e-9)
     # |Delta_i| / |v_i^perp| at eps = 1e-5: small, of order eps N log(1 + r^2)
     assert 0 < v.measured["ell_max", "alpha=0.5"] < 1e-3
     assert abs(v.measured["phi_max", "alpha=0.5"]) < 1e-3
-    bad = Ck.perturbed_rates({"a": _perturbed_run(rate=0.6)}, ctl)
+    bad = fig04.perturbed_rates({"a": _perturbed_run(rate=0.6)}, ctl)
     assert bad.status == N_
 
 
 def test_weak_perturbation_is_said_and_the_theorem_check():
     # eps = 1e-5 on a synthetic run: the perturbed-rate verdict says it is too weak
-    weak = C.Perturbed(alpha=0.5, beta=10.0, eps=1e-5)
-    v = Ck.perturbed_rates({"a": _perturbed_run(rate=1.2)}, {"a": weak})
+    weak = controls.Perturbed(alpha=0.5, beta=10.0, eps=1e-5)
+    v = fig04.perturbed_rates({"a": _perturbed_run(rate=1.2)}, {"a": weak})
     assert v.measured["effect", "alpha=0.5"] < 0.5 and "too weak" in v.note
-    assert Ck.perturbed_theorem({"a": _perturbed_run(rate=1.2)}, {"a": weak}).status == P_
+    assert fig04.perturbed_theorem({"a": _perturbed_run(rate=1.2)}, {"a": weak}).status == P_
     # eps = 1, beta = 1: strong (beta |phi| / alpha ~ 1.9), phi < 0 < alpha / beta, so the
     # theorem's rate is 2 alpha = 1: met by a fast decay, not by a slow one
-    strong = C.Perturbed(alpha=0.5, beta=1.0, eps=1.0)
-    ok = Ck.perturbed_theorem({"a": _perturbed_run(rate=3.0, frames=21)}, {"a": strong})
+    strong = controls.Perturbed(alpha=0.5, beta=1.0, eps=1.0)
+    ok = fig04.perturbed_theorem({"a": _perturbed_run(rate=3.0, frames=21)}, {"a": strong})
     assert ok.status == R_ and ok.measured["effect", "alpha=0.5"] >= 0.5
     assert ok.measured["rate_theorem", "alpha=0.5"] == pytest.approx(1.0)
-    bad = Ck.perturbed_theorem({"a": _perturbed_run(rate=0.01, frames=21)}, {"a": strong})
+    bad = fig04.perturbed_theorem({"a": _perturbed_run(rate=0.01, frames=21)}, {"a": strong})
     assert bad.status == N_
 
 
 def test_perturbation_stats_match_definition():
     run = _perturbed_run(rate=1.0, frames=3)
-    ctl = C.Perturbed(alpha=1.0, beta=10.0, eps=0.3)
-    st = Ck.perturbation_stats(run, ctl, 1e-12)
+    ctl = controls.Perturbed(alpha=1.0, beta=10.0, eps=0.3)
+    st = fig04.perturbation_stats(run, ctl, 1e-12)
     from replication.dynamics import distances
     D = ctl.perturbation(run.x, run.v, distances(run.x))
     vp = run.v - run.v.mean(1, keepdims=True)
@@ -190,19 +200,19 @@ def test_local_transition_reproduced_and_failures():
     runs = {"R0": _cluster_run(far, 2, 0.1),                       # 6 flocks
             "R1": _cluster_run(far[:2], 6, 1e-2),                  # 2 flocks: partial
             "R10": _cluster_run(far[:1], 12, 1e-9)}                # one flock, consensus
-    v = Ck.local_transition(runs, radii)
+    v = fig05.local_transition(runs, radii)
     assert v.status == R_
     assert v.measured["flocks", "R=0"] == 6 and v.measured["flocks", "R=1"] == 2
     assert v.measured["flocks", "R=10"] == 1
     # no consensus at the largest R: not reproduced
     bad = dict(runs, R10=_cluster_run(far[:1], 12, 1e-3))
-    assert Ck.local_transition(bad, radii).status == N_
+    assert fig05.local_transition(bad, radii).status == N_
     # consensus already at R = 0: not reproduced
     bad = dict(runs, R0=_cluster_run(far[:1], 12, 1e-9))
-    assert Ck.local_transition(bad, radii).status == N_
+    assert fig05.local_transition(bad, radii).status == N_
     # both ends right but no partial regime in between: partial
     mid = dict(runs, R1=_cluster_run(far, 2, 0.1))
-    assert Ck.local_transition(mid, radii).status == P_
+    assert fig05.local_transition(mid, radii).status == P_
 
 
 def test_position_bound_passes_inside_and_fails_outside():
@@ -212,10 +222,10 @@ def test_position_bound_passes_inside_and_fails_outside():
     inside = (1.0 + (1 - np.exp(-k * t)) / k * 0.99) ** 2
     good = SimpleNamespace(t=t, X=inside, V=np.exp(-2 * k * t))
     bad = SimpleNamespace(t=t, X=(1.0 + 0.5 * t) ** 2, V=np.exp(-2 * k * t))
-    v = Ck.position_bound({"a": good}, {"a": k}, {"a": "a"})
+    v = checks.position_bound({"a": good}, {"a": k}, {"a": "a"})
     assert v.status == R_ and v.measured["max_sqrtX_over_bound", "a"] < 1
     assert v.measured["X_T_over_limit", "a"] == pytest.approx(inside[-1] / 9.0)
-    w = Ck.position_bound({"a": good, "b": bad}, {"a": k, "b": k}, {"a": "a", "b": "b"})
+    w = checks.position_bound({"a": good, "b": bad}, {"a": k, "b": k}, {"a": "a", "b": "b"})
     assert w.status == N_ and w.measured["max_sqrtX_over_bound", "b"] > 1
 
 
@@ -228,22 +238,22 @@ def test_ensemble_consensus_and_ordering():
     V0 = np.array([0.5, 1.0, 4.0])[:, None]
     runs = {f"q{q:g}": _batch(t, np.maximum(V0 * np.exp(-2.2 * q * t), 1e-32)) for q in (0.1, 0.5)}
     qs = {"q0.1": 0.1, "q0.5": 0.5}
-    v = Ck.ensemble_consensus(runs, qs, "q")
+    v = fig01.ensemble_consensus(runs, qs, "q")
     assert v.status == R_ and v.measured["in_consensus", "q=0.1"] == 3
     assert v.measured["max_V_over_bound", "q=0.5"] < 1
-    o = Ck.ensemble_ordering(runs, qs, "q")
+    o = fig01.ensemble_ordering(runs, qs, "q")
     assert o.status == R_ and o.measured["members_strictly_ordered"] == 3
     # decay slower than the proven rate: the bound fails although consensus is reached
     slow = dict(runs, **{"q0.5": _batch(t, np.maximum(V0 * np.exp(-0.9 * t), 1e-32))})
-    assert Ck.ensemble_consensus(slow, qs, "q").status == P_
+    assert fig01.ensemble_consensus(slow, qs, "q").status == P_
     # one member never converges: not reproduced; it also breaks the member ordering
     stuck = np.maximum(V0 * np.exp(-2.2 * 0.5 * t), 1e-32)
     stuck[2] = 0.1
     bad = dict(runs, **{"q0.5": _batch(t, stuck)})
-    assert Ck.ensemble_consensus(bad, qs, "q").status == N_
-    assert Ck.ensemble_ordering(bad, qs, "q").status == P_       # medians still ordered
+    assert fig01.ensemble_consensus(bad, qs, "q").status == N_
+    assert fig01.ensemble_ordering(bad, qs, "q").status == P_       # medians still ordered
     swap = {"q0.1": runs["q0.5"], "q0.5": runs["q0.1"]}
-    assert Ck.ensemble_ordering(swap, qs, "q").status == N_
+    assert fig01.ensemble_ordering(swap, qs, "q").status == N_
 
 
 def test_ensemble_transition():
@@ -258,19 +268,19 @@ def test_ensemble_transition():
 
     radii = {"R0": 0.0, "R1": 1.0, "R10": 10.0}
     runs = {"R0": members(6, 0.1), "R1": members(3, 0.05), "R10": members(1, 1e-9)}
-    v = Ck.ensemble_transition(runs, radii)
+    v = fig05.ensemble_transition(runs, radii)
     assert v.status == R_ and v.measured["flocks_median", "R=0"] == 6
     # no partial regime: both ends only
-    assert Ck.ensemble_transition(dict(runs, R1=members(6, 0.1)), radii).status == P_
+    assert fig05.ensemble_transition(dict(runs, R1=members(6, 0.1)), radii).status == P_
     # the largest radius does not reach consensus: not reproduced
-    assert Ck.ensemble_transition(dict(runs, R10=members(2, 0.05)), radii).status == N_
+    assert fig05.ensemble_transition(dict(runs, R10=members(2, 0.05)), radii).status == N_
 
 
 def test_clusters_single_linkage():
     x = np.array([[0.0, 0.0], [1.5, 0.0], [3.0, 0.0], [10.0, 0.0]])
-    n, lab = Ck.clusters(x, 2.0)
+    n, lab = fig05.clusters(x, 2.0)
     assert n == 2 and len(set(lab[:3])) == 1 and lab[3] != lab[0]
-    assert Ck.clusters(x, 1.0)[0] == 4
+    assert fig05.clusters(x, 1.0)[0] == 4
 
 
 # --------------------------------------------------------------------------- two agents
@@ -286,23 +296,23 @@ def _two_frames(rule, R=0.5, vmax=1.5, **kw):
 def test_inside_share_and_sharpness_on_an_exactly_sharp_map():
     R = 0.5
     frames = _two_frames(lambda x, v, k: v <= two_bound(x, R) or k > 0, R)
-    assert Ck.inside_share(frames, two_bound, use_exact=True).status == R_
-    s = Ck.sharpness(frames, two_bound)
+    assert region_maps.inside_share(frames, two_bound, use_exact=True).status == R_
+    s = region_maps.sharpness(frames, two_bound)
     assert s.status == R_
     assert 0 < s.measured["max_gap_steps"] <= 1
-    assert Ck.exact_agreement(frames).status == R_
+    assert fig06.exact_agreement(frames).status == R_
 
 
 def test_inside_failure_is_not_reproduced_or_partial_if_only_the_horizon():
     R = 0.5
     inside_fail = lambda x, v, k: (v <= two_bound(x, R) and not (k == 0 and x == X0s[0])) or k > 0
     frames = _two_frames(inside_fail, R)
-    v = Ck.inside_share(frames, two_bound, use_exact=True)
+    v = region_maps.inside_share(frames, two_bound, use_exact=True)
     assert v.status == N_ and v.measured["inside_share"] < 1
     # the same failure, but undecided until T and convergent by the exact criterion
     frames = _two_frames(inside_fail, R, exact=lambda x, v, k: v <= two_bound(x, R) or k > 0,
                          reason=lambda x, v, k: "horizon")
-    v = Ck.inside_share(frames, two_bound, use_exact=True)
+    v = region_maps.inside_share(frames, two_bound, use_exact=True)
     assert v.status == P_
     assert v.measured["inside_failures_horizon", "mean,R=0.5"] == v.measured[
         "inside_failures", "mean,R=0.5"] > 0
@@ -310,13 +320,13 @@ def test_inside_failure_is_not_reproduced_or_partial_if_only_the_horizon():
     # convergent by the exact criterion: still only the horizon
     frames = _two_frames(inside_fail, R, exact=lambda x, v, k: v <= two_bound(x, R) or k > 0,
                          reason=lambda x, v, k: "separated")
-    assert Ck.inside_share(frames, two_bound, use_exact=True).status == P_
+    assert region_maps.inside_share(frames, two_bound, use_exact=True).status == P_
     # without an exact criterion (N > 2) only a run integrated to T is explained
-    assert Ck.inside_share(frames, two_bound).status == N_
+    assert region_maps.inside_share(frames, two_bound).status == N_
     # no run inside the region at all: untested
     empty = _two_frames(lambda x, v, k: True, R, vmax=50.0)
     far = {k: f[f.V0 > 5.0] for k, f in empty.items()}
-    u = Ck.inside_share(far, two_bound)
+    u = region_maps.inside_share(far, two_bound)
     assert u.status == P_ and u.measured["inside_runs"] == 0 and u.note
 
 
@@ -324,12 +334,12 @@ def test_sharpness_fails_when_failures_start_far_above_the_boundary():
     R = 0.5
     dV = 1.5 / 10
     late = _two_frames(lambda x, v, k: v <= two_bound(x, R) + 3 * dV or k > 0, R)
-    s = Ck.sharpness(late, two_bound)
+    s = region_maps.sharpness(late, two_bound)
     assert s.status == N_ and s.measured["max_gap_steps"] > 2
     # half the columns late: still a majority of sharp columns -> partial
     mixed = _two_frames(lambda x, v, k: v <= two_bound(x, R) + (3 * dV if x > 0.55 else 0)
                         or k > 0, R)
-    assert Ck.sharpness(mixed, two_bound).status == P_
+    assert region_maps.sharpness(mixed, two_bound).status == P_
 
 
 def test_sharpness_fails_when_failures_start_below_the_boundary():
@@ -338,13 +348,13 @@ def test_sharpness_fails_when_failures_start_below_the_boundary():
     # the first p < 1 cell lies two steps below the boundary in every column: the old
     # one-sided check (gap <= 1 step) passed this map
     early = _two_frames(lambda x, v, k: v <= two_bound(x, R) - 2 * dV or k > 0, R, vmax)
-    s = Ck.sharpness(early, two_bound)
+    s = region_maps.sharpness(early, two_bound)
     assert s.status == N_ and s.measured["failing_below"] == s.measured["columns"] > 0
     assert s.measured["min_gap_steps"] < 0
     # below in a minority of columns: partial
     some = _two_frames(lambda x, v, k: v <= two_bound(x, R) - (2 * dV if x > 0.8 else 0)
                        or k > 0, R, vmax)
-    s = Ck.sharpness(some, two_bound)
+    s = region_maps.sharpness(some, two_bound)
     assert s.status == P_ and 0 < s.measured["failing_below"] < s.measured["columns"] / 2
 
 
@@ -352,7 +362,7 @@ def test_exact_agreement_fails_below_99_percent():
     R = 0.5
     rule = lambda x, v, k: v <= two_bound(x, R) or k > 0
     frames = _two_frames(rule, R, exact=lambda x, v, k: rule(x, v, k) != (k == 3 and v > 1.0))
-    v = Ck.exact_agreement(frames)
+    v = fig06.exact_agreement(frames)
     assert v.status == N_ and v.measured["agreement"] < 0.99
 
 
@@ -378,30 +388,30 @@ def _many_frames(h_of_R, radii=(0.0, 1.0, 2.0), X0_max=(1.0, 1.0, 2.0), V0_max=(
 def test_conservative_and_growth():
     frames = _many_frames(lambda R, x: (0.1 + 0.2 * R) * (1.2 - x / 2))
     kink = lambda R: (R * R / 40,)
-    v = Ck.conservative(frames, bound20, "mean", kink=kink)
+    v = region_maps.conservative(frames, bound20, "mean", kink=kink)
     assert v.status == R_
     assert all(v.measured["ratio_100", f"mean,R={R:g}"] > 1 for R in (0, 1, 2))
     assert all(v.measured["contained", f"mean,R={R:g}"] for R in (0, 1, 2))
-    g = Ck.theory_grows((0.0, 1.0, 2.0), bound20, 1.0, kink)
+    g = fig07.theory_grows((0.0, 1.0, 2.0), bound20, 1.0, kink)
     assert g.status == R_
     a = [g.measured["area_theory", f"R={R:g}"] for R in (0, 1, 2)]
     assert a == sorted(a) and a[0] == pytest.approx(
-        Ck.theory_area(bound20, 0.0, 1.0), rel=1e-12)
+        region_maps.theory_area(bound20, 0.0, 1.0), rel=1e-12)
     # a decreasing "bound" is not growth
     shrink = lambda X0, R: np.exp(-R) * np.ones_like(np.asarray(X0, float))
-    assert Ck.theory_grows((0.0, 1.0, 2.0), shrink, 1.0).status == N_
+    assert fig07.theory_grows((0.0, 1.0, 2.0), shrink, 1.0).status == N_
 
 
 def test_conservative_fails_when_runs_fail_below_the_boundary():
     # a generous "theory" that certifies more than the empirical region: not contained
     generous = lambda X0, R: 0.9 * np.ones_like(np.asarray(X0, float)) * (1 + R)
     frames = _many_frames(lambda R, x: 0.05 * (1 + R))
-    v = Ck.conservative(frames, generous, "mean")
+    v = region_maps.conservative(frames, generous, "mean")
     assert v.status == N_
     assert not any(v.measured["contained", f"mean,R={R:g}"] for R in (0, 1, 2))
     # one panel fails: partial
     mixed = lambda X0, R: (0.9 if R == 2.0 else 1e-3) * np.ones_like(np.asarray(X0, float))
-    assert Ck.conservative(frames, mixed, "mean").status == P_
+    assert region_maps.conservative(frames, mixed, "mean").status == P_
 
 
 def test_conservative_containment_untested_when_the_bound_is_below_the_grid():
@@ -409,35 +419,35 @@ def test_conservative_containment_untested_when_the_bound_is_below_the_grid():
     # the areas (and says so); a bound reaching rows with failures is tested and fails
     frames = _many_frames(lambda R, x: 0.5)
     tiny = lambda X0, R: 1e-4 * np.ones_like(np.asarray(X0, float))
-    v = Ck.conservative(frames, tiny, "mean")
+    v = region_maps.conservative(frames, tiny, "mean")
     assert v.status == R_ and v.measured["containment_untested_panels"] == 3 and v.note
     assert all(v.measured["contained", f"mean,R={R:g}"] == "untested" for R in (0, 1, 2))
     # the area part can fail: an empty empirical region is not larger than the theory's
     none = _many_frames(lambda R, x: 0.0)
-    assert Ck.conservative(none, tiny, "mean").status == N_
+    assert region_maps.conservative(none, tiny, "mean").status == N_
 
 
 def test_covers_needs_an_unbounded_bound():
     X0, V0 = grid_values(5, 2.0), grid_values(5, 6.0)
     radii = (0.0, 3.0, 30.0)
-    v = Ck.covers(lambda x, R: (0.1 + R / 4) * np.ones_like(np.asarray(x, float)), X0, V0, radii)
+    v = fig07.covers(lambda x, R: (0.1 + R / 4) * np.ones_like(np.asarray(x, float)), X0, V0, radii)
     assert v.status == R_ and v.measured["certified_share", "R=30"] == 1
     saturating = lambda x, R: np.minimum(0.1 + R, 3.0) * np.ones_like(np.asarray(x, float))
-    assert Ck.covers(saturating, X0, V0, radii).status == P_
+    assert fig07.covers(saturating, X0, V0, radii).status == P_
     shrinking = lambda x, R: np.exp(-R) * 7 * np.ones_like(np.asarray(x, float))
-    assert Ck.covers(shrinking, X0, V0, radii).status == N_
+    assert fig07.covers(shrinking, X0, V0, radii).status == N_
 
 
 def test_all_converge():
     ok = sweep_frame([1.0], [1.0, 2.0], lambda x, v, k: True)
     one_bad = sweep_frame([1.0], [1.0, 2.0], lambda x, v, k: k > 0)
-    assert Ck.all_converge({"a": ok, "b": ok}).status == R_
-    assert Ck.all_converge({"a": ok, "b": one_bad}).status == P_
-    assert Ck.all_converge({"b": one_bad}).status == N_
+    assert fig07.all_converge({"a": ok, "b": ok}).status == R_
+    assert fig07.all_converge({"a": ok, "b": one_bad}).status == P_
+    assert fig07.all_converge({"b": one_bad}).status == N_
 
 
 def test_theory_area_is_the_clipped_integral():
-    area = Ck.theory_area(lambda X0, R: np.asarray(X0, float) * 2, 0.0, 1.0, V0_max=1.0)
+    area = region_maps.theory_area(lambda X0, R: np.asarray(X0, float) * 2, 0.0, 1.0, V0_max=1.0)
     assert area == pytest.approx(0.75, rel=1e-10)   # int_0^1 min(2x, 1) dx
 
 
@@ -446,25 +456,25 @@ def test_contour_heights_interpolate_and_censor():
     P = np.array([[1.0, 1.0, 0.6, 0.0],      # crossing of 0.8 halfway between 0.2 and 0.3
                   [0.5, 0.0, 0.0, 0.0],      # below 0.8 at the first point: from (0, 1)
                   [1.0, 1.0, 1.0, 0.9]])     # never below: censored at V0 max
-    g = Ck.Grid(np.array([0.1, 0.2, 0.3]), V0, P, np.ones_like(P, int), 0.1, 0.1)
-    h, cens = Ck.contour_heights(g, 0.8)
+    g = region_maps.Grid(np.array([0.1, 0.2, 0.3]), V0, P, np.ones_like(P, int), 0.1, 0.1)
+    h, cens = fig08.contour_heights(g, 0.8)
     np.testing.assert_allclose(h, [0.25, 0.04, 0.4])
     assert cens.tolist() == [False, False, True]
-    area, n_cens = Ck.contour_area(g, 0.8, 0.25)
+    area, n_cens = fig08.contour_area(g, 0.8, 0.25)
     assert area == pytest.approx(0.1 * 0.25 + 0.1 * 0.04 + 0.05 * 0.4)
     assert n_cens == 1
 
 
 def test_contour_outward():
     up = _many_frames(lambda R, x: (0.05 + 0.1 * R) * (1.5 - x / 2))
-    v = Ck.contour_outward(up, "mean")
+    v = fig08.contour_outward(up, "mean")
     assert v.status == R_ and v.measured["conclusive_increases"] == 2
     a = [v.measured["area_80", f"mean,R={R:g}"] for R in (0, 1, 2)]
     assert a == sorted(a)
     # the contour moves inward for the largest R: not reproduced
     down = _many_frames(lambda R, x: (0.05 + 0.1 * min(R, 1.0) - (0.08 if R == 2 else 0))
                         * (1.5 - x / 2))
-    assert Ck.contour_outward(down, "mean").status == N_
+    assert fig08.contour_outward(down, "mean").status == N_
 
 
 def test_contour_outward_is_inconclusive_where_the_smaller_R_is_censored():
@@ -473,7 +483,7 @@ def test_contour_outward_is_inconclusive_where_the_smaller_R_is_censored():
                                          lambda x, v, k: True),
               ("mean", 1.0): sweep_frame(grid_values(5, 1.0), grid_values(5, 3.0),
                                          lambda x, v, k: v <= 0.5)}
-    v = Ck.contour_outward(frames, "mean")
+    v = fig08.contour_outward(frames, "mean")
     assert v.status == P_
     assert v.measured["compared_X0_length", "mean,R=0->1"] == 0
 
@@ -486,17 +496,17 @@ def _val(agree, n):
 
 
 def test_validation():
-    assert Ck.validation({"a": _val(100, 100), "b": _val(10, 10)}).status == R_
-    v = Ck.validation({"a": _val(100, 100), "b": _val(8, 10)})
+    assert methods.validation({"a": _val(100, 100), "b": _val(10, 10)}).status == R_
+    v = methods.validation({"a": _val(100, 100), "b": _val(8, 10)})
     assert v.status == N_ and v.measured["agreement", "b"] == pytest.approx(0.8)
-    assert Ck.validation({"a": _val(0, 0)}).status == P_
+    assert methods.validation({"a": _val(0, 0)}).status == P_
 
 
 def test_thresholds_can_be_overridden():
     t = np.linspace(0, 10, 11)
     runs = {"a": run_from_V(t, np.logspace(0, -4, 11))}
-    assert Ck.all_reach_consensus(runs).status == N_
-    assert Ck.all_reach_consensus(runs, dict(Ck.THRESHOLDS, consensus_V=1e-3)).status == R_
+    assert checks.all_reach_consensus(runs).status == N_
+    assert checks.all_reach_consensus(runs, dict(checks.THRESHOLDS, consensus_V=1e-3)).status == R_
 
 
 def test_convergence_flip_rates_and_surviving_verdicts():
@@ -505,21 +515,21 @@ def test_convergence_flip_rates_and_surviving_verdicts():
                           "consensus_half_dt": [True, False] * 4,
                           "consensus_double_T": [True, True] + [True, False] * 3})
     same = {("dt/2", "a"): (R_, R_), ("2T", "a"): (P_, P_)}
-    v = Ck.convergence(study, same, {"e:mean,R=0": 40})
+    v = convergence_study.convergence(study, same, {"e:mean,R=0": 40})
     assert v.status == R_ and v.measured["flips_double_T"] == 1
     assert v.measured["flip_rate_double_T", "e:mean,R=0"] == 0.25
     assert v.measured["expected_flips_double_T", "e:mean,R=0"] == 10
     moved = {**same, ("2T", "a"): (R_, P_)}
-    w = Ck.convergence(study, moved)
+    w = convergence_study.convergence(study, moved)
     assert w.status == N_ and "a (2T" in w.note
 
 
 # --------------------------------------------------------------------------- errata
 
 def test_errata_evidence():
-    err = {e.key: e for e in (fn() for fn in Er.ERRATA)}
-    err["leader_q"] = Er.leader_q(leader_min_rate={0.05: 0.108, 1.0: 2.36})
-    err["perturbed_sign"] = Er.perturbed_sign(perturbation_ell=3e-3)
+    err = {e.key: e for e in (fn() for fn in errata.ERRATA)}
+    err["leader_q"] = errata.leader_q(leader_min_rate={0.05: 0.108, 1.0: 2.36})
+    err["perturbed_sign"] = errata.perturbed_sign(perturbation_ell=3e-3)
     assert all(e.confirmed for e in err.values()), [k for k, e in err.items() if not e.confirmed]
     c = math.sqrt(40)
     psi = err["psi_R_theta"].evidence
@@ -543,4 +553,4 @@ def test_errata_evidence():
     lm = err["local_mean"].evidence
     assert lm["dV/dt true local mean"] > 0 > lm["dV/dt symmetrised"]
     # a measured leader rate at or above 2/q would contradict the section 6 reading of q
-    assert not Er.leader_q(leader_min_rate={0.05: 41.0}).confirmed
+    assert not errata.leader_q(leader_min_rate={0.05: 41.0}).confirmed

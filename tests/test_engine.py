@@ -402,11 +402,11 @@ def test_two_agents_mean_equals_symmetric(R, gamma, seed, d):
 # true local mean versus the symmetrised control (NOTES, "Local radius R")
 # ---------------------------------------------------------------------------
 def _star_configuration(k=5, R=1.0):
-    """checks.star_configuration: a centre with k leaves at 0.95 R (leaf-leaf distance
-    2 (0.95 R) sin(pi/k) > R for k = 5) plus two far agents balancing the mean velocity;
+    """errata.star_configuration (the local-mean erratum's counterexample): a centre
+    with k leaves at 0.95 R (leaf-leaf distance 2 (0.95 R) sin(pi/k) > R for k = 5) plus two far agents balancing the mean velocity;
     velocities along e1, 1 at the centre and c* = 1/(k+1) + 1/2 (the maximiser of f(c)
     below) at the leaves."""
-    from replication.checks import star_configuration
+    from replication.claims.errata import star_configuration
     x, v = star_configuration(k, R)
     return x, v, 1.0 / (k + 1) + 0.5
 

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from replication import experiments as E, logs, simulate, theory
+from replication import experiments, logs, simulate, theory
 from replication.experiments import regions
 
 
@@ -26,7 +26,7 @@ def _digests(folder):
 @pytest.fixture(scope="module")
 def quick_root(tmp_path_factory):
     root = tmp_path_factory.mktemp("quick")
-    for name in E.EXPERIMENTS:
+    for name in experiments.EXPERIMENTS:
         done = _run_cli(root, "run", name, "--quick")
         assert done.returncode == 0, done.stderr
     return root
@@ -34,14 +34,14 @@ def quick_root(tmp_path_factory):
 
 def test_every_experiment_writes_valid_logs(quick_root):
     folder = quick_root / "data" / "quick"
-    for name, exp in E.EXPERIMENTS.items():
+    for name, exp in experiments.EXPERIMENTS.items():
         for path in exp.module.paths(exp.quick, folder):
             assert path.exists(), path
             logs.validate(str(path))
 
 
 def test_rerun_in_another_process_is_byte_identical(quick_root, tmp_path):
-    for name in E.EXPERIMENTS:
+    for name in experiments.EXPERIMENTS:
         assert _run_cli(tmp_path, "run", name, "--quick").returncode == 0
     assert _digests(quick_root / "data" / "quick") == _digests(tmp_path / "data" / "quick")
 
@@ -50,11 +50,11 @@ def test_current_logs_are_reused_and_changed_configs_recomputed(quick_root, monk
     monkeypatch.setenv("REPLICATION_ROOT", str(quick_root))
     folder = quick_root / "data" / "quick"
     before = {p: os.stat(p).st_mtime_ns for p in folder.glob("*.mcap")}
-    for name in E.EXPERIMENTS:
-        E.ensure(name, quick=True)
+    for name in experiments.EXPERIMENTS:
+        experiments.ensure(name, quick=True)
     assert before == {p: os.stat(p).st_mtime_ns for p in folder.glob("*.mcap")}
     # another seed is a different config: written elsewhere, the recorded data untouched
-    E.ensure("leader", quick=True, seed=99)
+    experiments.ensure("leader", quick=True, seed=99)
     assert (folder / "seed99" / "leader-q1.mcap").exists()
     assert before == {p: os.stat(p).st_mtime_ns for p in folder.glob("*.mcap")}
 
@@ -62,7 +62,7 @@ def test_current_logs_are_reused_and_changed_configs_recomputed(quick_root, monk
 def test_quick_regions_labels_agree_with_plain_rk4(quick_root, monkeypatch):
     monkeypatch.setenv("REPLICATION_ROOT", str(quick_root))
     for name in ("regions2", "regions20"):
-        val = E.load(name, quick=True)["validation"]
+        val = experiments.load(name, quick=True).validation
         if len(val):
             assert (val.consensus_plain == val.consensus_early).mean() >= 0.99
 
@@ -86,19 +86,19 @@ def test_two_agent_runs_match_the_exact_criterion(quick_root, monkeypatch):
     horizon or by the finite-horizon separation bound; plain RK4 to T confirms the latter."""
     from replication.sweep import point_initial_conditions
     monkeypatch.setenv("REPLICATION_ROOT", str(quick_root))
-    cfg = E.EXPERIMENTS["regions2"].quick
+    cfg = experiments.EXPERIMENTS["regions2"].quick
     specs = {(form, R): spec for form, R, spec in cfg.panels()}
-    for key, frame in E.load("regions2", quick=True).items():
-        if key != "validation":
-            differ = frame[frame.exact != frame.consensus]
-            assert differ.exact.all() and differ.reason.isin(["horizon", "separated"]).all(), key
-            assert (frame.exact == frame.consensus).mean() >= 0.9, key
-            for row in differ[differ.reason == "separated"].itertuples():
-                spec, i = _run_spec(cfg, specs, key, row)
-                x, v = point_initial_conditions(spec, i, row.iv)
-                res = simulate(x[row.rep], v[row.rep], spec.control, kernel=spec.kernel,
-                               dt=spec.dt, t_end=spec.t_end, store="observables")
-                assert res.V[-1] > spec.threshold, (key, row.ix, row.iv, row.rep)
+    data = experiments.load("regions2", quick=True)
+    for key, frame in [*data.panels.items(), ("inside", data.inside)]:
+        differ = frame[frame.exact != frame.consensus]
+        assert differ.exact.all() and differ.reason.isin(["horizon", "separated"]).all(), key
+        assert (frame.exact == frame.consensus).mean() >= 0.9, key
+        for row in differ[differ.reason == "separated"].itertuples():
+            spec, i = _run_spec(cfg, specs, key, row)
+            x, v = point_initial_conditions(spec, i, row.iv)
+            res = simulate(x[row.rep], v[row.rep], spec.control, kernel=spec.kernel,
+                           dt=spec.dt, t_end=spec.t_end, store="observables")
+            assert res.V[-1] > spec.threshold, (key, row.ix, row.iv, row.rep)
 
 
 @pytest.mark.parametrize("args", [["run", "nope"], ["run"], ["run", "leader", "--seed", "-1"],
@@ -131,11 +131,11 @@ def test_interrupted_forced_run_resumes_finished_panels(tmp_path, monkeypatch):
 
     monkeypatch.setattr(regions, "run_sweep", flaky)
     with pytest.raises(KeyboardInterrupt):
-        E.ensure("regions20", quick=True, force=True)
+        experiments.ensure("regions20", quick=True, force=True)
     calls.clear()
     monkeypatch.setattr(regions, "run_sweep", lambda spec, **kw: calls.append(spec.X0)
                         or real(spec, **kw))
-    E.ensure("regions20", quick=True, force=True)
+    experiments.ensure("regions20", quick=True, force=True)
     assert panels_called() == len(cfg.panels()) - 1  # the first panel was not redone
     assert not list((tmp_path / "data" / "quick" / ".partial").glob("*-forced.json"))
     for path in regions.paths(cfg, tmp_path / "data" / "quick"):
@@ -187,4 +187,4 @@ def test_panel_and_inside_seeds_never_collide_across_experiment_seeds(monkeypatc
 
 
 def test_options_reach_only_experiments_that_take_them():
-    assert E.accepts_dask("regions20") and not E.accepts_dask("leader")
+    assert experiments.accepts_dask("regions20") and not experiments.accepts_dask("leader")

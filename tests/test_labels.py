@@ -69,7 +69,7 @@ def test_separated_rule_at_its_edge():
     for control in (C.Uncontrolled(), C.Local(0.5), C.Local(0.5, form="symmetric")):
         for t_left in (20.0, 200.0):
             _, V_T = rk4_label(control, x, v, t_left, 1.0)
-            v_inf = 1.0 - theory._cs_tail(3.0, 1.0)          # exact limit of |v_rel|
+            v_inf = 1.0 - K.cs_tail(3.0, 1.0)          # exact limit of |v_rel|
             assert V_T[0] > v_inf ** 2 / 4
             for factor in (1.02, 1.5, 3.0):
                 status, _, truth = assert_agrees(control, x, v, t_left, factor * V_T[0])

@@ -96,13 +96,13 @@ def test_numbers_are_formatted_with_fixed_significant_digits():
 def test_a_failing_check_is_reported_as_not_reproduced(in_root, monkeypatch):
     import dataclasses
 
-    from replication import checks as Ck
-    name = claims.figures()[1].checks[0]
-    failing = dataclasses.replace(claims.checks()[name], run=lambda ctx: Ck.Verdict(
-        Ck.NOT_REPRODUCED, {"runs": 4, "runs_in_consensus": 0}, "synthetic failure"))
+    from replication import checks
+    name = claims.figures()[1].checks[0].name
+    failing = dataclasses.replace(claims.checks()[name], run=lambda ctx: checks.Verdict(
+        checks.NOT_REPRODUCED, {"runs": 4, "runs_in_consensus": 0}, "synthetic failure"))
     monkeypatch.setitem(claims.checks(), name, failing)
     res = report.collect(quick=True)
-    assert res.figure_status(1) in (Ck.PARTIAL, Ck.NOT_REPRODUCED)
+    assert res.figure_status(1) in (checks.PARTIAL, checks.NOT_REPRODUCED)
     md = report.render(res)
     assert f"(`{name}`): **NOT reproduced**. Rule: synthetic failure." in md
     assert f"`{name}`: not reproduced" in md

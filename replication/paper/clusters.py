@@ -66,9 +66,10 @@ import math
 
 import numpy as np
 
-from ..engine import validate as _validate
-from ..engine.kernels import cs_tail as _cs_tail
-from .theory import _array, _gain_times, _out, local_v0_max
+from ..engine import validate
+from ..engine.kernels import cs_tail
+from .theory import local_v0_max
+from .theory.arguments import array, gain_times, scalar_or_array
 
 __all__ = ["cluster_state", "cluster_spreads", "cluster_distance", "cluster_v0_max",
            "cluster_bound", "sharpness_factor"]
@@ -89,7 +90,7 @@ def _k(k, N):
 def _phi(L, R, gamma, delta):
     """``int_L^inf (a(u) + gamma chi_[0,R](u)) du`` (velocity), ``L >= 0`` array."""
     chi = np.full(L.shape, np.inf) if math.isinf(R) else np.maximum(0.0, R - L)
-    return _cs_tail(L, delta) + _gain_times(gamma, chi)
+    return cs_tail(L, delta) + gain_times(gamma, chi)
 
 
 def cluster_state(N, k, r, w):
@@ -100,8 +101,8 @@ def cluster_state(N, k, r, w):
     velocity are zero and ``x_A - x_B = r``, ``v_A - v_B = w``.  ``r``, ``w`` of shape
     ``(..., d)`` (length, velocity), broadcast together.
     """
-    N = _validate.integer("N", N, low=2)
-    k = _validate.integer("k", k, low=1)
+    N = validate.integer("N", N, low=2)
+    k = validate.integer("k", k, low=1)
     if k > N - 1:
         raise ValueError(f"k must be in [1, N-1] = [1, {N - 1}], got {k}")
     r, w = np.broadcast_arrays(np.asarray(r, float), np.asarray(w, float))
@@ -113,18 +114,18 @@ def cluster_state(N, k, r, w):
 
 def cluster_spreads(N, k, r, w):
     """``(X0, V0) = (k (N-k)/N^2) (|r|^2, |w|^2)`` of :func:`cluster_state` (last axis = space)."""
-    N = _validate.integer("N", N, low=2)
+    N = validate.integer("N", N, low=2)
     p = _k(k, N) * (N - _k(k, N)) / N**2
     r, w = np.asarray(r, float), np.asarray(w, float)
-    return _out(p * np.sum(r * r, axis=-1)), _out(p * np.sum(w * w, axis=-1))
+    return scalar_or_array(p * np.sum(r * r, axis=-1)), scalar_or_array(p * np.sum(w * w, axis=-1))
 
 
 def cluster_distance(X0, N, k):
     """``|r| = N sqrt(X0 / (k (N-k)))``: cluster separation (length) with spread ``X0``."""
-    X0 = _array("X0", X0)
-    N = _validate.integer("N", N, low=2)
+    X0 = array("X0", X0)
+    N = validate.integer("N", N, low=2)
     kk = _k(k, N)
-    return _out(N * np.sqrt(X0 / (kk * (N - kk))))
+    return scalar_or_array(N * np.sqrt(X0 / (kk * (N - kk))))
 
 
 def cluster_v0_max(X0, N, k, R=0.0, gamma=1.0, delta=1.0):
@@ -138,14 +139,14 @@ def cluster_v0_max(X0, N, k, R=0.0, gamma=1.0, delta=1.0):
     NOTES.md).  ``inf`` when ``R = inf`` and ``gamma > 0``, or ``delta <= 1/2``.
     ``X0`` and ``k`` broadcast.
     """
-    X0 = _array("X0", X0)
-    N = _validate.integer("N", N, low=2)
+    X0 = array("X0", X0)
+    N = validate.integer("N", N, low=2)
     kk = _k(k, N)
-    R = _validate.number("R", R, low=0.0, allow_inf=True)
-    gamma = _validate.number("gamma", gamma, low=0.0)
-    delta = _validate.number("delta", delta, low=0.0)
+    R = validate.number("R", R, low=0.0, allow_inf=True)
+    gamma = validate.number("gamma", gamma, low=0.0)
+    delta = validate.number("delta", delta, low=0.0)
     p = kk * (N - kk) / N**2
-    return _out(p * np.square(_phi(np.sqrt(X0 / p), R, gamma, delta)))
+    return scalar_or_array(p * np.square(_phi(np.sqrt(X0 / p), R, gamma, delta)))
 
 
 def cluster_bound(X0, N, R=0.0, gamma=1.0, delta=1.0):
@@ -176,5 +177,5 @@ def sharpness_factor(X0, N, R=0.0, gamma=1.0, delta=1.0):
     separation ``N sqrt(X0/(N-1))`` is still below ``R``.
     """
     with np.errstate(invalid="ignore"):
-        return _out(np.asarray(cluster_bound(X0, N, R, gamma, delta))
+        return scalar_or_array(np.asarray(cluster_bound(X0, N, R, gamma, delta))
                     / np.asarray(local_v0_max(X0, N, R, gamma, delta)))

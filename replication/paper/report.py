@@ -19,9 +19,9 @@ import inspect
 import os
 from pathlib import Path
 
-from . import checks as Ck, claims, paths
+from . import checks, claims, paths
 from ..engine import labels, sweep
-from . import experiments as E
+from . import experiments
 from .claims import errata as _errata
 from .claims._text import fmt, pct, table  # noqa: F401  (re-exported for users)
 from .experiments import _common, regions as _regions, trajectories as _trajectories
@@ -31,7 +31,7 @@ START, END = "<!-- status:start -->", "<!-- status:end -->"
 
 # =========================================================================== formatting
 
-def measured_table(measured: Ck.Measured) -> str:
+def measured_table(measured: checks.Measured) -> str:
     """A check's tidy table as markdown: one row per panel, one column per quantity;
     quantities of the whole check (panel ``""``) listed below."""
     rows = measured.rows()
@@ -50,16 +50,16 @@ def measured_table(measured: Ck.Measured) -> str:
 
 
 def status_text(s: str) -> str:
-    return {Ck.REPRODUCED: "**reproduced**", Ck.PARTIAL: "**partial**",
-            Ck.NOT_REPRODUCED: "**NOT reproduced**"}[s]
+    return {checks.REPRODUCED: "**reproduced**", checks.PARTIAL: "**partial**",
+            checks.NOT_REPRODUCED: "**NOT reproduced**"}[s]
 
 
-def verdict_block(check: claims.Check, v: Ck.Verdict) -> str:
+def verdict_block(check: claims.Check, v: checks.Verdict) -> str:
     out = [f"*{check.title}* (`{check.name}`): {status_text(v.status)}. Rule: {v.check}."]
     if check.why:
         out.append(f"Why: {check.why}.")
     if check.thresholds:
-        out.append("Thresholds: " + ", ".join(f"`{t}` = {fmt(Ck.THRESHOLDS[t])}"
+        out.append("Thresholds: " + ", ".join(f"`{t}` = {fmt(checks.THRESHOLDS[t])}"
                                               for t in check.thresholds) + ".")
     if v.note:
         out.append(f"Note: {v.note}.")
@@ -94,17 +94,17 @@ def _source_file(module) -> str:
 
 # =========================================================================== experiments
 
-def _definition(name: str):
+def _definition(experiment):
     """(module, attribute) of the experiments package where the paper config of
-    experiment ``name`` is defined (e.g. ``leader.CONFIG``, ``regions.TWO``)."""
-    cfg = E.EXPERIMENTS[name].config
-    for mod_name in sorted(n for n in dir(E) if not n.startswith("_")):
-        mod = getattr(E, mod_name)
-        if inspect.ismodule(mod) and mod.__name__.startswith(E.__name__ + "."):
+    ``experiment`` is defined (e.g. ``leader.CONFIG``, ``regions.TWO``)."""
+    cfg = experiment.config
+    for mod_name in sorted(n for n in dir(experiments) if not n.startswith("_")):
+        mod = getattr(experiments, mod_name)
+        if inspect.ismodule(mod) and mod.__name__.startswith(experiments.__name__ + "."):
             for attr, value in vars(mod).items():
                 if value is cfg and attr.isupper():
                     return mod, attr
-    return E.EXPERIMENTS[name].module, ""
+    return experiment.module, ""
 
 
 def _assigned_doc(module, name: str) -> str:
@@ -118,10 +118,10 @@ def _assigned_doc(module, name: str) -> str:
     return ""
 
 
-def experiment_doc(name: str) -> str:
+def experiment_doc(experiment) -> str:
     """Why the experiment's values were chosen: the attribute docstring of its config,
     else the "Choices the paper leaves open" part of its module docstring."""
-    mod, attr = _definition(name)
+    mod, attr = _definition(experiment)
     doc = _assigned_doc(mod, attr) if attr else ""
     if doc:
         return doc
@@ -156,12 +156,11 @@ def _region_params(c) -> str:
     return head + "\n\n" + table(["R", "X0 max", "V0 max", "dX", "dV", "seed, spawn key"], rows)
 
 
-def experiment_params(name: str, quick: bool) -> str:
+def experiment_params(experiment, quick: bool) -> str:
     """The experiment's parameters: its module's ``describe_params(config)`` if it has
     one, else the trajectory / region description."""
-    exp = E.EXPERIMENTS[name]
-    cfg = exp.pick(quick)
-    own = getattr(exp.module, "describe_params", None)
+    cfg = experiment.pick(quick)
+    own = getattr(experiment.module, "describe_params", None)
     if own is not None:
         return own(cfg)
     if isinstance(cfg, _trajectories.TrajectoryConfig):
@@ -181,7 +180,7 @@ def _summary(res) -> str:
          "### Claims of the paper", ""]
     rows = [[c.title, c.paper, ", ".join(str(f) for f in c.figures),
              status_text(res.claim_status(c)),
-             "; ".join(f"`{n}`: {res.verdict(n).status}" for n in c.checks)]
+             "; ".join(f"`{check.name}`: {res.verdict(check).status}" for check in c.checks)]
             for c in claims.claims()]
     L.append(table(["claim", "paper", "figures", "status", "checks (see the figure sections)"],
                    rows))
@@ -192,15 +191,14 @@ def _summary(res) -> str:
 
 def _reasons(res) -> str:
     rows = []
-    for name in E.EXPERIMENTS:
-        if not isinstance(res.ctx.cfg(name), _regions.RegionConfig):
+    for experiment in experiments.EXPERIMENTS.values():
+        if not isinstance(res.ctx.cfg(experiment), _regions.RegionConfig):
             continue
-        data = res.ctx.data(name)
-        for key in sorted((k for k in data if isinstance(k, tuple)),
-                          key=lambda k: (k[0], float(k[1]))):
-            f = data[key]
+        panels = res.ctx.data(experiment).panels
+        for key in sorted(panels, key=lambda k: (k[0], float(k[1]))):
+            f = panels[key]
             cnt = f.reason.value_counts()
-            rows.append([name, key[0], fmt(float(key[1])), str(len(f))]
+            rows.append([experiment.name, key[0], fmt(float(key[1])), str(len(f))]
                         + [str(int(cnt.get(r, 0))) for r in
                            ("diameter", "monotone", "certified", "separated", "horizon")]
                         + [pct(f.consensus.mean()) if len(f) else "n/a"])
@@ -209,7 +207,7 @@ def _reasons(res) -> str:
 
 
 def _methods(res) -> str:
-    cfgs = [res.ctx.cfg(n) for n in E.EXPERIMENTS]
+    cfgs = [res.ctx.cfg(e) for e in experiments.EXPERIMENTS.values()]
     dts = sorted({float(c.dt) for c in cfgs if hasattr(c, "dt")})
     region = [c for c in cfgs if isinstance(c, _regions.RegionConfig)]
     L = ["**Model.** Controlled Cucker-Smale system, eq. `cuckersmale`: dx_i/dt = v_i, "
@@ -234,7 +232,7 @@ def _methods(res) -> str:
     L += ["**Thresholds of the checks** (`replication.checks.THRESHOLDS`, reasons "
           "`replication.checks.REASONS`):", "",
           table(["name", "value", "why this value"],
-                [[f"`{k}`", fmt(v), Ck.REASONS[k]] for k, v in Ck.THRESHOLDS.items()])]
+                [[f"`{k}`", fmt(v), checks.REASONS[k]] for k, v in checks.THRESHOLDS.items()])]
     return "\n".join(L)
 
 
@@ -254,28 +252,28 @@ def _figure_section(n: int, res, report: Path, shown: dict) -> str:
            _quote(script_doc or f"({script_file} has no docstring yet)"), "",
            f"Our figure: {_link(fig_dir / f'figure{n}.png', report)} "
            f"({_link(fig_dir / f'figure{n}.pdf', report)}), drawn by `{script_file}` from "
-           + ", ".join(f"experiment `{e}` (`{_source_file(_definition(e)[0])}`)"
+           + ", ".join(f"experiment `{e.name}` (`{_source_file(_definition(e)[0])}`)"
                        for e in f.experiments) + ".", ""]
     if f.evidence:
         out += ["Further evidence for its checks: " + ", ".join(
-            f"experiment `{e}` (`{_source_file(_definition(e)[0])}`)" for e in f.evidence)
+            f"experiment `{e.name}` (`{_source_file(_definition(e)[0])}`)" for e in f.evidence)
             + ".", ""]
     for e in f.experiments + f.evidence:
-        out += [f"Data of `{e}`: " + ", ".join(_link(p, report) for p in res.ctx.files(e)) + ".",
-                "", f"Parameters of `{e}`: " + experiment_params(e, quick), "",
+        out += [f"Data of `{e.name}`: " + ", ".join(_link(p, report) for p in res.ctx.files(e))
+                + ".", "", f"Parameters of `{e.name}`: " + experiment_params(e, quick), "",
                 "Why these values (from the experiment's docstring):", "",
                 _quote(experiment_doc(e)), ""]
     prose = _text(f.prose, res)
     if prose:
         out += [prose, ""]
-    for name in f.checks + f.shown:
-        v = res.verdict(name)
-        if name in shown:
-            out += [f"*{claims.checks()[name].title}* (`{name}`): {status_text(v.status)}, "
-                    f"as in figure {shown[name]}.", ""]
+    for check in f.checks + f.shown:
+        v = res.verdict(check)
+        if check.name in shown:
+            out += [f"*{check.title}* (`{check.name}`): {status_text(v.status)}, "
+                    f"as in figure {shown[check.name]}.", ""]
         else:
-            shown[name] = n
-            out += [verdict_block(claims.checks()[name], v), ""]
+            shown[check.name] = n
+            out += [verdict_block(check, v), ""]
     return "\n".join(out).rstrip()
 
 
@@ -286,8 +284,8 @@ def _sections(res) -> str:
         prose = _text(s.prose, res)
         if prose:
             L += [prose, ""]
-        for name in s.checks:
-            L += [verdict_block(claims.checks()[name], res.verdict(name)), ""]
+        for check in s.checks:
+            L += [verdict_block(check, res.verdict(check)), ""]
     return "\n".join(L).rstrip()
 
 
@@ -309,12 +307,12 @@ def _errata_section(res) -> str:
 
 def _data_table(res, report: Path) -> str:
     rows = []
-    for n in E.EXPERIMENTS:
-        want = _common.config_hash(res.ctx.cfg(n))
-        figs = ", ".join(str(k) for k in claims.figures_of(n)) or "-"
-        for f in res.ctx.files(n):
+    for experiment in experiments.EXPERIMENTS.values():
+        want = _common.config_hash(res.ctx.cfg(experiment))
+        figs = ", ".join(str(k) for k in claims.figures_of(experiment)) or "-"
+        for f in res.ctx.files(experiment):
             got = _common.recorded_hash(f)
-            rows.append([_link(f, report), n, figs, f"`{got}`",
+            rows.append([_link(f, report), experiment.name, figs, f"`{got}`",
                          "yes" if got == want else f"no (current config: `{want}`)"])
     return table(["file", "experiment", "figures", "config hash", "matches the current config"],
                  rows)

@@ -5,9 +5,9 @@ declaration module.  It may define any of
 
 ``FIGURE``  a :class:`Figure`: its number and paper label, the experiment(s)
     whose recorded logs it draws and the further experiments its checks read
-    (``evidence``; together the one place the experiment-to-figure map is
-    declared), the names of the checks that decide its status, its key number
-    and its prose;
+    (``evidence``; :class:`replication.experiments.Experiment` objects, the one
+    place the experiment-to-figure map is declared), the :class:`Check` objects
+    that decide its status, its key number and its prose;
 ``CHECKS``  a tuple of :class:`Check`: a name, a title, ``run(ctx) ->
     checks.Verdict`` computed from recorded data only, the keys of the
     thresholds it depends on (``checks.THRESHOLDS``; their reasons are
@@ -19,27 +19,35 @@ declaration module.  It may define any of
 ``NOTES``   callables ``(results) -> str``: paragraphs for the report's
     "Obstacles and deviations".
 
-How to add figure N + 1 (one file)
-----------------------------------
-Write ``replication/claims/figNN.py``::
+A declaration module also holds the verdict functions of its figure (pure
+functions of recorded data, tested on synthetic data); verdict arithmetic and
+rate fitting shared by several figures are in :mod:`replication.checks`, the
+region-map verdicts shared by figures 6 to 9 in ``_regions.py``.
 
-    from .. import checks as Ck
+How to add figure N (one fixed pair of files)
+---------------------------------------------
+``replication/paper/claims/figNN.py`` (NN = N with two digits)::
+
+    from ..checks import all_reach_consensus
+    from ..experiments import LEADER
     from . import Check, Claim, Figure
 
-    CHECKS = (Check("my_check", "What is checked",
-                    run=lambda ctx: Ck.all_reach_consensus(ctx.data("myexp")),
-                    thresholds=("consensus_V",), why="the paper says ..."),)
-    FIGURE = Figure(number=9, label="fig:7", claim="short claim", caption="...",
-                    experiments=("myexp",), checks=("my_check",),
-                    key_number=lambda res: f"{res.verdict('my_check').measured['runs']} runs")
-    CLAIMS = (Claim("my_claim", "Title", 'section 6: "quote"', (9,), ("my_check",)),)
+    CONSENSUS = Check("my_check", "What is checked",
+                      run=lambda ctx: all_reach_consensus(ctx.data(LEADER)),
+                      thresholds=("consensus_V",), why="the paper says ...")
+    CHECKS = (CONSENSUS,)
+    FIGURE = Figure(number=11, label="fig:7", claim="short claim", caption="...",
+                    experiments=(LEADER,), checks=(CONSENSUS,),
+                    key_number=lambda res: f"{res.verdict(CONSENSUS).measured['runs']} runs")
+    CLAIMS = (Claim("my_claim", "Title", 'section 6: "quote"', (11,), (CONSENSUS,)),)
 
-and its plotting script ``replication/figures/figure9.py`` (``NAME =
-"figure9"``, ``main(quick) -> list[Path]``; it finds its experiment with
-``_style.experiment(NAME)``).  ``make figures``, the report, the README status
-block and ``python -m replication.figures`` pick the new module up; nothing
-else is edited.  A check shared by two figures is declared once and named in
-both figures' ``checks``.
+and its plotting script ``replication/paper/figures/figureN.py`` (``NAME =
+"figureN"``, ``EXPERIMENT = FIGURE.experiment`` with ``from ..claims.figNN import
+FIGURE``, ``main(quick) -> list[Path]``).  A new experiment is one more module
+in ``replication/paper/experiments/`` and one entry there.  ``make figures``, the
+report, the README status block and ``python -m replication.figures`` pick the
+new figure up; nothing else is edited.  A check shared by two figures is
+declared once and named (as the same object) in both figures' ``checks``.
 
 The report (:mod:`replication.report`) is a generic renderer over
 :func:`evaluate`'s :class:`Results`; measured values are a tidy table
@@ -55,8 +63,18 @@ from typing import Callable
 
 import pandas as pd
 
-from .. import checks as Ck
-from .. import experiments as E
+from ..checks import THRESHOLDS, Verdict, combine
+from ..experiments import Experiment
+
+
+def _objects(owner: str, field_name: str, values, kind: type) -> tuple:
+    """``values`` as a tuple of ``kind`` instances, or ValueError naming the field."""
+    values = tuple(values)
+    wrong = [v for v in values if not isinstance(v, kind)]
+    if wrong:
+        raise ValueError(f"{owner}: {field_name} must be {kind.__name__} objects, got "
+                         f"{wrong[0]!r:.60}; refer to the declared object, not its name")
+    return values
 
 
 @dataclass(frozen=True)
@@ -70,20 +88,22 @@ class Check:
     why: str = ""
 
     def __post_init__(self):
-        unknown = [t for t in self.thresholds if t not in Ck.THRESHOLDS]
+        unknown = [t for t in self.thresholds if t not in THRESHOLDS]
         if unknown:
             raise ValueError(f"check {self.name!r}: unknown thresholds {unknown}; "
-                             f"valid: {', '.join(Ck.THRESHOLDS)}")
+                             f"valid: {', '.join(THRESHOLDS)}")
 
 
 @dataclass(frozen=True)
 class Figure:
     """A figure of the paper.  ``experiments``: drawn by its script (the first one
-    is what ``figures.experiment(NAME)`` returns); ``evidence``: further
-    experiments only its checks read (ensembles, studies).  ``checks`` decide its
-    status (in display order); ``shown`` are reported in its section without
-    deciding it.  ``prose`` (str or ``(results) -> str``) precedes the verdicts;
-    ``key_number(results) -> str`` is its summary line."""
+    is :attr:`experiment`); ``evidence``: further experiments only its checks read
+    (ensembles, studies); both :class:`replication.experiments.Experiment`
+    objects.  ``checks`` (:class:`Check` objects) decide its status (in display
+    order); ``shown`` are reported in its section without deciding it.
+    ``prose`` (str or ``(results) -> str``) precedes the verdicts;
+    ``key_number(results) -> str`` is its summary line.  Its plotting script is
+    the module ``replication.figures.figure<number>`` (:attr:`script`)."""
 
     number: int
     label: str
@@ -94,25 +114,40 @@ class Figure:
     key_number: Callable
     shown: tuple = ()
     prose: object = ""
-    script: str = ""
     evidence: tuple = ()
 
     def __post_init__(self):
+        owner = f"figure {self.number}"
         if not self.experiments:
-            raise ValueError(f"figure {self.number}: experiments must not be empty")
-        if not self.script:
-            object.__setattr__(self, "script", f"replication.figures.figure{self.number}")
+            raise ValueError(f"{owner}: experiments must not be empty")
+        for name, kind in (("experiments", Experiment), ("evidence", Experiment),
+                           ("checks", Check), ("shown", Check)):
+            object.__setattr__(self, name, _objects(owner, name, getattr(self, name), kind))
+
+    @property
+    def experiment(self) -> Experiment:
+        """The experiment the figure's script draws (the first of ``experiments``)."""
+        return self.experiments[0]
+
+    @property
+    def script(self) -> str:
+        return f"replication.figures.figure{self.number}"
 
 
 @dataclass(frozen=True)
 class Claim:
-    """A sentence of the paper (``paper``: where and the quote) judged by ``checks``."""
+    """A sentence of the paper (``paper``: where and the quote) judged by ``checks``
+    (:class:`Check` objects)."""
 
     key: str
     title: str
     paper: str
     figures: tuple
     checks: tuple
+
+    def __post_init__(self):
+        object.__setattr__(self, "checks", _objects(f"claim {self.key!r}", "checks",
+                                                    self.checks, Check))
 
 
 @dataclass(frozen=True)
@@ -122,6 +157,10 @@ class Section:
     title: str
     checks: tuple
     prose: object = ""
+
+    def __post_init__(self):
+        object.__setattr__(self, "checks", _objects(f"section {self.title!r}", "checks",
+                                                    self.checks, Check))
 
 
 # =========================================================================== discovery
@@ -156,24 +195,20 @@ def figures() -> dict:
 
 @lru_cache(maxsize=None)
 def checks() -> dict:
-    """Check name -> :class:`Check` (names are unique across the registry)."""
+    """Check name -> :class:`Check` (names are unique across the registry; every check
+    a figure, claim or section refers to is one of the declared ``CHECKS``)."""
     out = {}
     for c in _collect("CHECKS"):
         if c.name in out:
             raise ValueError(f"check {c.name!r} declared twice")
         out[c.name] = c
-    known = set(out)
-    for f in figures().values():
-        missing = [n for n in f.checks + f.shown if n not in known]
+    declared = {id(c) for c in out.values()}
+    users = [(f"figure {n}", f.checks + f.shown) for n, f in figures().items()]
+    users += [(f"{c!r:.60}", c.checks) for c in claims() + sections()]
+    for owner, used in users:
+        missing = [c.name for c in used if id(c) not in declared]
         if missing:
-            raise ValueError(f"figure {f.number} names undeclared checks {missing}")
-        bad = [e for e in f.experiments + f.evidence if e not in E.EXPERIMENTS]
-        if bad:
-            raise ValueError(f"figure {f.number} names unknown experiments {bad}")
-    for c in claims() + sections():
-        missing = [n for n in c.checks if n not in known]
-        if missing:
-            raise ValueError(f"{c!r:.60} names undeclared checks {missing}")
+            raise ValueError(f"{owner} uses checks {missing} that no module lists in CHECKS")
     return out
 
 
@@ -189,7 +224,7 @@ def notes() -> list:
     return _collect("NOTES")
 
 
-def figures_of(experiment: str) -> tuple:
+def figures_of(experiment: Experiment) -> tuple:
     """The figures drawn from ``experiment`` or whose checks read it."""
     return tuple(n for n, f in figures().items() if experiment in f.experiments + f.evidence)
 
@@ -199,9 +234,10 @@ def figures_of(experiment: str) -> tuple:
 class Context:
     """Lazy access to the recorded data and verdicts of one preset (``quick``).
 
-    ``cfg(name)``/``data(name)``/``files(name)``: config, loaded logs and log
-    paths of experiment ``name`` (loaded once); ``verdict(check)``: the verdict
-    of a registered check (computed once; a check may use another's verdict).
+    ``cfg(experiment)``/``data(experiment)``/``files(experiment)``: config, loaded
+    logs and log paths of an :class:`~replication.experiments.Experiment` (loaded
+    once); ``verdict(check)``: the verdict of a registered :class:`Check`
+    (computed once; a check may use another's verdict).
     """
 
     def __init__(self, quick: bool = False):
@@ -209,29 +245,31 @@ class Context:
         self._data: dict = {}
         self._verdicts: dict = {}
 
-    def cfg(self, name: str):
-        return E.EXPERIMENTS[name].pick(self.quick)
+    def cfg(self, experiment: Experiment):
+        return experiment.pick(self.quick)
 
-    def data(self, name: str):
-        if name not in self._data:
-            self._data[name] = E.load(name, quick=self.quick)
-        return self._data[name]
+    def data(self, experiment: Experiment):
+        if experiment.name not in self._data:
+            self._data[experiment.name] = experiment.load(self.quick)
+        return self._data[experiment.name]
 
-    def files(self, name: str) -> list:
-        return E.EXPERIMENTS[name].module.paths(self.cfg(name), E.data_dir(self.quick))
+    def files(self, experiment: Experiment) -> list:
+        return experiment.paths(self.quick)
 
-    def verdict(self, name: str) -> Ck.Verdict:
-        if name not in self._verdicts:
-            v = checks()[name].run(self)
-            if not isinstance(v, Ck.Verdict):
-                raise TypeError(f"check {name!r} returned {type(v).__name__}, not a Verdict")
-            self._verdicts[name] = v
-        return self._verdicts[name]
+    def verdict(self, check: Check) -> Verdict:
+        if check.name not in self._verdicts:
+            v = check.run(self)
+            if not isinstance(v, Verdict):
+                raise TypeError(f"check {check.name!r} returned {type(v).__name__}, "
+                                "not a Verdict")
+            self._verdicts[check.name] = v
+        return self._verdicts[check.name]
 
 
 @dataclass
 class Results:
-    """Every verdict of the registry on one preset, and the statuses derived from them."""
+    """Every verdict of the registry on one preset (by check name), and the statuses
+    derived from them."""
 
     ctx: Context
     verdicts: dict = field(default_factory=dict)
@@ -240,14 +278,14 @@ class Results:
     def quick(self) -> bool:
         return self.ctx.quick
 
-    def verdict(self, name: str) -> Ck.Verdict:
-        return self.verdicts[name]
+    def verdict(self, check: Check) -> Verdict:
+        return self.verdicts[check.name]
 
     def figure_status(self, number: int) -> str:
-        return Ck.combine(*(self.verdicts[n] for n in figures()[number].checks))
+        return combine(*(self.verdict(c) for c in figures()[number].checks))
 
     def claim_status(self, claim: Claim) -> str:
-        return Ck.combine(*(self.verdicts[n] for n in claim.checks))
+        return combine(*(self.verdict(c) for c in claim.checks))
 
     def measured(self) -> pd.DataFrame:
         """All measured values: columns ``check, quantity, panel, value``."""
@@ -259,4 +297,4 @@ class Results:
 def evaluate(quick: bool = False) -> Results:
     """Run every registered check on the recorded data of preset ``quick``."""
     ctx = Context(quick)
-    return Results(ctx, {name: ctx.verdict(name) for name in checks()})
+    return Results(ctx, {name: ctx.verdict(check) for name, check in checks().items()})

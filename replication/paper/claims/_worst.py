@@ -12,18 +12,16 @@ import math
 import numpy as np
 import pandas as pd
 
-from .. import checks as Ck, clusters, theory
+from .. import clusters, theory
+from ..checks import NOT_REPRODUCED, PARTIAL, REPRODUCED, Measured, Verdict, status_of
 from ..experiments import growth as _growth
+from ._regions import first_failure, grid
 from ._text import fmt, table
 
 
-def _status(ok: int, total: int) -> str:
-    return Ck.REPRODUCED if ok == total else Ck.NOT_REPRODUCED if ok == 0 else Ck.PARTIAL
-
-
-def verification(frame: pd.DataFrame, rel_threshold: float) -> Ck.Verdict:
+def verification(frame: pd.DataFrame, rel_threshold: float) -> Verdict:
     """Cluster runs: the label ``V(T) <= rel_threshold V0`` equals the exact criterion."""
-    m = Ck.Measured()
+    m = Measured()
     agree = frame.predicted == frame.consensus
     for N, sub in frame.groupby("N", sort=True):
         m["runs", f"N={N}"] = len(sub)
@@ -36,7 +34,7 @@ def verification(frame: pd.DataFrame, rel_threshold: float) -> Ck.Verdict:
     m["max rel. diff. N-agent vs two-agent V(T)/V0"] = float(
         ((frame.ratio - frame.ratio_two_agent).abs() / frame.ratio_two_agent).max())
     m["max intra-cluster velocity deviation at T"] = float(frame.rigidity.max())
-    return Ck.Verdict(_status(int(agree.sum()), len(frame)), m,
+    return Verdict(status_of(int(agree.sum()), len(frame)), m,
                       "every N-agent two-cluster run is labelled (V(T) <= rel_threshold V0) as "
                       "the exact two-agent criterion predicts")
 
@@ -62,10 +60,10 @@ def search_points(table_: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def search_verdict(table_: pd.DataFrame) -> Ck.Verdict:
+def search_verdict(table_: pd.DataFrame) -> Verdict:
     """Below the cluster bound nothing labelled fails; above it the one-outlier fails."""
     pts = search_points(table_)
-    m = Ck.Measured()
+    m = Measured()
     ok = 0
     for r in pts.itertuples():
         panel = f"R={fmt(r.R)} {r.form} X0={fmt(r.X0)} f={fmt(r.fraction)}"
@@ -76,7 +74,7 @@ def search_verdict(table_: pd.DataFrame) -> Ck.Verdict:
         m["best objective gain", panel] = r.best_gain
         good = (r.failures == 0) if r.fraction < 1 else r.outlier_fails
         ok += bool(good)
-    return Ck.Verdict(_status(ok, len(pts)), m,
+    return Verdict(status_of(ok, len(pts)), m,
                       "at every point between the certified boundary and the cluster bound "
                       "(f < 1) no candidate fails (label V(T) <= 1e-5), and just above the "
                       "cluster bound (f > 1) the one-outlier configuration fails")
@@ -85,9 +83,9 @@ def search_verdict(table_: pd.DataFrame) -> Ck.Verdict:
 def random_boundary(frame: pd.DataFrame, X0: float, level: float) -> tuple:
     """(largest grid V0 below the first grid V0 with p < level, that first V0) in the
     X0 column of a region panel closest to ``X0`` (0 if the first row fails)."""
-    g = Ck.grid(frame)
+    g = grid(frame)
     i = int(np.argmin(np.abs(g.X0 - X0)))
-    first = float(Ck.first_failure(g, level)[i])
+    first = float(first_failure(g, level)[i])
     return float(g.V0[g.V0 < first].max(initial=0.0)), first, float(g.X0[i])
 
 
@@ -131,12 +129,12 @@ def growth_table(frame: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def growth_verdict(frame: pd.DataFrame) -> Ck.Verdict:
+def growth_verdict(frame: pd.DataFrame) -> Verdict:
     """No random run fails inside the certified region, and the random 100 % boundary
     drifts away from the worst case: its ratio to the cluster bound grows from the
     smallest N > 2 to the largest N at every X0."""
     t = growth_table(frame)
-    m = Ck.Measured()
+    m = Measured()
     for r in t.itertuples():
         panel = f"N={r.N} X0={fmt(r.X0)}"
         m["theorem", panel] = r.theorem
@@ -152,9 +150,9 @@ def growth_verdict(frame: pd.DataFrame) -> Ck.Verdict:
         s = t[(t.X0 == X0) & (t.N > 2)].sort_values("N")
         drift += bool(s.random_over_cluster.iloc[-1] > s.random_over_cluster.iloc[0])
     m["X0 values with growing drift"] = f"{drift}/{len(X0s)}"
-    status = Ck.REPRODUCED if fails == 0 and drift == len(X0s) else (
-        Ck.NOT_REPRODUCED if fails and not drift else Ck.PARTIAL)
-    return Ck.Verdict(status, m, "no random run with V0 <= the certified bound fails, and at "
+    status = REPRODUCED if fails == 0 and drift == len(X0s) else (
+        NOT_REPRODUCED if fails and not drift else PARTIAL)
+    return Verdict(status, m, "no random run with V0 <= the certified bound fails, and at "
                       "every X0 the random 100 % boundary over the cluster bound is larger at "
                       "the largest N than at the smallest N > 2")
 

@@ -2,10 +2,56 @@
 every verdict of the region figures survives them."""
 from __future__ import annotations
 
+import math
+from typing import Mapping
+
 import pandas as pd
 
-from .. import checks as Ck
-from . import Check, Context, Section, checks, figures
+from .. import experiments
+from ..checks import Measured, NOT_REPRODUCED, REPRODUCED, Verdict
+from . import Check, Context, Section, figures
+from ._regions import region_panel
+
+
+def convergence(study: pd.DataFrame, statuses: Mapping, mixed_runs: Mapping | None = None
+                ) -> Verdict:
+    """Step-size and horizon convergence of the region labels.
+
+    ``study``: one row per re-run of a sampled mixed grid point with its recorded
+    label ``consensus`` and the labels at dt/2 and 2T (``consensus_half_dt``,
+    ``consensus_double_T``); flips and flip rates are reported per panel.
+    ``statuses[(variant, check)] = (recorded status, status with the re-run
+    labels substituted)``.  Every verdict unchanged under both variants:
+    reproduced; otherwise not reproduced (the note names the verdicts that move).
+    ``mixed_runs[panel]`` (optional): runs at the panel's mixed points, for the
+    expected number of flips over the whole panel (flip rate x mixed runs).
+    """
+    measured = Measured()
+    keys = study[["experiment", "form", "R"]].drop_duplicates().itertuples(index=False)
+    for e, form, R in sorted(keys, key=lambda k: (k[0], k[1], float(k[2]))):
+        g = study[(study.experiment == e) & (study.form == form) & (study.R == R)]
+        tag = f"{e}:{region_panel(form, R)}"
+        measured["runs", tag] = len(g)
+        for col, name in (("consensus_half_dt", "half_dt"), ("consensus_double_T", "double_T")):
+            old, new = g.consensus.to_numpy(bool), g[col].to_numpy(bool)
+            flips = int((old != new).sum())
+            measured[f"flips_{name}", tag] = flips
+            measured[f"flips_to_consensus_{name}", tag] = int((~old & new).sum())
+            measured[f"flip_rate_{name}", tag] = flips / len(g) if len(g) else math.nan
+            if mixed_runs and tag in mixed_runs:
+                measured[f"expected_flips_{name}", tag] = flips / len(g) * mixed_runs[tag]
+    for col, name in (("consensus_half_dt", "half_dt"), ("consensus_double_T", "double_T")):
+        measured[f"flips_{name}"] = int((study.consensus.to_numpy(bool)
+                                         != study[col].to_numpy(bool)).sum())
+    measured["runs"] = len(study)
+    moved = sorted(f"{c} ({v}: {a} -> {b})" for (v, c), (a, b) in statuses.items() if a != b)
+    measured["verdicts_checked"] = len({c for _, c in statuses})
+    measured["verdicts_moved"] = len(moved)
+    return Verdict(NOT_REPRODUCED if moved else REPRODUCED, measured,
+                   "every verdict of the region figures keeps its status when the re-run labels "
+                   "at dt/2 and at 2T replace the recorded ones",
+                   note="verdicts that move: " + "; ".join(moved) if moved else "")
+
 
 VARIANTS = {"dt/2": "consensus_half_dt", "2T": "consensus_double_T"}
 
@@ -17,54 +63,55 @@ class _Substituted(Context):
         super().__init__(base.quick)
         self._base, self._study, self._column = base, study, column
 
-    def data(self, name: str):
-        if name not in self._data:
-            rows = self._study[self._study.experiment == name]
-            data = self._base.data(name)
+    def data(self, experiment):
+        if experiment.name not in self._data:
+            rows = self._study[self._study.experiment == experiment.name]
+            data = self._base.data(experiment)
             if len(rows):
-                data = dict(data)
+                panels = dict(data.panels)
                 for (form, R), g in rows.groupby(["form", "R"], sort=False):
-                    key = next(k for k in data if isinstance(k, tuple) and k[0] == form
-                               and float(k[1]) == float(R))
-                    f = data[key].copy()
+                    key = next(k for k in panels if k[0] == form and float(k[1]) == float(R))
+                    f = panels[key].copy()
                     idx = pd.MultiIndex.from_frame(f[["ix", "iv", "rep"]])
                     new = pd.Series(g[self._column].to_numpy(bool),
                                     index=pd.MultiIndex.from_frame(g[["ix", "iv", "rep"]]))
                     hit = idx.isin(new.index)
                     f.loc[hit, "consensus"] = new.loc[idx[hit]].to_numpy()
-                    data[key] = f
-            self._data[name] = data
-        return self._data[name]
+                    panels[key] = f
+                data = data.with_panels(panels)
+            self._data[experiment.name] = data
+        return self._data[experiment.name]
 
 
 def _study(ctx):
-    study = ctx.data("convergence")
-    names = set(study.experiment)
-    judged = [n for f in figures().values() if names & set(f.experiments) for n in f.checks]
+    study = ctx.data(experiments.CONVERGENCE)
+    # the study's rows name the region experiments they re-ran
+    studied = [experiments.EXPERIMENTS[name] for name in sorted(set(study.experiment))]
+    judged = [c for f in figures().values() if any(e in f.experiments for e in studied)
+              for c in f.checks]
     statuses = {}
     for variant, column in VARIANTS.items():
         sub = _Substituted(ctx, study, column)
-        for name in dict.fromkeys(judged):
-            statuses[(variant, name)] = (ctx.verdict(name).status,
-                                         checks()[name].run(sub).status)
+        for check in dict.fromkeys(judged):
+            statuses[(variant, check.name)] = (ctx.verdict(check).status, check.run(sub).status)
     mixed = {}
-    for e in names:
-        for key, f in ctx.data(e).items():
-            if isinstance(key, tuple):
-                p = f.groupby(["ix", "iv"]).consensus.transform("mean")
-                mixed[f"{e}:{key[0]},R={float(key[1]):g}"] = int(((p > 0) & (p < 1)).sum())
-    return Ck.convergence(study, statuses, mixed)
+    for experiment in studied:
+        for key, f in ctx.data(experiment).panels.items():
+            p = f.groupby(["ix", "iv"]).consensus.transform("mean")
+            mixed[f"{experiment.name}:{region_panel(*key)}"] = int(((p > 0) & (p < 1)).sum())
+    return convergence(study, statuses, mixed)
 
 
-CHECKS = (
-    Check("convergence", "Labels and verdicts at dt/2 and 2T", run=_study,
-          why="the maps are RK4 at dt = 0.05 to T = 2000; near the boundary labels can depend "
-              "on the step (the local control is discontinuous at r_ij = R) and on the horizon "
-              "(slow convergence)"),
-)
+CONVERGENCE = Check(
+    "convergence", "Labels and verdicts at dt/2 and 2T", run=_study,
+    why="the maps are RK4 at dt = 0.05 to T = 2000; near the boundary labels can depend "
+        "on the step (the local control is discontinuous at r_ij = R) and on the horizon "
+        "(slow convergence)")
+
+CHECKS = (CONVERGENCE,)
 
 SECTIONS = (
-    Section("Convergence of the region maps", ("convergence",),
+    Section("Convergence of the region maps", (CONVERGENCE,),
             prose="A seeded sample of mixed grid points (0 < p < 1) of every panel of the "
                   "region experiments is re-run at dt/2 and at 2T (`replication/experiments/"
                   "convergence.py`). `flip_rate_*` is the share of re-runs whose label changes, "

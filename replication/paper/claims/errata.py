@@ -13,9 +13,26 @@ from typing import Mapping
 
 import numpy as np
 
-from .. import checks as Ck, theory
-from ...engine import controls as C, kernels as K
+from ...engine import controls, kernels
 from ...engine.model import acceleration, distances
+from .. import theory
+from .. import experiments
+from ..checks import THRESHOLDS, panel
+from .fig02 import LEADER_RATE
+from .fig04 import PERTURBED_RATE
+
+
+def star_configuration(k: int = 5, R: float = 1.0):
+    """Centre with k leaves at 0.95 R (leaves mutually farther than R) plus two far agents
+    balancing the mean velocity (tests/test_engine.py::test_true_local_mean_can_increase_V)."""
+    cstar = 1.0 / (k + 1) + 0.5
+    ang = 2 * np.pi * np.arange(k) / k
+    leaves = 0.95 * R * np.stack([np.cos(ang), np.sin(ang)], 1)
+    far = np.array([[1000.0, 0.0], [0.0, 1000.0]])
+    x = np.vstack([[0.0, 0.0], leaves, far])
+    vs = np.concatenate([[1.0], np.full(k, cstar), np.full(2, -(1.0 + k * cstar) / 2)])
+    v = np.stack([vs, np.zeros_like(vs)], 1)
+    return x, v
 
 
 @dataclass(frozen=True)
@@ -31,7 +48,7 @@ class Erratum:
     confirmed: bool
 
 
-def _rk_dt(x, v, control, kernel=K.CuckerSmale(1.0)):
+def _rk_dt(x, v, control, kernel=kernels.CuckerSmale(1.0)):
     """(dX/dt, dV/dt, X, V) of the state (x, v) (shape (N, d)) under ``control``."""
     a = acceleration(kernel, control, x[None], v[None])[0]
     xp, vp = x - x.mean(0), v - v.mean(0)
@@ -47,7 +64,7 @@ def psi_R_theta() -> Erratum:
     for R in (1.0, 2.0, 5.0):
         ev[f"paper[R={R:g}]"] = float(theory.paper_psi_R_theta_integral_as_printed(0.1, 20, R, 2.0))
         ev[f"corrected[R={R:g}]"] = float(theory.extended_integral_psi_R_theta(0.1, 20, R, 2.0))
-        ev[f"quadrature[R={R:g}]"] = float(theory.integral(C.PsiRTheta(R=R, theta=2.0),
+        ev[f"quadrature[R={R:g}]"] = float(theory.integral(controls.PsiRTheta(R=R, theta=2.0),
                                                            math.sqrt(0.1), 20, breaks=[R]))
     ev["V0_bound_paper[R=5]"] = float(theory.paper_psi_R_theta_v0_max_as_printed(0.1, 20, 5.0, 2.0))
     ev["V0_bound_corrected[R=5]"] = float(theory.psi_R_theta_v0_max(0.1, 20, 5.0, 2.0))
@@ -87,8 +104,8 @@ def psi_eps_omegas() -> Erratum:
     """Psi_eps: Omega_CS and Omega_U swapped."""
     ev = {"integral[eps=0]": float(theory.extended_integral_psi_eps(0.1, 20, 0.0)),
           "integral[eps=inf]": float(theory.extended_integral_psi_eps(0.1, 20, math.inf)),
-          "psi_0(r=10)": float(C.PsiEps(0.0)(10.0)),
-          "psi_inf(r=10)": float(C.PsiEps(math.inf)(10.0))}
+          "psi_0(r=10)": float(controls.PsiEps(0.0)(10.0)),
+          "psi_inf(r=10)": float(controls.PsiEps(math.inf)(10.0))}
     return Erratum(
         "psi_eps_omegas", "section 5, first example after Theorem HaHaKimExtended",
         "Omega_CS = {0}, Omega_U = {inf} for psi_eps = (1 + r^2)^-eps",
@@ -105,8 +122,8 @@ def hahadecay() -> Erratum:
     e = (x0[0] - x0[1]) / np.linalg.norm(x0[0] - x0[1])
     v0 = np.array([0.3 + 0.4 * e, 0.3 - 0.4 * e])
     gamma, R = 0.7, 50.0
-    dX, dV, X, V = _rk_dt(x0, v0, C.Local(R=R, gamma=gamma, form="mean"))
-    a = float(K.CuckerSmale(1.0)(math.sqrt(2 * 2 * X)))
+    dX, dV, X, V = _rk_dt(x0, v0, controls.Local(R=R, gamma=gamma, form="mean"))
+    a = float(kernels.CuckerSmale(1.0)(math.sqrt(2 * 2 * X)))
     dsqrtV = dV / (2 * math.sqrt(V))
     dsqrtX = dX / (2 * math.sqrt(X))
     ev = {"X": X, "V": V, "a(sqrt(2NX)) + gamma": a + gamma,
@@ -165,7 +182,7 @@ def leader_q(leader_min_rate: Mapping[float, float] | None = None) -> Erratum:
              "tests/test_engine.py::test_leader_V_bound_is_sharp_for_far_agents",
              "tests/test_engine.py::test_leader_mean_velocity_closed_form"),
         bool(leader_min_rate)
-        and all(ev[f"measured_min_rate[q={q:g}]"] >= 2 * q - Ck.THRESHOLDS["rate_tol"]
+        and all(ev[f"measured_min_rate[q={q:g}]"] >= 2 * q - THRESHOLDS["rate_tol"]
                 for q in leader_min_rate)
         # q = 1 is the same in both conventions; any q < 1 tells them apart
         and all(ev[f"measured_min_rate[q={q:g}]"] < 2 / q for q in leader_min_rate if q < 1))
@@ -177,8 +194,8 @@ def perturbed_sign(beta: float = 10.0, perturbation_ell: float | None = None,
     rng = np.random.default_rng(40)
     x = rng.uniform(-1, 1, (5, 2)) * 20.0
     v = rng.uniform(-1, 1, (5, 2))
-    far = C.Perturbed(alpha=0.05, beta=beta, eps=400.0)
-    plus = C.Perturbed(alpha=0.05, beta=beta, eps=400.0,
+    far = controls.Perturbed(alpha=0.05, beta=beta, eps=400.0)
+    plus = controls.Perturbed(alpha=0.05, beta=beta, eps=400.0,
                        delta_fn=lambda xx, vv: -far.perturbation(xx, vv, distances(xx)))
     _, dVm, _, Vm = _rk_dt(x, v, far)
     _, dVp, _, _ = _rk_dt(x, v, plus)
@@ -205,13 +222,13 @@ def perturbed_sign(beta: float = 10.0, perturbation_ell: float | None = None,
 
 def local_mean() -> Erratum:
     """True local mean: vbar not conserved, V can increase."""
-    xs, vs = Ck.star_configuration(5, 1.0)
-    mean_ctl = C.Local(R=1.0, gamma=1.0, form="mean")
-    sym_ctl = C.Local(R=1.0, gamma=1.0, form="symmetric")
+    xs, vs = star_configuration(5, 1.0)
+    mean_ctl = controls.Local(R=1.0, gamma=1.0, form="mean")
+    sym_ctl = controls.Local(R=1.0, gamma=1.0, form="symmetric")
     _, dV_mean, _, Vs = _rk_dt(xs, vs, mean_ctl)
     _, dV_sym, _, _ = _rk_dt(xs, vs, sym_ctl)
-    am = acceleration(K.CuckerSmale(1.0), mean_ctl, xs[None], vs[None])[0].mean(0)
-    asym = acceleration(K.CuckerSmale(1.0), sym_ctl, xs[None], vs[None])[0].mean(0)
+    am = acceleration(kernels.CuckerSmale(1.0), mean_ctl, xs[None], vs[None])[0].mean(0)
+    asym = acceleration(kernels.CuckerSmale(1.0), sym_ctl, xs[None], vs[None])[0].mean(0)
     ev = {"N": xs.shape[0], "V": Vs, "dV/dt true local mean": dV_mean,
           "dV/dt symmetrised": dV_sym, "|d vbar/dt| true local mean": float(np.linalg.norm(am)),
           "|d vbar/dt| symmetrised": float(np.linalg.norm(asym))}
@@ -277,10 +294,10 @@ def from_results(res) -> list[Erratum]:
     """Every erratum, with the measured leader rates and perturbation sizes of the
     recorded runs (verdicts ``leader_rate`` and ``perturbed_rate``)."""
     from .fig01 import leader_q as run_q  # (leader_q here is the erratum)
-    lr = res.verdict("leader_rate").measured
-    rates = {float(q): lr["rate_min_local", f"q={q:g}"] for q in run_q(res.ctx).values()}
-    pm = res.verdict("perturbed_rate").measured
-    beta = float(next(iter(res.ctx.cfg("perturbed").runs))[1].beta)
+    lr = res.verdict(LEADER_RATE).measured
+    rates = {float(q): lr["rate_min_local", panel("q", q)] for q in run_q(res.ctx).values()}
+    pm = res.verdict(PERTURBED_RATE).measured
+    beta = float(next(iter(res.ctx.cfg(experiments.PERTURBED).runs))[1].beta)
     measured = {
         leader_q: dict(leader_min_rate=rates),
         perturbed_sign: dict(beta=beta,

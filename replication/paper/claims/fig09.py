@@ -2,30 +2,35 @@
 from __future__ import annotations
 
 from .. import clusters
+from .. import experiments
 from . import Check, Claim, Figure, Section
-from . import _worst as W
+from . import _worst as worst
 from ._text import fmt, table
+from .fig10 import GROWTH_DRIFT
 
-CHECKS = (
-    Check("cluster_reduction", "N-agent cluster runs follow the two-agent criterion",
-          run=lambda ctx: W.verification(ctx.data("worstcase")["verify"],
-                                         ctx.cfg("worstcase").rel_threshold),
-          why="two rigid clusters evolve exactly like two agents (replication/clusters.py), so "
-              "their consensus boundary is the two-agent one; recorded N-agent runs 3 % on "
-              "each side of it test the algebra"),
-    Check("worst_case_search", "Nothing found beats the one-outlier configuration",
-          run=lambda ctx: W.search_verdict(ctx.data("worstcase")["search"]),
-          thresholds=("consensus_V",),
-          why="if a configuration failed below the cluster bound, the unconditional region "
-              "would be smaller than the one-outlier family says"),
-)
+CLUSTER_REDUCTION = Check(
+    "cluster_reduction", "N-agent cluster runs follow the two-agent criterion",
+    run=lambda ctx: worst.verification(ctx.data(experiments.WORSTCASE)["verify"],
+                                   ctx.cfg(experiments.WORSTCASE).rel_threshold),
+    why="two rigid clusters evolve exactly like two agents (replication/clusters.py), so "
+        "their consensus boundary is the two-agent one; recorded N-agent runs 3 % on "
+        "each side of it test the algebra")
+
+WORST_CASE_SEARCH = Check(
+    "worst_case_search", "Nothing found beats the one-outlier configuration",
+    run=lambda ctx: worst.search_verdict(ctx.data(experiments.WORSTCASE)["search"]),
+    thresholds=("consensus_V",),
+    why="if a configuration failed below the cluster bound, the unconditional region "
+        "would be smaller than the one-outlier family says")
+
+CHECKS = (CLUSTER_REDUCTION, WORST_CASE_SEARCH)
 
 
 def _key(res) -> str:
-    v = res.verdict("cluster_reduction").measured
+    v = res.verdict(CLUSTER_REDUCTION).measured
     runs = sum(x for _, x in v.series("runs"))
     bad = sum(x for _, x in v.series("mismatches"))
-    s = res.verdict("worst_case_search").measured
+    s = res.verdict(WORST_CASE_SEARCH).measured
     below = [p for p, _ in s.series("V0") if "f=1.1" not in p]
     fails = sum(x for p, x in s.series("labelled failures") if p in below)
     sf = float(clusters.sharpness_factor(0.1, 20))
@@ -39,7 +44,7 @@ FIGURE = Figure(
     claim="worst case: theorem within a factor 2-4 of sharp (R = 0)",
     caption="(not in the paper) Figure 7's panels with the one-outlier cluster bound and the "
             "adversarial search points: certified, worst-case and random-sampling regions.",
-    experiments=("worstcase", "regions20"), checks=("cluster_reduction", "worst_case_search"),
+    experiments=(experiments.WORSTCASE, experiments.REGIONS20), checks=(CLUSTER_REDUCTION, WORST_CASE_SEARCH),
     key_number=_key,
     prose="Beyond the paper. The cluster bound `clusters.cluster_bound` is the boundary of the "
           "one-outlier family (one agent leaving N - 1 co-located agents along their axis): above "
@@ -50,27 +55,27 @@ FIGURE = Figure(
 
 
 def _beyond(res) -> str:
-    c = res.ctx.cfg("regions20")
-    three = W.three_boundaries(res.ctx.data("regions20"), c.N, c.gamma)
+    c = res.ctx.cfg(experiments.REGIONS20)
+    three = worst.three_boundaries(res.ctx.data(experiments.REGIONS20).panels, c.N, c.gamma)
     rows = [[str(r.N), fmt(r.R), fmt(r.X0), fmt(r.theorem), fmt(r.cluster),
-             W.upto(r.random_100, r.random_100_fail), fmt(r.random_80),
+             worst.upto(r.random_100, r.random_100_fail), fmt(r.random_80),
              fmt(r.sharpness), fmt(r.random_over_cluster)] for r in three.itertuples()]
-    g = W.growth_table(res.ctx.data("growth"))
+    g = worst.growth_table(res.ctx.data(experiments.GROWTH))
     grow = [[str(r.N), fmt(r.X0), fmt(r.theorem), fmt(r.cluster),
-             W.upto(r.random_100, r.random_100_fail), fmt(r.random_80), fmt(r.sharpness),
+             worst.upto(r.random_100, r.random_100_fail), fmt(r.random_80), fmt(r.sharpness),
              fmt(r.random_over_cluster)] for r in g.itertuples()]
-    pts = W.search_points(res.ctx.data("worstcase")["search"])
+    pts = worst.search_points(res.ctx.data(experiments.WORSTCASE)["search"])
     srch = [[fmt(r.R), r.form, fmt(r.X0), fmt(r.fraction), fmt(r.V0), str(r.candidates),
              str(r.failures), f"{r.best_family} ({r.best_detail})", fmt(r.best_gain),
              "fails" if r.outlier_fails else "converges"] for r in pts.itertuples()]
-    gc = res.ctx.cfg("growth")
+    gc = res.ctx.cfg(experiments.GROWTH)
     named = three[(three.R == 0) & (abs(three.X0 - 0.1) < 1e-9)]
     n20 = named.iloc[0] if len(named) else None
     head = ("" if n20 is None else
             f"At N = 20, X0 = {fmt(n20.X0)}, uncontrolled: the theorem certifies V0 <= "
             f"{fmt(n20.theorem)}, the one-outlier configuration fails above V0 = "
             f"{fmt(n20.cluster)}, and random sampling (figure 7's grid, "
-            f"{res.ctx.cfg('regions20').per_point} runs per point) has p = 1 up to "
+            f"{res.ctx.cfg(experiments.REGIONS20).per_point} runs per point) has p = 1 up to "
             f"{fmt(n20.random_100)}. The unconditional boundary is between the first two: the "
             f"theorem is sharp within a factor {fmt(n20.sharpness)}, while the random-sampling "
             f"100 % boundary is {fmt(n20.random_over_cluster)} times the worst-case bound. ")
@@ -93,7 +98,7 @@ def _beyond(res) -> str:
         "worst case for every N and X0. With local feedback the factor can be larger (R = 2, "
         "X0 = 0.1 above: the theorem has dropped the control term, sqrt(2 N X0) = R, while "
         "the outlier is still inside the ball).",
-        W.sharpness_table(),
+        worst.sharpness_table(),
         f"**Growth in N** (figure 10; uncontrolled, {gc.per_point} random runs per point, V0 "
         f"grid geometric {fmt(gc.V0_min)} .. {fmt(gc.V0_max)} with {gc.n_V} points, so the "
         "random boundaries are grid values, accurate to one grid ratio; at N = 2 the "
@@ -125,5 +130,5 @@ CLAIMS = (
           "worst case; random sampling does not test it",
           "concluding remarks: \"numerical evidence suggest that sharper consensus estimates "
           "should be possible\"", (9, 10),
-          ("cluster_reduction", "worst_case_search", "growth_drift")),
+          (CLUSTER_REDUCTION, WORST_CASE_SEARCH, GROWTH_DRIFT)),
 )

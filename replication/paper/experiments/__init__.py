@@ -37,27 +37,36 @@ class Experiment:
         cfg = self.quick if quick else self.config
         return cfg if seed is None else cfg.with_seed(seed)
 
+    def paths(self, quick: bool = False, seed: int | None = None) -> list[Path]:
+        """The log files of this experiment for preset ``quick`` (and ``seed``)."""
+        return self.module.paths(self.pick(quick, seed), data_dir(quick, seed))
 
-EXPERIMENTS = {
-    "leader": Experiment("leader", trajectories, leader.CONFIG, leader.QUICK),
-    "perturbed": Experiment("perturbed", trajectories, perturbed.CONFIG, perturbed.QUICK),
-    "local": Experiment("local", trajectories, local.CONFIG, local.QUICK),
-    "regions2": Experiment("regions2", regions, regions.TWO, regions.TWO_QUICK,
-                           verify=_verify.regions_sample),
-    "regions20": Experiment("regions20", regions, regions.MANY, regions.MANY_QUICK,
-                            verify=_verify.regions_sample),
-    "leader_ensemble": Experiment("leader_ensemble", ensembles, ensembles.LEADER,
-                                  ensembles.LEADER_QUICK),
-    "local_ensemble": Experiment("local_ensemble", ensembles, ensembles.LOCAL,
-                                 ensembles.LOCAL_QUICK),
-    "cover": Experiment("cover", cover, cover.COVER, cover.QUICK),
-    "perturbed_strong": Experiment("perturbed_strong", trajectories, perturbed_strong.CONFIG,
-                                   perturbed_strong.QUICK),
-    "convergence": Experiment("convergence", convergence, convergence.CONVERGENCE,
-                              convergence.QUICK),
-    "worstcase": Experiment("worstcase", worstcase, worstcase.CONFIG, worstcase.QUICK),
-    "growth": Experiment("growth", growth, growth.CONFIG, growth.QUICK),
-}
+    def load(self, quick: bool = False, seed: int | None = None):
+        """The recorded data, for checks and figure scripts (see the module's ``load``)."""
+        return self.module.load(self.pick(quick, seed), data_dir(quick, seed))
+
+
+LEADER = Experiment("leader", trajectories, leader.CONFIG, leader.QUICK)
+PERTURBED = Experiment("perturbed", trajectories, perturbed.CONFIG, perturbed.QUICK)
+LOCAL = Experiment("local", trajectories, local.CONFIG, local.QUICK)
+REGIONS2 = Experiment("regions2", regions, regions.TWO, regions.TWO_QUICK,
+                      verify=_verify.regions_sample)
+REGIONS20 = Experiment("regions20", regions, regions.MANY, regions.MANY_QUICK,
+                       verify=_verify.regions_sample)
+LEADER_ENSEMBLE = Experiment("leader_ensemble", ensembles, ensembles.LEADER,
+                             ensembles.LEADER_QUICK)
+LOCAL_ENSEMBLE = Experiment("local_ensemble", ensembles, ensembles.LOCAL, ensembles.LOCAL_QUICK)
+COVER = Experiment("cover", cover, cover.COVER, cover.QUICK)
+PERTURBED_STRONG = Experiment("perturbed_strong", trajectories, perturbed_strong.CONFIG,
+                              perturbed_strong.QUICK)
+CONVERGENCE = Experiment("convergence", convergence, convergence.CONVERGENCE, convergence.QUICK)
+WORSTCASE = Experiment("worstcase", worstcase, worstcase.CONFIG, worstcase.QUICK)
+GROWTH = Experiment("growth", growth, growth.CONFIG, growth.QUICK)
+
+#: name -> experiment, in the order the command line and the report list them
+EXPERIMENTS = {e.name: e for e in (LEADER, PERTURBED, LOCAL, REGIONS2, REGIONS20, LEADER_ENSEMBLE,
+                                   LOCAL_ENSEMBLE, COVER, PERTURBED_STRONG, CONVERGENCE,
+                                   WORSTCASE, GROWTH)}
 
 
 def _run_options(name: str) -> set:
@@ -97,8 +106,7 @@ def stale(name: str, *, quick: bool = False, seed: int | None = None) -> list[Pa
 
 def load(name: str, *, quick: bool = False, seed: int | None = None):
     """The recorded data of an experiment, for figure scripts (see each module's ``load``)."""
-    exp = EXPERIMENTS[name]
-    return exp.module.load(exp.pick(quick, seed), data_dir(quick, seed))
+    return EXPERIMENTS[name].load(quick, seed)
 
 
 def data_dir(quick: bool = False, seed: int | None = None) -> Path:

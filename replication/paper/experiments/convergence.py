@@ -61,7 +61,7 @@ def run(config: ConvergenceConfig, data_dir: Path, *, force: bool = False) -> li
     rows = []
     for s, study in enumerate(config.studies):
         try:
-            recorded = regions.load(study, data_dir)
+            recorded = regions.load(study, data_dir).panels
         except (logs.LogError, OSError) as err:
             raise FileNotFoundError(f"the convergence study reads the recorded {study.name!r} "
                                     f"panels ({err}); record them first") from err

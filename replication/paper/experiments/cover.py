@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import theory
-from ...engine import kernels as K, logs
+from ...engine import kernels, logs
 from ...engine.controls import Local, Total
 from ...engine.sweep import SweepSpec, run_sweep
 from ._common import log_meta, up_to_date
@@ -78,7 +78,7 @@ class CoverConfig:
         X0 = np.linspace(self.X0_max / self.n_X, self.X0_max, self.n_X)
         V0 = np.linspace(self.V0_max / self.n_V, self.V0_max, self.n_V)
         return SweepSpec(control, N=self.N, X0=X0.tolist(), V0=V0.tolist(),
-                         kernel=K.CuckerSmale(1.0), per_point=self.per_point, seed=self.seed,
+                         kernel=kernels.CuckerSmale(1.0), per_point=self.per_point, seed=self.seed,
                          dt=self.dt, t_end=self.t_end, threshold=self.threshold,
                          early_stop=False)
 

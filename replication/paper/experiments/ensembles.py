@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...engine import kernels as K, logs
+from ...engine import kernels, logs
 from ...engine.controls import Leader, Local
 from ...engine.initial import initial_conditions
 from ...engine.integrate import simulate
@@ -44,7 +44,7 @@ class EnsembleConfig:
     d: int = 2
     dt: float = 0.05
     save_every: int = 20
-    kernel: object = field(default_factory=lambda: K.CuckerSmale(1.0))
+    kernel: object = field(default_factory=lambda: kernels.CuckerSmale(1.0))
 
     def with_seed(self, seed: int) -> "EnsembleConfig":
         return replace(self, seed=seed)

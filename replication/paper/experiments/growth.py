@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ...engine import kernels as K, logs
+from ...engine import kernels, logs
 from ...engine.controls import Uncontrolled
 from ...engine.sweep import SweepSpec, probability_table, run_sweep
 from ._common import log_meta, up_to_date
@@ -47,7 +47,7 @@ class GrowthConfig:
         seed = int(np.random.SeedSequence(self.seed, spawn_key=(N,)).generate_state(1)[0])
         return SweepSpec(Uncontrolled(), N=N, X0=list(self.X0),
                          V0=np.geomspace(self.V0_min, self.V0_max, self.n_V).tolist(),
-                         kernel=K.CuckerSmale(1.0), per_point=self.per_point, seed=seed,
+                         kernel=kernels.CuckerSmale(1.0), per_point=self.per_point, seed=seed,
                          dt=self.dt, t_end=self.t_end, threshold=self.threshold)
 
 

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from .. import theory
-from ...engine import kernels as K, logs
+from ...engine import kernels, logs
 from ...engine.controls import Local
 from ...engine.sweep import (SweepSpec, _load_checkpoint, _write_json_atomic, clear_checkpoint, point_initial_conditions, probability_table, run_points, run_sweep)
 from ._common import config_hash, log_meta, up_to_date
@@ -71,7 +71,7 @@ class RegionConfig:
                 X0 = np.linspace(self.X0_max[k] / self.n_X, self.X0_max[k], self.n_X)
                 V0 = np.linspace(self.V0_max[k] / self.n_V, self.V0_max[k], self.n_V)
                 spec = SweepSpec(Local(R=R, gamma=self.gamma, form=form), N=self.N,
-                                 X0=X0.tolist(), V0=V0.tolist(), kernel=K.CuckerSmale(1.0),
+                                 X0=X0.tolist(), V0=V0.tolist(), kernel=kernels.CuckerSmale(1.0),
                                  per_point=self.per_point, seed=self.seed,
                                  spawn_key=(PANEL, k),
                                  dt=self.dt, t_end=self.t_end, threshold=self.threshold)
@@ -191,14 +191,56 @@ def run(config: RegionConfig, data_dir: Path, *, force: bool = False,
     return out
 
 
-def load(config: RegionConfig, data_dir: Path) -> dict:
-    """(form, R) -> sweep DataFrame, plus keys "validation" (plain-RK4 re-runs) and
-    "inside" (runs inside the theoretical regions, with form and R columns)."""
-    out = {(f, R): logs.load_sweep(str(panel_path(config, data_dir, f, R)))
-           for f, R, _ in config.panels()}
-    out["validation"] = logs.load_sweep(str(validation_path(config, data_dir)))
-    out["inside"] = logs.load_sweep(str(inside_path(config, data_dir)))
-    return out
+@dataclass(frozen=True, eq=False)
+class RegionData:
+    """The recorded logs of one region experiment.
+
+    ``panels``: ``(form, R) -> sweep DataFrame`` of the grid runs, in the order of
+    ``RegionConfig.panels``; ``validation``: the plain-RK4 re-runs of the hardest
+    grid points (``consensus_plain`` beside ``consensus_early``); ``inside``: the
+    runs placed inside the theoretical regions, with ``form`` and ``R`` columns.
+    """
+
+    panels: dict
+    validation: pd.DataFrame
+    inside: pd.DataFrame
+
+    def __post_init__(self):
+        for key, frame in self.panels.items():
+            if not (isinstance(key, tuple) and len(key) == 2 and isinstance(key[0], str)):
+                raise ValueError(f"panels: keys must be (form, R) pairs, got {key!r}")
+            if not isinstance(frame, pd.DataFrame):
+                raise ValueError(f"panels[{key!r}] must be a DataFrame, got {type(frame).__name__}")
+        for name in ("validation", "inside"):
+            if not isinstance(getattr(self, name), pd.DataFrame):
+                raise ValueError(f"{name} must be a DataFrame, "
+                                 f"got {type(getattr(self, name)).__name__}")
+
+    def with_panels(self, panels: dict) -> "RegionData":
+        """The same validation and inside runs with other panel frames (same keys)."""
+        if set(panels) != set(self.panels):
+            raise ValueError(f"panels: keys must be {sorted(self.panels)}, got {sorted(panels)}")
+        return replace(self, panels={key: panels[key] for key in self.panels})
+
+    def panels_with_inside(self) -> dict:
+        """``(form, R) ->`` the panel's grid runs followed by its runs inside the
+        theoretical region (the rows of ``inside`` with that form and R)."""
+        out = {}
+        for (form, R), frame in self.panels.items():
+            extra = self.inside[(self.inside.form == form) & (self.inside.R == float(R))] if len(
+                self.inside) else self.inside
+            out[form, R] = frame if not len(extra) else pd.concat(
+                [frame, extra[frame.columns]], ignore_index=True)
+        return out
+
+
+def load(config: RegionConfig, data_dir: Path) -> RegionData:
+    """The panels, validation re-runs and inside-region runs of ``config`` (:class:`RegionData`)."""
+    return RegionData(
+        panels={(f, R): logs.load_sweep(str(panel_path(config, data_dir, f, R)))
+                for f, R, _ in config.panels()},
+        validation=logs.load_sweep(str(validation_path(config, data_dir))),
+        inside=logs.load_sweep(str(inside_path(config, data_dir))))
 
 
 TWO = RegionConfig(

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...engine import kernels as K, logs
+from ...engine import kernels, logs
 from ...engine.initial import initial_conditions
 from ...engine.integrate import simulate
 from ._common import log_meta, up_to_date
@@ -31,7 +31,7 @@ class TrajectoryConfig:
     dt: float = 0.05
     t_end: float = 60.0
     save_every: int = 10
-    kernel: object = field(default_factory=lambda: K.CuckerSmale(1.0))
+    kernel: object = field(default_factory=lambda: kernels.CuckerSmale(1.0))
 
     def with_seed(self, seed: int) -> "TrajectoryConfig":
         return replace(self, seed=seed)

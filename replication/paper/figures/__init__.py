@@ -1,10 +1,11 @@
 """The paper's figures, one module per figure (published numbering, NOTES.md).
 
 Which figures exist, and which experiment each draws, is declared once, in the
-claims registry (:mod:`replication.claims`, ``Figure.experiments`` and
-``Figure.script``).  Every figure module has ``NAME = "figureN"`` and
-``main(quick=False) -> list[Path]``: it loads the recorded logs of its
-experiment (``experiments.load``; it never simulates), draws the figure and
+claims registry (:mod:`replication.claims`): ``figureN.py`` is the script of
+``claims/figNN.py``'s ``FIGURE`` (``Figure.script``) and takes its experiment
+from it (``EXPERIMENT = FIGURE.experiment``).  Every figure module has ``NAME =
+"figureN"`` and ``main(quick=False) -> list[Path]``: it loads the recorded logs
+of its experiment (``_style.load``; it never simulates), draws the figure and
 writes ``figureN.png`` (dpi 200) and ``figureN.pdf`` into
 ``paths.figures_dir(quick)``.  Shared look and the file writer: ``_style``;
 shared panels: ``_panels``.  Rendering the same data twice gives byte-identical
@@ -22,14 +23,6 @@ from pathlib import Path
 def _registry():
     from .. import claims
     return claims.figures()
-
-
-def experiment(name: str) -> str:
-    """The (first) experiment that figure module ``name`` ("figureN") draws."""
-    for f in _registry().values():
-        if f.script.rsplit(".", 1)[-1] == name:
-            return f.experiments[0]
-    raise ValueError(f"no figure declared for script {name!r} in replication.claims")
 
 
 def __getattr__(name):

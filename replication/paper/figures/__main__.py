@@ -2,11 +2,11 @@
 import argparse
 import sys
 
-from .. import figures as F
+from .. import figures
 
 
 def main(argv=None) -> int:
-    numbers = F.NUMBERS
+    numbers = figures.NUMBERS
     p = argparse.ArgumentParser(prog="python -m replication.figures",
                                 description="Render the figures from the recorded logs "
                                             "(never simulates).")
@@ -14,7 +14,7 @@ def main(argv=None) -> int:
                    help=f"figure numbers (default: all of {list(numbers)})")
     p.add_argument("--quick", action="store_true", help="use the quick (test) data")
     args = p.parse_args(argv)
-    for path in F.render(args.numbers or list(numbers), quick=args.quick):
+    for path in figures.render(args.numbers or list(numbers), quick=args.quick):
         print(path)
     return 0
 

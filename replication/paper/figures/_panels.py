@@ -9,7 +9,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
 from ...engine.sweep import probability_table
-from . import _style as S
+from . import _style as style
 
 PATH_COLOR = "#7a9cc6"
 LEADER_COLOR = "#D55E00"
@@ -59,10 +59,10 @@ def trajectories(ax, run, *, highlight: int | None = None, highlight_label: str 
     ax.scatter(x[0, :, 0], x[0, :, 1], s=7, facecolors="none", edgecolors="0.35",
                linewidths=0.5, zorder=2)
     handles.append(Line2D([], [], ls="none", marker="o", mfc="none", mec="0.35", ms=3.5,
-                          mew=0.6, label=rf"initial positions ($t = {S.fmt(run.t[0])}$)"))
+                          mew=0.6, label=rf"initial positions ($t = {style.fmt(run.t[0])}$)"))
     ax.scatter(x[-1, :, 0], x[-1, :, 1], s=7, color=FINAL_COLOR, linewidths=0, zorder=4)
     handles.append(Line2D([], [], ls="none", marker="o", color=FINAL_COLOR, ms=3,
-                          label=rf"final positions ($t = {S.fmt(run.t[-1])}$)"))
+                          label=rf"final positions ($t = {style.fmt(run.t[-1])}$)"))
     if highlight is not None:
         ax.plot(x[:, highlight, 0], x[:, highlight, 1], color=LEADER_COLOR, lw=1.5, zorder=5)
         ax.plot(x[-1, highlight, 0], x[-1, highlight, 1], "o", color=LEADER_COLOR, ms=4.5,
@@ -109,7 +109,7 @@ def trajectories(ax, run, *, highlight: int | None = None, highlight_label: str 
             return int(np.sum(inside))
 
         kx, ky, pos, _ = min(spots, key=crowd)
-        ax.quiverkey(q, kx, ky, key, rf"$|v| = {S.fmt(key)}$", labelpos=pos,
+        ax.quiverkey(q, kx, ky, key, rf"$|v| = {style.fmt(key)}$", labelpos=pos,
                      coordinates="axes", fontproperties={"size": 7})
         handles.append(Line2D([], [], color=ARROW_COLOR, lw=0, marker=r"$\rightarrow$", ms=9,
                               label="final velocities"))
@@ -122,7 +122,7 @@ def trajectories(ax, run, *, highlight: int | None = None, highlight_label: str 
     if ball and not ball_fits:
         ax.text(0.5, 0.02, "the ball is larger than the view (clipped)", transform=ax.transAxes,
                 ha="center", va="bottom", fontsize=6.5, color=BALL_COLOR,
-                path_effects=S.halo(2.0))
+                path_effects=style.halo(2.0))
     if ball and 2 * ball < ZOOM_BELOW * 2 * half:
         _ball_zoom(ax, x, v, ball, ball_agent, frac)
     ax.set_xlabel(r"$x_1$")
@@ -175,12 +175,12 @@ def decay_curves(cfg, data, symbol: str, attr: str, bound):
     for label, control in cfg.runs:
         if label in data:
             run = data[label]
-            curves.append((rf"${symbol} = {S.fmt(getattr(control, attr))}$", run,
+            curves.append((rf"${symbol} = {style.fmt(getattr(control, attr))}$", run,
                            lambda t, run=run, c=control: bound(float(run.V[0]), t - t[0], c)))
     return curves
 
 
-def decay(axX, axV, curves, *, bound_label: str, threshold: float = S.CONSENSUS_THRESHOLD):
+def decay(axX, axV, curves, *, bound_label: str, threshold: float = style.CONSENSUS_THRESHOLD):
     """X(t) and V(t) on log axes, one line per run, each with its dashed reference curve.
 
     ``curves``: (legend label, RunLog, reference or None) triples, ``reference(t)``
@@ -189,7 +189,7 @@ def decay(axX, axV, curves, *, bound_label: str, threshold: float = S.CONSENSUS_
     """
     vpos = []
     for k, (label, run, reference) in enumerate(curves):
-        color = S.COLORS[k % len(S.COLORS)]
+        color = style.COLORS[k % len(style.COLORS)]
         t = np.asarray(run.t, float)
         X = np.asarray(run.X, float)
         V = np.asarray(run.V, float)
@@ -208,7 +208,7 @@ def decay(axX, axV, curves, *, bound_label: str, threshold: float = S.CONSENSUS_
     axV.axhline(threshold, color="0.3", ls=":", lw=1.0)
     for ax in (axX, axV):
         ax.set_yscale("log")
-        ax.set_xlabel(S.TIME_LABEL)
+        ax.set_xlabel(style.TIME_LABEL)
         ax.grid(True, which="major")
         ax.set_xlim(min(c[1].t[0] for c in curves), max(c[1].t[-1] for c in curves))
     axX.set_ylabel(r"position spread $X(t)$")
@@ -220,7 +220,7 @@ def decay(axX, axV, curves, *, bound_label: str, threshold: float = S.CONSENSUS_
     handles = handles + [
         Line2D([], [], color="0.3", ls=(0, (4, 2.5)), lw=1.0, label=bound_label),
         Line2D([], [], color="0.3", ls=":", lw=1.0,
-               label=rf"consensus threshold $V = {S.fmt(threshold)}$")]
+               label=rf"consensus threshold $V = {style.fmt(threshold)}$")]
     axX.figure.legend(handles=handles, loc="outside lower center",
                       ncols=min(len(handles), 6), frameon=False, handlelength=2.6)
     return handles
@@ -232,7 +232,7 @@ def probability_grid(frame, column: str = "consensus"):
     """(X0 centers, V0 centers, P[iv, ix]): mean of ``column`` per grid point."""
     table = probability_table(frame if column == "consensus"
                               else frame.assign(consensus=frame[column].astype(bool)))
-    return S.grid(table, "p")
+    return style.grid(table, "p")
 
 
 def probability_map(ax, frame, *, origin: bool = True):
@@ -243,23 +243,23 @@ def probability_map(ax, frame, *, origin: bool = True):
     X0 -> 0; the strip below/left of the first cells is not sampled and shows grey.
     """
     xc, vc, P = probability_grid(frame)
-    ax.set_xlabel(S.X0_LABEL)
-    ax.set_ylabel(S.V0_LABEL)
+    ax.set_xlabel(style.X0_LABEL)
+    ax.set_ylabel(style.V0_LABEL)
     if P.size == 0:
-        ax.set_facecolor(S.UNSAMPLED)
+        ax.set_facecolor(style.UNSAMPLED)
         ax.text(0.5, 0.5, "no recorded runs", transform=ax.transAxes, ha="center")
         return None, xc, vc, P
-    xe, ve = S.cell_edges(xc), S.cell_edges(vc)
-    mesh = ax.pcolormesh(xe, ve, P, cmap=S.PROB_CMAP, vmin=0.0, vmax=1.0, shading="flat",
+    xe, ve = style.cell_edges(xc), style.cell_edges(vc)
+    mesh = ax.pcolormesh(xe, ve, P, cmap=style.PROB_CMAP, vmin=0.0, vmax=1.0, shading="flat",
                          rasterized=True, edgecolors="face", linewidth=0)
-    ax.set_facecolor(S.UNSAMPLED)
+    ax.set_facecolor(style.UNSAMPLED)
     ax.set_xlim(min(0.0, xe[0]) if origin else xe[0], xe[-1])
     ax.set_ylim(min(0.0, ve[0]) if origin else ve[0], ve[-1])
     return mesh, xc, vc, P
 
 
 
-def level_lines(ax, xc, vc, Z, levels, *, color=S.CONTOUR_COLOR, ls="--", lw=1.3,
+def level_lines(ax, xc, vc, Z, levels, *, color=style.CONTOUR_COLOR, ls="--", lw=1.3,
                 label_fmt=None, outline="black", min_cells: float = 1.5, zorder=7):
     """Contour lines of grid values ``Z[iv, ix]`` (on the cell centers) at ``levels``.
 
@@ -282,9 +282,9 @@ def level_lines(ax, xc, vc, Z, levels, *, color=S.CONTOUR_COLOR, ls="--", lw=1.3
     dv = float(np.min(np.diff(vc))) if len(vc) > 1 else 1.0
     gen = contourpy.contour_generator(xc, vc, np.ma.masked_invalid(Z),
                                       line_type=contourpy.LineType.Separate)
-    pe = S.halo(lw + 1.4, outline) if outline else None
+    pe = style.halo(lw + 1.4, outline) if outline else None
     for level in levels:
-        if not S.crosses(Z, level):
+        if not style.crosses(Z, level):
             continue
         keep = []
         for line in gen.lines(level):
@@ -314,15 +314,15 @@ def level_lines(ax, xc, vc, Z, levels, *, color=S.CONTOUR_COLOR, ls="--", lw=1.3
                 mid = ln[len(ln) // 2]
                 ax.text(mid[0], mid[1], label_fmt(level), color=color, fontsize=6.5,
                         ha="center", va="center", zorder=zorder + 1, clip_on=True,
-                        path_effects=S.halo(2.0, outline or "black"))
+                        path_effects=style.halo(2.0, outline or "black"))
     return out
 
 
-def boundary(ax, X0_lo, X0_hi, fn, *, lw=2.0, color=S.THEORY_COLOR, n=400, fill=False, **kw):
+def boundary(ax, X0_lo, X0_hi, fn, *, lw=2.0, color=style.THEORY_COLOR, n=400, fill=False, **kw):
     """Theoretical boundary ``V0 = fn(X0)`` over [X0_lo, X0_hi] (clipped to the axes)."""
     X = np.linspace(X0_lo, X0_hi, n)
     Vb = np.asarray(fn(X), float)
-    line, = ax.plot(X, Vb, color=color, lw=lw, path_effects=S.halo(lw + 1.6), zorder=6, **kw)
+    line, = ax.plot(X, Vb, color=color, lw=lw, path_effects=style.halo(lw + 1.6), zorder=6, **kw)
     if fill:
         ax.fill_between(X, 0, Vb, facecolor=(1, 1, 1, 0.45), edgecolor=color, hatch="////",
                         lw=0, zorder=5)
@@ -340,7 +340,7 @@ def trajectory_figure(cfg, data, *, title, suptitle, highlight=None, highlight_l
     n = len(runs)
     ncols = max(1, min(ncols, n))
     nrows = max(1, math.ceil(n / ncols))
-    fig, axes = S.new_figure(nrows, ncols, figsize=(panel_size[0] * ncols,
+    fig, axes = style.new_figure(nrows, ncols, figsize=(panel_size[0] * ncols,
                                                     panel_size[1] * nrows + 0.9))
     handles = []
     for k, ax in enumerate(axes.flat):

@@ -185,24 +185,24 @@ def crosses(Z, level: float) -> bool:
 
 # --------------------------------------------------------------------------- data
 
-def load(name: str, quick: bool = False):
-    """(config, recorded data) of experiment ``name``; never simulates.
+def load(experiment, quick: bool = False):
+    """(config, recorded data) of an :class:`~replication.experiments.Experiment`; never
+    simulates.
 
     A missing or unreadable log raises ``FileNotFoundError`` naming the command
     that records it.  (Whether the logs match the current config is the
     business of ``experiments.ensure``; figures draw what is recorded.)
     """
-    from .. import experiments as E
     from ...engine.logs import LogError
 
-    cfg = E.EXPERIMENTS[name].pick(quick)
+    cfg = experiment.pick(quick)
     try:
-        data = E.load(name, quick=quick)
+        data = experiment.load(quick)
     except (LogError, OSError) as err:
         flag = " --quick" if quick else ""
         raise FileNotFoundError(
-            f"figure data for experiment {name!r} is not recorded ({err}); "
-            f"record it with `python -m replication run {name}{flag}`") from err
+            f"figure data for experiment {experiment.name!r} is not recorded ({err}); "
+            f"record it with `python -m replication run {experiment.name}{flag}`") from err
     return cfg, data
 
 

@@ -8,24 +8,25 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import _panels as P, _style as S, experiment
+from ..claims.fig01 import FIGURE
+from . import _panels as panels, _style as style
 
 NAME = "figure1"
-EXPERIMENT = experiment(NAME)
+EXPERIMENT = FIGURE.experiment
 
 
 def main(quick: bool = False) -> list[Path]:
-    cfg, data = S.load(EXPERIMENT, quick)
-    fig = P.trajectory_figure(
+    cfg, data = style.load(EXPERIMENT, quick)
+    fig = panels.trajectory_figure(
         cfg, data,
-        title=lambda c: rf"leader weight $q = {S.fmt(c.q)}$",
+        title=lambda c: rf"leader weight $q = {style.fmt(c.q)}$",
         highlight=lambda c: int(c.leader),
         highlight_label=f"leader (agent {int(cfg.runs[0][1].leader) + 1}) path",
         suptitle=(r"Leader-based feedback $u_i = -(v_i - \bar v_i)$, "
                   r"$\bar v_i = (1-q)\,v_i + q\,v_1$:  "
-                  rf"$N = {cfg.N}$, $X_0 = {S.fmt(cfg.X0)}$, $V_0 = {S.fmt(cfg.V0)}$"))
-    return S.save(fig, NAME, quick)
+                  rf"$N = {cfg.N}$, $X_0 = {style.fmt(cfg.X0)}$, $V_0 = {style.fmt(cfg.V0)}$"))
+    return style.save(fig, NAME, quick)
 
 
 if __name__ == "__main__":
-    raise SystemExit(S.cli(main))
+    raise SystemExit(style.cli(main))

@@ -9,22 +9,23 @@ from __future__ import annotations
 from pathlib import Path
 
 from .. import theory
-from . import _panels as P, _style as S, experiment
+from ..claims.fig02 import FIGURE
+from . import _panels as panels, _style as style
 
 NAME = "figure2"
-EXPERIMENT = experiment(NAME)
+EXPERIMENT = FIGURE.experiment
 
 
 def main(quick: bool = False) -> list[Path]:
-    cfg, data = S.load(EXPERIMENT, quick)
-    curves = P.decay_curves(cfg, data, "q", "q", lambda V0, t, c: theory.leader_decay_bound(
+    cfg, data = style.load(EXPERIMENT, quick)
+    curves = panels.decay_curves(cfg, data, "q", "q", lambda V0, t, c: theory.leader_decay_bound(
         V0, t, float(c.q), gamma=float(c.gamma)))
-    fig, axes = S.new_figure(1, 2, figsize=(9.0, 4.2), squeeze=True)
-    P.decay(axes[0], axes[1], curves, bound_label=r"bound $V_0\,e^{-2qt}$")
+    fig, axes = style.new_figure(1, 2, figsize=(9.0, 4.2), squeeze=True)
+    panels.decay(axes[0], axes[1], curves, bound_label=r"bound $V_0\,e^{-2qt}$")
     fig.suptitle(rf"Leader-based feedback, $N = {cfg.N}$: evolution of $X(t)$ and $V(t)$ "
                  rf"for the runs of figure 1")
-    return S.save(fig, NAME, quick)
+    return style.save(fig, NAME, quick)
 
 
 if __name__ == "__main__":
-    raise SystemExit(S.cli(main))
+    raise SystemExit(style.cli(main))

@@ -9,23 +9,24 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import _panels as P, _style as S, experiment
+from ..claims.fig03 import FIGURE
+from . import _panels as panels, _style as style
 
 NAME = "figure3"
-EXPERIMENT = experiment(NAME)
+EXPERIMENT = FIGURE.experiment
 
 
 def main(quick: bool = False) -> list[Path]:
-    cfg, data = S.load(EXPERIMENT, quick)
+    cfg, data = style.load(EXPERIMENT, quick)
     c0 = cfg.runs[0][1]
-    fig = P.trajectory_figure(
+    fig = panels.trajectory_figure(
         cfg, data,
-        title=lambda c: rf"correct-information gain $\alpha = {S.fmt(c.alpha)}$",
+        title=lambda c: rf"correct-information gain $\alpha = {style.fmt(c.alpha)}$",
         suptitle=(r"Perturbed total feedback $u_i = -\alpha(v_i - \bar v) - \beta\Delta_i$:  "
-                  rf"$\beta = {S.fmt(c0.beta)}$, $\epsilon = {S.fmt(c0.eps)}$, "
-                  rf"$N = {cfg.N}$, $X_0 = {S.fmt(cfg.X0)}$, $V_0 = {S.fmt(cfg.V0)}$"))
-    return S.save(fig, NAME, quick)
+                  rf"$\beta = {style.fmt(c0.beta)}$, $\epsilon = {style.fmt(c0.eps)}$, "
+                  rf"$N = {cfg.N}$, $X_0 = {style.fmt(cfg.X0)}$, $V_0 = {style.fmt(cfg.V0)}$"))
+    return style.save(fig, NAME, quick)
 
 
 if __name__ == "__main__":
-    raise SystemExit(S.cli(main))
+    raise SystemExit(style.cli(main))

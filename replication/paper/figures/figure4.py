@@ -10,25 +10,26 @@ from __future__ import annotations
 from pathlib import Path
 
 from .. import theory
-from . import _panels as P, _style as S, experiment
+from ..claims.fig04 import FIGURE
+from . import _panels as panels, _style as style
 
 NAME = "figure4"
-EXPERIMENT = experiment(NAME)
+EXPERIMENT = FIGURE.experiment
 
 
 def main(quick: bool = False) -> list[Path]:
-    cfg, data = S.load(EXPERIMENT, quick)
-    curves = P.decay_curves(cfg, data, r"\alpha", "alpha",
+    cfg, data = style.load(EXPERIMENT, quick)
+    curves = panels.decay_curves(cfg, data, r"\alpha", "alpha",
                             lambda V0, t, c: theory.total_decay_bound(V0, t, float(c.alpha)))
     c0 = cfg.runs[0][1]
-    fig, axes = S.new_figure(1, 2, figsize=(9.0, 4.2), squeeze=True)
-    P.decay(axes[0], axes[1], curves,
+    fig, axes = style.new_figure(1, 2, figsize=(9.0, 4.2), squeeze=True)
+    panels.decay(axes[0], axes[1], curves,
             bound_label=r"$V_0\,e^{-2\alpha t}$: total feedback rate $2\alpha$")
-    fig.suptitle(rf"Perturbed total feedback ($\beta = {S.fmt(c0.beta)}$, "
-                 rf"$\epsilon = {S.fmt(c0.eps)}$, $N = {cfg.N}$): $X(t)$ and $V(t)$ "
+    fig.suptitle(rf"Perturbed total feedback ($\beta = {style.fmt(c0.beta)}$, "
+                 rf"$\epsilon = {style.fmt(c0.eps)}$, $N = {cfg.N}$): $X(t)$ and $V(t)$ "
                  rf"for the runs of figure 3")
-    return S.save(fig, NAME, quick)
+    return style.save(fig, NAME, quick)
 
 
 if __name__ == "__main__":
-    raise SystemExit(S.cli(main))
+    raise SystemExit(style.cli(main))

@@ -9,26 +9,27 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import _panels as P, _style as S, experiment
+from ..claims.fig05 import FIGURE
+from . import _panels as panels, _style as style
 
 NAME = "figure5"
-EXPERIMENT = experiment(NAME)
+EXPERIMENT = FIGURE.experiment
 
 
 def main(quick: bool = False) -> list[Path]:
-    cfg, data = S.load(EXPERIMENT, quick)
+    cfg, data = style.load(EXPERIMENT, quick)
     c0 = cfg.runs[0][1]
-    fig = P.trajectory_figure(
+    fig = panels.trajectory_figure(
         cfg, data,
-        title=lambda c: S.radius_label(c.R),
+        title=lambda c: style.radius_label(c.R),
         ball=lambda c: float(c.R) if float(c.R) > 0 else None,
         panel_size=(3.5, 3.3),
         suptitle=(r"Local feedback $u_i = \gamma(\bar v_{R,i} - v_i)$, "
                   r"$\bar v_{R,i}$ = mean velocity within distance $R$ of agent $i$" "\n"
-                  rf"$\gamma = {S.fmt(c0.gamma)}$, $N = {cfg.N}$, $X_0 = {S.fmt(cfg.X0)}$, "
-                  rf"$V_0 = {S.fmt(cfg.V0)}$"))
-    return S.save(fig, NAME, quick)
+                  rf"$\gamma = {style.fmt(c0.gamma)}$, $N = {cfg.N}$, $X_0 = {style.fmt(cfg.X0)}$, "
+                  rf"$V_0 = {style.fmt(cfg.V0)}$"))
+    return style.save(fig, NAME, quick)
 
 
 if __name__ == "__main__":
-    raise SystemExit(S.cli(main))
+    raise SystemExit(style.cli(main))

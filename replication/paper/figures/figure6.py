@@ -19,27 +19,28 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from .. import theory
-from . import _panels as P, _style as S, experiment
+from ..claims.fig06 import FIGURE
+from . import _panels as panels, _style as style
 
 NAME = "figure6"
-EXPERIMENT = experiment(NAME)
+EXPERIMENT = FIGURE.experiment
 LEVELS = (0.2, 0.5, 0.8)
 #: closed contour loops smaller than this many grid cells in both directions are noise
 MIN_LOOP_CELLS = 3.0
 
 
-def panels(data):
-    """(form, R) keys of the sweep panels, by radius."""
-    return sorted((k for k in data if isinstance(k, tuple)), key=lambda k: (float(k[1]), k[0]))
+def by_radius(maps: dict) -> list:
+    """(form, R) keys of the region maps (sweep panels), by radius."""
+    return sorted(maps, key=lambda k: (float(k[1]), k[0]))
 
 
 def main(quick: bool = False) -> list[Path]:
-    cfg, data = S.load(EXPERIMENT, quick)
-    keys = panels(data)
+    cfg, data = style.load(EXPERIMENT, quick)
+    keys = by_radius(data.panels)
     n = len(keys)
     ncols = 2 if n > 1 else 1
     nrows = max(1, -(-n // ncols))
-    fig, axes = S.new_figure(nrows, ncols, figsize=(4.0 * ncols + 0.9, 3.4 * nrows + 0.9))
+    fig, axes = style.new_figure(nrows, ncols, figsize=(4.0 * ncols + 0.9, 3.4 * nrows + 0.9))
     mesh = None
     gamma = float(cfg.gamma)
     for k, ax in enumerate(axes.flat):
@@ -47,36 +48,36 @@ def main(quick: bool = False) -> list[Path]:
             ax.set_visible(False)
             continue
         form, R = keys[k]
-        frame = data[keys[k]]
-        per = S.runs_per_point(frame)
-        ax.set_title(rf"{S.radius_label(R)},  $\gamma = {S.fmt(gamma)}$,  "
+        frame = data.panels[keys[k]]
+        per = style.runs_per_point(frame)
+        ax.set_title(rf"{style.radius_label(R)},  $\gamma = {style.fmt(gamma)}$,  "
                      rf"{frame.ix.nunique()}$\times${frame.iv.nunique()} grid, {per} runs/point")
-        m, xc, vc, _ = P.probability_map(ax, frame)
+        m, xc, vc, _ = panels.probability_map(ax, frame)
         if m is None:
             continue
         mesh = m
-        xe = S.cell_edges(xc)
-        P.boundary(ax, 0.0, xe[-1],
+        xe = style.cell_edges(xc)
+        panels.boundary(ax, 0.0, xe[-1],
                    lambda X, R=float(R): theory.two_agent_v0_max_worst(X, R=R, gamma=gamma))
         if "exact" in frame:
-            ex, ev, E = P.probability_grid(frame, "exact")
-            P.level_lines(ax, ex, ev, E, LEVELS, ls="--", label_fmt=lambda v: f"{100 * v:.0f}%",
+            ex, ev, E = panels.probability_grid(frame, "exact")
+            panels.level_lines(ax, ex, ev, E, LEVELS, ls="--", label_fmt=lambda v: f"{100 * v:.0f}%",
                           min_cells=MIN_LOOP_CELLS)
     if mesh is not None:
         fig.colorbar(mesh, ax=axes, shrink=0.85, pad=0.02,
                      label=r"empirical consensus probability ($V(T) \leq 10^{-5}$)")
     handles = [
-        Line2D([], [], color=S.THEORY_COLOR, lw=2.0, path_effects=S.halo(3.6),
+        Line2D([], [], color=style.THEORY_COLOR, lw=2.0, path_effects=style.halo(3.6),
                label="Theorem HaHaKimExtended (sharp, worst direction): consensus below"),
-        Line2D([], [], color=S.CONTOUR_COLOR, lw=1.3, ls="--", path_effects=S.halo(2.7, "black"),
+        Line2D([], [], color=style.CONTOUR_COLOR, lw=1.3, ls="--", path_effects=style.halo(2.7, "black"),
                label="exact two-agent criterion: predicted probability 20 / 50 / 80 %"),
-        Patch(facecolor=S.UNSAMPLED, edgecolor="none", label="not sampled")]
+        Patch(facecolor=style.UNSAMPLED, edgecolor="none", label="not sampled")]
     fig.legend(handles=handles, loc="outside lower center", ncols=2, frameon=False,
                handlelength=3.5)
     fig.suptitle(rf"Two agents ($N = {cfg.N}$), local feedback of radius $R$: "
                  r"empirical consensus regions and theoretical estimates")
-    return S.save(fig, NAME, quick)
+    return style.save(fig, NAME, quick)
 
 
 if __name__ == "__main__":
-    raise SystemExit(S.cli(main))
+    raise SystemExit(style.cli(main))

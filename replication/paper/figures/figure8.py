@@ -19,10 +19,11 @@ import numpy as np
 from matplotlib.lines import Line2D
 
 from .. import theory
-from . import _panels as P, _style as S, experiment
+from ..claims.fig08 import FIGURE
+from . import _panels as panels, _style as style
 
 NAME = "figure8"
-EXPERIMENT = experiment(NAME)
+EXPERIMENT = FIGURE.experiment
 LEVEL = 0.8
 STYLES = {"mean": ("-", "true local mean"),
           "symmetric": ((0, (5, 2.5)), "symmetrised (Theorem HaHaKimExtended)")}
@@ -36,13 +37,14 @@ def radius_color(k: int, n: int):
 
 
 def main(quick: bool = False) -> list[Path]:
-    cfg, data = S.load(EXPERIMENT, quick)
+    cfg, data = style.load(EXPERIMENT, quick)
     N, gamma = int(cfg.N), float(cfg.gamma)
-    keys = [k for k in data if isinstance(k, tuple)]
+    maps = data.panels
+    keys = list(maps)
     radii = sorted({float(R) for _, R in keys})
     forms = [f for f in STYLES if any(k[0] == f for k in keys)] + sorted(
         {f for f, _ in keys} - set(STYLES))
-    fig, axes = S.new_figure(1, 1, figsize=(8.6, 4.9))
+    fig, axes = style.new_figure(1, 1, figsize=(8.6, 4.9))
     ax = axes[0, 0]
     x_hi, v_lo, v_hi = 0.0, np.inf, 0.0
     handles = []
@@ -51,24 +53,24 @@ def main(quick: bool = False) -> list[Path]:
         missing = []
         extent = (0.0, 0.0)
         for form in forms:
-            if (form, R) not in data:
+            if (form, R) not in maps:
                 continue
-            xc, vc, Pm = P.probability_grid(data[(form, R)])
+            xc, vc, Pm = panels.probability_grid(maps[(form, R)])
             if Pm.size == 0:
                 missing.append(STYLES.get(form, (None, form))[1].split(" (")[0])
                 continue
-            xe, ve = S.cell_edges(xc), S.cell_edges(vc)
+            xe, ve = style.cell_edges(xc), style.cell_edges(vc)
             extent = (max(extent[0], float(xc[-1])), max(extent[1], float(vc[-1])))
             x_hi = max(x_hi, float(xe[-1]))
             v_lo = min(v_lo, float(ve[0]))
             v_hi = max(v_hi, float(ve[-1]))
             ls = STYLES.get(form, (":", form))[0]
-            lines = P.level_lines(ax, xc, vc, Pm, [LEVEL], color=color, ls=ls, lw=1.8,
+            lines = panels.level_lines(ax, xc, vc, Pm, [LEVEL], color=color, ls=ls, lw=1.8,
                                   outline=None, min_cells=1.5)
             if not lines:
                 missing.append(STYLES.get(form, (None, form))[1].split(" (")[0])
-        label = S.radius_label(R)
-        label += rf"  (grid $X_0 \leq {S.fmt(extent[0])}$, $V_0 \leq {S.fmt(extent[1])}$)"
+        label = style.radius_label(R)
+        label += rf"  (grid $X_0 \leq {style.fmt(extent[0])}$, $V_0 \leq {style.fmt(extent[1])}$)"
         if missing:
             label += f"  (no {100 * LEVEL:.0f} % crossing: {', '.join(missing)})"
         handles.append(Line2D([], [], color=color, lw=1.8, label=label))
@@ -95,19 +97,19 @@ def main(quick: bool = False) -> list[Path]:
         else:
             ax.set_ylim(0.0, v_hi)
     ax.grid(True, which="major")
-    ax.set_xlabel(S.X0_LABEL)
-    ax.set_ylabel(S.V0_LABEL)
+    ax.set_xlabel(style.X0_LABEL)
+    ax.set_ylabel(style.V0_LABEL)
     leg1 = ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0),
                      title="control radius (colour)", title_fontsize=7.5, borderaxespad=0)
     ax.add_artist(leg1)
     ax.legend(handles=style_handles, loc="lower left", bbox_to_anchor=(1.02, 0.0),
               title="controller (line style)", title_fontsize=7.5, borderaxespad=0,
               handlelength=3)
-    per = max([S.runs_per_point(data[k]) for k in keys] or [0])
+    per = max([style.runs_per_point(maps[k]) for k in keys] or [0])
     ax.set_title(rf"Empirical {100 * LEVEL:.0f} % consensus-probability contours, "
-                 rf"$N = {N}$, $\gamma = {S.fmt(gamma)}$ ({per} runs per grid point)")
-    return S.save(fig, NAME, quick)
+                 rf"$N = {N}$, $\gamma = {style.fmt(gamma)}$ ({per} runs per grid point)")
+    return style.save(fig, NAME, quick)
 
 
 if __name__ == "__main__":
-    raise SystemExit(S.cli(main))
+    raise SystemExit(style.cli(main))

@@ -23,7 +23,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from .. import clusters, theory
-from . import _panels as P, _style as S, experiment, figure7
+from ..claims.fig09 import FIGURE
+from . import _panels as panels, _style as style, figure7
 
 NAME = "figure9"
 FAMILY_MARKERS = {"two clusters": "s", "several clusters": "^", "outlier + noise": "o",
@@ -38,9 +39,9 @@ def _overlay(search, N, gamma):
 
     def draw(ax, form, R):
         x_hi = ax.get_xlim()[1]
-        _, Vb, _ = P.boundary(ax, 1e-3 * x_hi, x_hi,
+        _, Vb, _ = panels.boundary(ax, 1e-3 * x_hi, x_hi,
                               lambda X: clusters.cluster_bound(X, N, R, gamma),
-                              color=S.WORST_COLOR, lw=2.0, ls=S.WORST_LS)
+                              color=style.WORST_COLOR, lw=2.0, ls=style.WORST_LS)
         # log V0: the certified and worst-case regions are thin strips on figure 7's axes
         # (figure 7's linear-axis label of the certified height is dropped)
         for text in list(ax.texts):
@@ -50,16 +51,16 @@ def _overlay(search, N, gamma):
         here = points[(points.R == R) & ((points.form == form) | (points.R == 0))]
         for fails, sub in here.groupby("fails"):
             ax.scatter(sub.X0, sub.V0, s=26, marker="o", zorder=9, linewidths=1.1,
-                       facecolors=S.WORST_COLOR if fails else "white", edgecolors="black")
+                       facecolors=style.WORST_COLOR if fails else "white", edgecolors="black")
     return draw
 
 
 def _best(ax, run):
     meta = run.meta
-    handles = P.trajectories(ax, run)
+    handles = panels.trajectories(ax, run)
     ax.legend(handles=handles, fontsize=6, loc="best")
     ax.set_title(f"best candidate below the cluster bound:\n{meta['family']}, {meta['detail']}\n"
-                 rf"$R = {S.fmt(meta['R'])}$ ({meta['form']}), $X_0 = {S.fmt(meta['X0'])}$, "
+                 rf"$R = {style.fmt(meta['R'])}$ ({meta['form']}), $X_0 = {style.fmt(meta['X0'])}$, "
                  rf"$V_0 = {meta['V0']:.3g}$", fontsize=7)
 
 
@@ -74,9 +75,9 @@ def _gains(ax, search):
                        facecolors="none" if marker not in "x*" else None,
                        edgecolors="0.15" if marker not in "x*" else None,
                        color="0.15" if marker in "x*" else None, zorder=3)
-    ax.axhline(0.0, color=S.WORST_COLOR, lw=1.6, label="one-outlier configuration")
+    ax.axhline(0.0, color=style.WORST_COLOR, lw=1.6, label="one-outlier configuration")
     ax.set_yscale("symlog", linthresh=1e-3)
-    ax.set_xticks(pts.index, [f"R={S.fmt(r)} {fo[:3]}\nX0={S.fmt(x)} f={S.fmt(f)}"
+    ax.set_xticks(pts.index, [f"R={style.fmt(r)} {fo[:3]}\nX0={style.fmt(x)} f={style.fmt(f)}"
                               for r, fo, x, f in pts.to_numpy()], fontsize=5.5, rotation=90)
     ax.set_ylabel(r"$\log V(T_s)/V_0$ minus the one-outlier value")
     ax.set_title(r"does anything beat one outlier? best candidate per family and point "
@@ -86,22 +87,22 @@ def _gains(ax, search):
 
 
 def main(quick: bool = False) -> list[Path]:
-    cfg7, data7 = S.load(figure7.EXPERIMENT, quick)
-    cfg, worst = S.load(experiment(NAME), quick)
+    cfg7, data7 = style.load(figure7.EXPERIMENT, quick)
+    cfg, worst = style.load(FIGURE.experiment, quick)
     N, gamma = int(cfg7.N), float(cfg7.gamma)
     search = worst["search"][lambda t: t.X0 > 0]
     if int(cfg.N) != N:
         search = search.iloc[:0]
-    *_, (w, h) = figure7.layout(data7)
+    *_, (w, h) = figure7.layout(data7.panels)
     fig = Figure(figsize=(w, h + BOTTOM_HEIGHT), layout="constrained")
     top, bottom = fig.subfigures(2, 1, height_ratios=[h, BOTTOM_HEIGHT])
-    extra = [Line2D([], [], color=S.WORST_COLOR, lw=2.0, ls=S.WORST_LS, path_effects=S.halo(3.6),
+    extra = [Line2D([], [], color=style.WORST_COLOR, lw=2.0, ls=style.WORST_LS, path_effects=style.halo(3.6),
                     label="cluster bound: one agent leaving N-1 fails above it"),
              Line2D([], [], ls="none", marker="o", mfc="white", mec="black",
                     label="adversarial search point, all candidates converge"),
-             Line2D([], [], ls="none", marker="o", mfc=S.WORST_COLOR, mec="black",
+             Line2D([], [], ls="none", marker="o", mfc=style.WORST_COLOR, mec="black",
                     label="adversarial search point, a candidate fails")]
-    figure7.draw(cfg7, data7, parent=top, overlay=_overlay(search, N, gamma),
+    figure7.draw(cfg7, data7.panels, parent=top, overlay=_overlay(search, N, gamma),
                  extra_handles=extra)
     top.suptitle(rf"$N = {N}$: certified (red), worst-case (orange) and random-sampling "
                  r"consensus regions, local feedback of radius $R$")
@@ -109,7 +110,7 @@ def main(quick: bool = False) -> list[Path]:
     _best(axes[0], worst["best"])
     _gains(axes[1], worst["search"])
     _freeze_layout(fig)
-    return S.save(fig, NAME, quick)
+    return style.save(fig, NAME, quick)
 
 
 def _freeze_layout(fig, digits: int = 6):
@@ -129,4 +130,4 @@ def _freeze_layout(fig, digits: int = 6):
 
 
 if __name__ == "__main__":
-    raise SystemExit(S.cli(main))
+    raise SystemExit(style.cli(main))
