@@ -45,32 +45,54 @@ def trajectories(ax, run, *, highlight: int | None = None, highlight_label: str 
     """
     x = np.asarray(run.x, float)
     v = np.asarray(run.v, float)
-    N = x.shape[1]
+    ball_agent = _busiest_agent(x[-1, :, :2], ball) if ball else None
+    handles = _paths(ax, x, run.t, highlight, highlight_label)
+    view = _view(ax, x, v, ball, ball_agent)
+    if view["vmax"] > 0:
+        handles.append(_velocity_arrows(ax, x, v, view))
     if ball:
-        xf = x[-1, :, :2]
-        r = np.linalg.norm(xf[:, None, :] - xf[None, :, :], axis=-1)
-        count = (r <= ball).sum(axis=1)
-        tied = np.nonzero(count == count.max())[0]
-        # among ties, the agent nearest the flock's centroid
-        ball_agent = int(tied[np.argmin(np.linalg.norm(xf[tied] - xf.mean(axis=0), axis=1))])
+        handles.append(_ball(ax, x, v, ball, ball_agent, view))
+    ax.set_xlabel(r"$x_1$")
+    ax.set_ylabel(r"$x_2$")
+    return handles
+
+
+def _busiest_agent(xf: np.ndarray, ball: float) -> int:
+    """The agent with the most neighbours within ``ball`` at the final positions ``xf``
+    (among ties, the one nearest the flock's centroid)."""
+    r = np.linalg.norm(xf[:, None, :] - xf[None, :, :], axis=-1)
+    count = (r <= ball).sum(axis=1)
+    tied = np.nonzero(count == count.max())[0]
+    return int(tied[np.argmin(np.linalg.norm(xf[tied] - xf.mean(axis=0), axis=1))])
+
+
+def _paths(ax, x, t, highlight, highlight_label) -> list:
+    """Paths, initial and final positions and the highlighted agent; their legend handles."""
+    N = x.shape[1]
     ax.add_collection(LineCollection([x[:, i, :2] for i in range(N)], colors=PATH_COLOR,
                                      linewidths=0.45, alpha=0.6, zorder=1))
     handles = [Line2D([], [], color=PATH_COLOR, lw=0.8, label="agent paths")]
     ax.scatter(x[0, :, 0], x[0, :, 1], s=7, facecolors="none", edgecolors="0.35",
                linewidths=0.5, zorder=2)
     handles.append(Line2D([], [], ls="none", marker="o", mfc="none", mec="0.35", ms=3.5,
-                          mew=0.6, label=rf"initial positions ($t = {style.fmt(run.t[0])}$)"))
+                          mew=0.6, label=rf"initial positions ($t = {style.fmt(t[0])}$)"))
     ax.scatter(x[-1, :, 0], x[-1, :, 1], s=7, color=FINAL_COLOR, linewidths=0, zorder=4)
     handles.append(Line2D([], [], ls="none", marker="o", color=FINAL_COLOR, ms=3,
-                          label=rf"final positions ($t = {style.fmt(run.t[-1])}$)"))
+                          label=rf"final positions ($t = {style.fmt(t[-1])}$)"))
     if highlight is not None:
         ax.plot(x[:, highlight, 0], x[:, highlight, 1], color=LEADER_COLOR, lw=1.5, zorder=5)
         ax.plot(x[-1, highlight, 0], x[-1, highlight, 1], "o", color=LEADER_COLOR, ms=4.5,
                 mec="white", mew=0.6, zorder=7)
         handles.append(Line2D([], [], color=LEADER_COLOR, lw=1.5, marker="o", ms=4,
                               label=highlight_label))
+    return handles
 
-    # limits: the paths, the ball and the arrow tips, equal aspect, a small margin
+
+def _view(ax, x, v, ball, ball_agent) -> dict:
+    """Square limits around the paths, the ball (if it fits) and the arrow tips, with a
+    small margin.  Returns the arrow scale (``per_speed``: length per velocity,
+    ``vmax``), ``half`` the half-width of the view, ``ball_fits`` and ``frac``, where
+    the drawing is in axes fractions (to place the key and the inset in empty space)."""
     pts = [x[..., :2].reshape(-1, 2)]
     ball_fits = bool(ball) and 2 * ball <= 1.2 * float(np.max(np.ptp(pts[0], axis=0)))
     if ball_fits:
@@ -82,7 +104,7 @@ def trajectories(ax, run, *, highlight: int | None = None, highlight_label: str 
     vf = v[-1, :, :2]
     speed = np.linalg.norm(vf, axis=1)
     vmax = float(np.max(speed)) if speed.size else 0.0
-    per_speed = ARROW_FRACTION * span / vmax if vmax > 0 else 0.0   # length / velocity
+    per_speed = ARROW_FRACTION * span / vmax if vmax > 0 else 0.0
     tips = x[-1, :, :2] + per_speed * vf
     lo = np.minimum(lo, tips.min(axis=0))
     hi = np.maximum(hi, tips.max(axis=0))
@@ -91,43 +113,50 @@ def trajectories(ax, run, *, highlight: int | None = None, highlight_label: str 
     ax.set_xlim(mid[0] - half, mid[0] + half)
     ax.set_ylim(mid[1] - half, mid[1] + half)
     ax.set_aspect("equal", adjustable="box")
-    # where the drawing is, in axes fractions (to place the key and the inset in empty space)
     frac = (np.concatenate([x[..., :2].reshape(-1, 2), tips]) - (mid - half)) / (2 * half)
+    return {"per_speed": per_speed, "vmax": vmax, "half": half, "ball_fits": ball_fits,
+            "frac": frac}
 
-    if vmax > 0:
-        q = ax.quiver(x[-1, :, 0], x[-1, :, 1], vf[:, 0], vf[:, 1], angles="xy",
-                      scale_units="xy", scale=1.0 / per_speed, color=ARROW_COLOR, width=0.0035,
-                      headwidth=3.5, headlength=4, headaxislength=3.5, alpha=0.9, zorder=6)
-        key = _nice(vmax)
-        # the key goes in the emptiest corner of the panel (fewest points and arrow tips)
-        spots = [(0.07, 0.95, "E", (0.02, 0.32)), (0.93, 0.95, "W", (0.68, 0.98)),
-                 (0.07, 0.04, "E", (0.02, 0.32)), (0.93, 0.04, "W", (0.68, 0.98))]
 
-        def crowd(spot):
-            (x0, x1), y = spot[3], spot[1]
-            inside = (frac[:, 0] > x0) & (frac[:, 0] < x1) & (np.abs(frac[:, 1] - y) < 0.06)
-            return int(np.sum(inside))
+def _velocity_arrows(ax, x, v, view):
+    """Final velocity arrows and their key, in the emptiest corner; the legend handle."""
+    vf, frac = v[-1, :, :2], view["frac"]
+    q = ax.quiver(x[-1, :, 0], x[-1, :, 1], vf[:, 0], vf[:, 1], angles="xy",
+                  scale_units="xy", scale=1.0 / view["per_speed"], color=ARROW_COLOR,
+                  width=0.0035, headwidth=3.5, headlength=4, headaxislength=3.5, alpha=0.9,
+                  zorder=6)
+    key = _nice(view["vmax"])
+    # the key goes in the emptiest corner of the panel (fewest points and arrow tips)
+    spots = [(0.07, 0.95, "E", (0.02, 0.32)), (0.93, 0.95, "W", (0.68, 0.98)),
+             (0.07, 0.04, "E", (0.02, 0.32)), (0.93, 0.04, "W", (0.68, 0.98))]
 
-        kx, ky, pos, _ = min(spots, key=crowd)
-        ax.quiverkey(q, kx, ky, key, rf"$|v| = {style.fmt(key)}$", labelpos=pos,
-                     coordinates="axes", fontproperties={"size": 7})
-        handles.append(Line2D([], [], color=ARROW_COLOR, lw=0, marker=r"$\rightarrow$", ms=9,
-                              label="final velocities"))
-    if ball:
-        c = x[-1, ball_agent, :2]
-        ax.add_patch(Circle(c, ball, fill=False, ls="--", lw=1.1, color=BALL_COLOR, zorder=8))
-        ax.plot(*c, "o", color=BALL_COLOR, ms=4.5, mec="white", mew=0.6, zorder=8)
-        handles.append(Line2D([], [], color=BALL_COLOR, ls="--", lw=1.1, marker="o", ms=4,
-                              label=r"ball of radius $R$ around the agent with most neighbours"))
-    if ball and not ball_fits:
+    def crowd(spot):
+        (x0, x1), y = spot[3], spot[1]
+        inside = (frac[:, 0] > x0) & (frac[:, 0] < x1) & (np.abs(frac[:, 1] - y) < 0.06)
+        return int(np.sum(inside))
+
+    kx, ky, pos, _ = min(spots, key=crowd)
+    ax.quiverkey(q, kx, ky, key, rf"$|v| = {style.fmt(key)}$", labelpos=pos,
+                 coordinates="axes", fontproperties={"size": 7})
+    return Line2D([], [], color=ARROW_COLOR, lw=0, marker=r"$\rightarrow$", ms=9,
+                  label="final velocities")
+
+
+def _ball(ax, x, v, ball, agent, view):
+    """The dashed ball around ``agent``, a note when it is clipped, an inset when it is
+    too small to see; the legend handle."""
+    c = x[-1, agent, :2]
+    ax.add_patch(Circle(c, ball, fill=False, ls="--", lw=1.1, color=BALL_COLOR, zorder=8))
+    ax.plot(*c, "o", color=BALL_COLOR, ms=4.5, mec="white", mew=0.6, zorder=8)
+    handle = Line2D([], [], color=BALL_COLOR, ls="--", lw=1.1, marker="o", ms=4,
+                    label=r"ball of radius $R$ around the agent with most neighbours")
+    if not view["ball_fits"]:
         ax.text(0.5, 0.02, "the ball is larger than the view (clipped)", transform=ax.transAxes,
                 ha="center", va="bottom", fontsize=6.5, color=BALL_COLOR,
                 path_effects=style.halo(2.0))
-    if ball and 2 * ball < ZOOM_BELOW * 2 * half:
-        _ball_zoom(ax, x, v, ball, ball_agent, frac)
-    ax.set_xlabel(r"$x_1$")
-    ax.set_ylabel(r"$x_2$")
-    return handles
+    if 2 * ball < ZOOM_BELOW * 2 * view["half"]:
+        _ball_zoom(ax, x, v, ball, agent, view["frac"])
+    return handle
 
 
 def _ball_zoom(ax, x, v, ball, agent, frac):
