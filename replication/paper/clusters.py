@@ -178,4 +178,4 @@ def sharpness_factor(X0, N, R=0.0, gamma=1.0, delta=1.0):
     """
     with np.errstate(invalid="ignore"):
         return scalar_or_array(np.asarray(cluster_bound(X0, N, R, gamma, delta))
-                    / np.asarray(local_v0_max(X0, N, R, gamma, delta)))
+                               / np.asarray(local_v0_max(X0, N, R, gamma, delta)))

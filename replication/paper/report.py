@@ -257,7 +257,7 @@ def _figure_section(n: int, res, report: Path, shown: dict) -> str:
     if f.evidence:
         out += ["Further evidence for its checks: " + ", ".join(
             f"experiment `{e.name}` (`{_source_file(_definition(e)[0])}`)" for e in f.evidence)
-            + ".", ""]
+                + ".", ""]
     for e in f.experiments + f.evidence:
         out += [f"Data of `{e.name}`: " + ", ".join(_link(p, report) for p in res.ctx.files(e))
                 + ".", "", f"Parameters of `{e.name}`: " + experiment_params(e, quick), "",

@@ -49,7 +49,7 @@ def grid(frame: pd.DataFrame, column: str = "consensus") -> Grid:
     """The (X0, V0) probability grid of a sweep frame (``column`` averaged per point)."""
     f = frame.assign(_y=frame[column].astype(float))
     t = f.groupby(["ix", "iv"], sort=True).agg(X0=("X0", "first"), V0=("V0", "first"),
-                                              p=("_y", "mean"), n=("_y", "size")).reset_index()
+                                               p=("_y", "mean"), n=("_y", "size")).reset_index()
     nX, nV = int(t.ix.max()) + 1, int(t.iv.max()) + 1
     P = np.full((nX, nV), np.nan)
     n = np.zeros((nX, nV), int)
@@ -225,7 +225,7 @@ def conservative(frames: Mapping, bound: Callable, form: str, kink: Callable = l
     is conservative when ``area_100 > area_theory`` and it is not tested as
     uncontained.  All panels: reproduced; some: partial; none: not reproduced.
     """
-    full, lev = threshold_value("level_full", thresholds), threshold_value("level_contour", thresholds)
+    full, lev = (threshold_value(k, thresholds) for k in ("level_full", "level_contour"))
     measured, good, untested = Measured(), 0, 0
     keys = [k for k in panel_keys(frames) if k[0] == form]
     for key in keys:

@@ -35,7 +35,7 @@ def verification(frame: pd.DataFrame, rel_threshold: float) -> Verdict:
         ((frame.ratio - frame.ratio_two_agent).abs() / frame.ratio_two_agent).max())
     m["max intra-cluster velocity deviation at T"] = float(frame.rigidity.max())
     return Verdict(status_of(int(agree.sum()), len(frame)), m,
-                      "every N-agent two-cluster run is labelled (V(T) <= rel_threshold V0) as "
+                   "every N-agent two-cluster run is labelled (V(T) <= rel_threshold V0) as "
                       "the exact two-agent criterion predicts")
 
 
@@ -75,7 +75,7 @@ def search_verdict(table_: pd.DataFrame) -> Verdict:
         good = (r.failures == 0) if r.fraction < 1 else r.outlier_fails
         ok += bool(good)
     return Verdict(status_of(ok, len(pts)), m,
-                      "at every point between the certified boundary and the cluster bound "
+                   "at every point between the certified boundary and the cluster bound "
                       "(f < 1) no candidate fails (label V(T) <= 1e-5), and just above the "
                       "cluster bound (f > 1) the one-outlier configuration fails")
 

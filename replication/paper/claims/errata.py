@@ -196,7 +196,7 @@ def perturbed_sign(beta: float = 10.0, perturbation_ell: float | None = None,
     v = rng.uniform(-1, 1, (5, 2))
     far = controls.Perturbed(alpha=0.05, beta=beta, eps=400.0)
     plus = controls.Perturbed(alpha=0.05, beta=beta, eps=400.0,
-                       delta_fn=lambda xx, vv: -far.perturbation(xx, vv, distances(xx)))
+                              delta_fn=lambda xx, vv: -far.perturbation(xx, vv, distances(xx)))
     _, dVm, _, Vm = _rk_dt(x, v, far)
     _, dVp, _, _ = _rk_dt(x, v, plus)
     ev = {"dV/dt / V, section 6 sign (-beta Delta), eps=400, N=5": dVm / Vm,

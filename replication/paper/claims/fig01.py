@@ -24,7 +24,8 @@ def ensemble_consensus(runs: Mapping, values: Mapping[str, float], what: str,
     of the consensus times.  All members in consensus and the bound held:
     reproduced; all in consensus only: partial; otherwise not reproduced.
     """
-    thr, floor, tol = (threshold_value(k, thresholds) for k in ("consensus_V", "rate_floor", "rate_tol"))
+    thr, floor, tol = (threshold_value(k, thresholds)
+                       for k in ("consensus_V", "rate_floor", "rate_tol"))
     measured, all_in, bound_ok = Measured(), True, True
     for k in ordered(values):
         r = runs[k]
@@ -95,7 +96,7 @@ LEADER_SLOWER = Check(
 LEADER_ENSEMBLE_CONSENSUS = Check(
     "leader_ensemble_consensus", "Consensus for every q on 100 initial conditions",
     run=lambda ctx: ensemble_consensus(ctx.data(experiments.LEADER_ENSEMBLE),
-                                          leader_q(ctx, experiments.LEADER_ENSEMBLE), "q"),
+                                       leader_q(ctx, experiments.LEADER_ENSEMBLE), "q"),
     thresholds=("consensus_V", "rate_floor", "rate_tol"),
     why="\"independently of the initial configuration\": one initial condition cannot "
         "show it; the ensemble spreads (X0, V0) over two decades each")
@@ -103,7 +104,7 @@ LEADER_ENSEMBLE_CONSENSUS = Check(
 LEADER_ENSEMBLE_SLOWER = Check(
     "leader_ensemble_slower", "Weaker leader slower, member by member",
     run=lambda ctx: ensemble_ordering(ctx.data(experiments.LEADER_ENSEMBLE),
-                                         leader_q(ctx, experiments.LEADER_ENSEMBLE), "q"),
+                                      leader_q(ctx, experiments.LEADER_ENSEMBLE), "q"),
     thresholds=("consensus_V",),
     why="the ordering of figure 1 on one initial condition could be luck; every "
         "member of the ensemble runs under every q")
@@ -127,8 +128,8 @@ def _ensemble(res) -> str:
     o = res.verdict(LEADER_ENSEMBLE_SLOWER).measured
     return (f"{fmt(o['members'])}: in consensus " + ", ".join(
         f"{fmt(n)}/{fmt(m['members', t])} ({t})" for t, n in m.series("in_consensus"))
-        + ", median t = " + join(m.series("t_consensus_median"))
-        + f", strictly ordered {fmt(o['members_strictly_ordered'])}/{fmt(o['members'])}")
+            + ", median t = " + join(m.series("t_consensus_median"))
+            + f", strictly ordered {fmt(o['members_strictly_ordered'])}/{fmt(o['members'])}")
 
 CLAIMS = (
     Claim("leader_consensus", "Leader feedback gives consensus for every 0 < q <= 1",

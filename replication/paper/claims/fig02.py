@@ -43,7 +43,7 @@ def proven_rate_respected(runs: Mapping, values: Mapping[str, float], what: str,
 LEADER_RATE = Check(
     "leader_rate", "Decay at least at the proven rate",
     run=lambda ctx: proven_rate_respected(ctx.data(experiments.LEADER), leader_q(ctx), "q",
-                                             gain=2.0),
+                                          gain=2.0),
     thresholds=("rate_floor", "rate_tol"),
     why="V(t) <= V(s) exp(-2 q (t - s)) holds from every state (section 4 with the "
         "section 6 convention, gamma = 1), so between any two saved frames")
@@ -51,7 +51,8 @@ LEADER_RATE = Check(
 LEADER_X_BOUND = Check(
     "leader_X_bound", "X(t) within the bound of the proofs",
     run=lambda ctx: position_bound(
-        ctx.data(experiments.LEADER), {k: c.q * c.gamma for k, c in ctx.cfg(experiments.LEADER).runs},
+        ctx.data(experiments.LEADER),
+        {k: c.q * c.gamma for k, c in ctx.cfg(experiments.LEADER).runs},
         {k: panel("q", q) for k, q in leader_q(ctx).items()}),
     thresholds=("position_rtol",),
     why="figure 2 plots X(t); with V <= V0 exp(-2 q t) and d sqrt X/dt <= sqrt V the "
@@ -70,7 +71,8 @@ FIGURE = Figure(
     number=2, label="fig:12", claim="V decays; at least at the proven rate 2q",
     caption="Leader-based feedback control: evolution of X(t) and V(t) for the simulations of "
             "figure 1.",
-    experiments=(experiments.LEADER,), checks=(LEADER_CONSENSUS, LEADER_SLOWER, LEADER_RATE, LEADER_X_BOUND),
+    experiments=(experiments.LEADER,),
+    checks=(LEADER_CONSENSUS, LEADER_SLOWER, LEADER_RATE, LEADER_X_BOUND),
     key_number=_key,
     prose="X(t) and V(t) of the runs of figure 1 with the proven bound V0 exp(-2 q t). "
           "`rate_min_local` is the smallest rate -d log V/dt between two saved frames, "

@@ -151,7 +151,7 @@ def _kappa(ctx) -> dict:
 PERTURBED_RATE = Check(
     "perturbed_rate", "Decay rate versus 2 alpha",
     run=lambda ctx: perturbed_rates(ctx.data(experiments.PERTURBED),
-                                       dict(ctx.cfg(experiments.PERTURBED).runs)),
+                                    dict(ctx.cfg(experiments.PERTURBED).runs)),
     thresholds=("rate_floor", "rate_tol"),
     why="at eps = 1e-5 the perturbation is small, so the expectation is total feedback "
         "with gain alpha (rate 2 alpha); the theorem's rate with the measured "
@@ -169,7 +169,7 @@ PERTURBED_X_BOUND = Check(
 PERTURBED_STRONG_THEOREM = Check(
     "perturbed_strong_theorem", "Theorem perpbound_convergence with eps = 0.1",
     run=lambda ctx: perturbed_theorem(ctx.data(experiments.PERTURBED_STRONG),
-                                         dict(ctx.cfg(experiments.PERTURBED_STRONG).runs)),
+                                      dict(ctx.cfg(experiments.PERTURBED_STRONG).runs)),
     thresholds=("perturbation_effect", "rate_floor", "rate_tol", "consensus_V"),
     why="the figures' perturbation is too weak to test the theorem; at eps = 0.1 its term "
         "in dV/dt is as large as the feedback term while the hypothesis still holds")
@@ -186,7 +186,7 @@ def _key(res) -> str:
     return ("min rate of V = " + ", ".join(
         f"{fmt(r)} vs 2 alpha = {fmt(m['rate_total_feedback', t])}"
         for t, r in m.series("rate_min_local")) + weak
-        + f"; eps = 0.1: theorem {s.status}, min rate " + ", ".join(
+            + f"; eps = 0.1: theorem {s.status}, min rate " + ", ".join(
             f"{fmt(r)} >= {fmt(s.measured['rate_theorem', t])}"
             for t, r in s.measured.series("rate_min_local")))
 

@@ -35,7 +35,7 @@ def local_transition(runs: Mapping, radii: Mapping[str, float],
     All four: reproduced.  Both ends right but no partial regime or not monotone:
     partial.  Otherwise not reproduced.
     """
-    thr, cut = threshold_value("consensus_V", thresholds), threshold_value("cluster_cut", thresholds)
+    thr, cut = (threshold_value(k, thresholds) for k in ("consensus_V", "cluster_cut"))
     order = ordered(radii)
     info = {}
     for k in order:
@@ -88,7 +88,7 @@ def ensemble_transition(runs: Mapping, radii: Mapping[str, float],
       never falls as R grows.
     All four: reproduced; both ends: partial; otherwise not reproduced.
     """
-    thr, cut = threshold_value("consensus_V", thresholds), threshold_value("cluster_cut", thresholds)
+    thr, cut = (threshold_value(k, thresholds) for k in ("consensus_V", "cluster_cut"))
     order = ordered(radii)
     info, measured = {}, Measured()
     for k in order:
@@ -131,7 +131,7 @@ def ensemble_transition(runs: Mapping, radii: Mapping[str, float],
 R_TRANSITION = Check(
     "R_transition", "Transition with R",
     run=lambda ctx: local_transition(ctx.data(experiments.LOCAL),
-                                        {k: c.R for k, c in ctx.cfg(experiments.LOCAL).runs}),
+                                     {k: c.R for k, c in ctx.cfg(experiments.LOCAL).runs}),
     thresholds=("consensus_V", "cluster_cut"),
     why="caption fig:3: by increasing R the system transits from uncontrolled behaviour, "
         "to partial flocking, up to total flocking")
@@ -139,7 +139,8 @@ R_TRANSITION = Check(
 LOCAL_ENSEMBLE_TRANSITION = Check(
     "local_ensemble_transition", "Transition with R on 100 initial conditions",
     run=lambda ctx: ensemble_transition(
-        ctx.data(experiments.LOCAL_ENSEMBLE), {k: c.R for k, c, _ in ctx.cfg(experiments.LOCAL_ENSEMBLE).runs}),
+        ctx.data(experiments.LOCAL_ENSEMBLE),
+        {k: c.R for k, c, _ in ctx.cfg(experiments.LOCAL_ENSEMBLE).runs}),
     thresholds=("consensus_V", "cluster_cut"),
     why="one initial condition per R could show the transition by luck; the ensemble "
         "gives the distribution of the number of flocks at T per R")

@@ -65,7 +65,8 @@ def all_converge(frames: Mapping, thresholds: Mapping | None = None) -> Verdict:
 
 def _conservative(form):
     return Check(f"N20_conservative_{form}", f"Conservative, form `{form}`",
-                 run=lambda ctx: conservative(ctx.data(experiments.REGIONS20).panels, many_bound(ctx),
+                 run=lambda ctx: conservative(ctx.data(experiments.REGIONS20).panels,
+                                              many_bound(ctx),
                                               form, kink=many_kink(ctx)),
                  thresholds=("level_full", "level_contour"),
                  why="section 6: the estimate is conservative, i.e. contained in and smaller "

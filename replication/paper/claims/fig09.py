@@ -11,7 +11,7 @@ from .fig10 import GROWTH_DRIFT
 CLUSTER_REDUCTION = Check(
     "cluster_reduction", "N-agent cluster runs follow the two-agent criterion",
     run=lambda ctx: worst.verification(ctx.data(experiments.WORSTCASE)["verify"],
-                                   ctx.cfg(experiments.WORSTCASE).rel_threshold),
+                                       ctx.cfg(experiments.WORSTCASE).rel_threshold),
     why="two rigid clusters evolve exactly like two agents (replication/clusters.py), so "
         "their consensus boundary is the two-agent one; recorded N-agent runs 3 % on "
         "each side of it test the algebra")
@@ -44,7 +44,8 @@ FIGURE = Figure(
     claim="worst case: theorem within a factor 2-4 of sharp (R = 0)",
     caption="(not in the paper) Figure 7's panels with the one-outlier cluster bound and the "
             "adversarial search points: certified, worst-case and random-sampling regions.",
-    experiments=(experiments.WORSTCASE, experiments.REGIONS20), checks=(CLUSTER_REDUCTION, WORST_CASE_SEARCH),
+    experiments=(experiments.WORSTCASE, experiments.REGIONS20),
+    checks=(CLUSTER_REDUCTION, WORST_CASE_SEARCH),
     key_number=_key,
     prose="Beyond the paper. The cluster bound `clusters.cluster_bound` is the boundary of the "
           "one-outlier family (one agent leaving N - 1 co-located agents along their axis): above "

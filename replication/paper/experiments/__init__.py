@@ -1,8 +1,11 @@
 """One seeded experiment per part of section 6 (see each module's docstring).
 
-``EXPERIMENTS`` maps a name to its module, paper config and ``--quick`` config
-(small N, grid and horizon, same code path).  :func:`ensure` runs an
-experiment unless its recorded logs are current (config hash unchanged).
+Each experiment is one :class:`Experiment` object (``LEADER``, ``REGIONS2``, ...):
+its module, paper config and ``--quick`` config (small N, grid and horizon, same
+code path); the claims and figures refer to these objects.  ``EXPERIMENTS`` maps
+their names to them (for the command line and the logs, which record names).
+:func:`ensure` runs an experiment unless its recorded logs are current (config
+hash unchanged).
 
 An experiment module provides ``paths(config, data_dir)``, ``run(config,
 data_dir, *, force, ...)`` and ``load(config, data_dir)``; ``run`` may also take

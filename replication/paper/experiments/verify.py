@@ -215,8 +215,8 @@ def regions_sample(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
             continue
         frame = logs.load_sweep(str(path))
         pts = [spec.points[i] for i in sorted(rng.choice(len(spec.points),
-                                                          min(sample, len(spec.points)),
-                                                          replace=False))]
+                                                         min(sample, len(spec.points)),
+                                                         replace=False))]
         new = pd.DataFrame(run_points(spec, pts))
         if "exact" in frame.columns:
             new["exact"] = regions._exact_two_agent(spec, new)

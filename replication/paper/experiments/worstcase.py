@@ -327,7 +327,7 @@ def run(config: WorstConfig, data_dir: Path, *, force: bool = False) -> list[Pat
                    save_every=config.best_save_every, progress=False)
     keys = ("point", "R", "form", "X0", "V0", "fraction", "family", "detail")
     logs.write_run(str(out[2]), res, meta={**meta, **dict(zip(keys, info)),
-                                          "objective_gain": float(gain)})
+                                           "objective_gain": float(gain)})
     return out
 
 

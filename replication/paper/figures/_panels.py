@@ -370,7 +370,7 @@ def trajectory_figure(cfg, data, *, title, suptitle, highlight=None, highlight_l
     ncols = max(1, min(ncols, n))
     nrows = max(1, math.ceil(n / ncols))
     fig, axes = style.new_figure(nrows, ncols, figsize=(panel_size[0] * ncols,
-                                                    panel_size[1] * nrows + 0.9))
+                                                        panel_size[1] * nrows + 0.9))
     handles = []
     for k, ax in enumerate(axes.flat):
         if k >= n:

@@ -20,11 +20,11 @@ EXPERIMENT = FIGURE.experiment
 def main(quick: bool = False) -> list[Path]:
     cfg, data = style.load(EXPERIMENT, quick)
     curves = panels.decay_curves(cfg, data, r"\alpha", "alpha",
-                            lambda V0, t, c: theory.total_decay_bound(V0, t, float(c.alpha)))
+                                 lambda V0, t, c: theory.total_decay_bound(V0, t, float(c.alpha)))
     c0 = cfg.runs[0][1]
     fig, axes = style.new_figure(1, 2, figsize=(9.0, 4.2), squeeze=True)
     panels.decay(axes[0], axes[1], curves,
-            bound_label=r"$V_0\,e^{-2\alpha t}$: total feedback rate $2\alpha$")
+                 bound_label=r"$V_0\,e^{-2\alpha t}$: total feedback rate $2\alpha$")
     fig.suptitle(rf"Perturbed total feedback ($\beta = {style.fmt(c0.beta)}$, "
                  rf"$\epsilon = {style.fmt(c0.eps)}$, $N = {cfg.N}$): $X(t)$ and $V(t)$ "
                  rf"for the runs of figure 3")

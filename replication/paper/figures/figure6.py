@@ -58,18 +58,20 @@ def main(quick: bool = False) -> list[Path]:
         mesh = m
         xe = style.cell_edges(xc)
         panels.boundary(ax, 0.0, xe[-1],
-                   lambda X, R=float(R): theory.two_agent_v0_max_worst(X, R=R, gamma=gamma))
+                        lambda X, R=float(R): theory.two_agent_v0_max_worst(X, R=R, gamma=gamma))
         if "exact" in frame:
             ex, ev, E = panels.probability_grid(frame, "exact")
-            panels.level_lines(ax, ex, ev, E, LEVELS, ls="--", label_fmt=lambda v: f"{100 * v:.0f}%",
-                          min_cells=MIN_LOOP_CELLS)
+            panels.level_lines(ax, ex, ev, E, LEVELS, ls="--",
+                               label_fmt=lambda v: f"{100 * v:.0f}%",
+                               min_cells=MIN_LOOP_CELLS)
     if mesh is not None:
         fig.colorbar(mesh, ax=axes, shrink=0.85, pad=0.02,
                      label=r"empirical consensus probability ($V(T) \leq 10^{-5}$)")
     handles = [
         Line2D([], [], color=style.THEORY_COLOR, lw=2.0, path_effects=style.halo(3.6),
                label="Theorem HaHaKimExtended (sharp, worst direction): consensus below"),
-        Line2D([], [], color=style.CONTOUR_COLOR, lw=1.3, ls="--", path_effects=style.halo(2.7, "black"),
+        Line2D([], [], color=style.CONTOUR_COLOR, lw=1.3, ls="--",
+               path_effects=style.halo(2.7, "black"),
                label="exact two-agent criterion: predicted probability 20 / 50 / 80 %"),
         Patch(facecolor=style.UNSAMPLED, edgecolor="none", label="not sampled")]
     fig.legend(handles=handles, loc="outside lower center", ncols=2, frameon=False,

@@ -107,7 +107,8 @@ def draw(cfg, maps: dict, parent=None, overlay=None, extra_handles=()):
     fig.legend(handles=handles, loc="outside lower center", ncols=4, frameon=False,
                handlelength=3)
     per = max([style.runs_per_point(f) for f in maps.values()] or [0])
-    fig.suptitle(rf"$N = {N}$ agents, local feedback of radius $R$ ($\gamma = {style.fmt(gamma)}$): "
+    fig.suptitle(rf"$N = {N}$ agents, local feedback of radius $R$ "
+                 rf"($\gamma = {style.fmt(gamma)}$): "
                  rf"empirical consensus probability ({per} runs per grid point) "
                  r"and the theoretical estimate")
     return fig, axes_at

@@ -66,7 +66,7 @@ def main(quick: bool = False) -> list[Path]:
             v_hi = max(v_hi, float(ve[-1]))
             ls = STYLES.get(form, (":", form))[0]
             lines = panels.level_lines(ax, xc, vc, Pm, [LEVEL], color=color, ls=ls, lw=1.8,
-                                  outline=None, min_cells=1.5)
+                                       outline=None, min_cells=1.5)
             if not lines:
                 missing.append(STYLES.get(form, (None, form))[1].split(" (")[0])
         label = style.radius_label(R)

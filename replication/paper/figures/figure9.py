@@ -40,8 +40,8 @@ def _overlay(search, N, gamma):
     def draw(ax, form, R):
         x_hi = ax.get_xlim()[1]
         _, Vb, _ = panels.boundary(ax, 1e-3 * x_hi, x_hi,
-                              lambda X: clusters.cluster_bound(X, N, R, gamma),
-                              color=style.WORST_COLOR, lw=2.0, ls=style.WORST_LS)
+                                   lambda X: clusters.cluster_bound(X, N, R, gamma),
+                                   color=style.WORST_COLOR, lw=2.0, ls=style.WORST_LS)
         # log V0: the certified and worst-case regions are thin strips on figure 7's axes
         # (figure 7's linear-axis label of the certified height is dropped)
         for text in list(ax.texts):
@@ -60,7 +60,8 @@ def _best(ax, run):
     handles = panels.trajectories(ax, run)
     ax.legend(handles=handles, fontsize=6, loc="best")
     ax.set_title(f"best candidate below the cluster bound:\n{meta['family']}, {meta['detail']}\n"
-                 rf"$R = {style.fmt(meta['R'])}$ ({meta['form']}), $X_0 = {style.fmt(meta['X0'])}$, "
+                 rf"$R = {style.fmt(meta['R'])}$ ({meta['form']}), "
+                 rf"$X_0 = {style.fmt(meta['X0'])}$, "
                  rf"$V_0 = {meta['V0']:.3g}$", fontsize=7)
 
 
@@ -96,7 +97,8 @@ def main(quick: bool = False) -> list[Path]:
     *_, (w, h) = figure7.layout(data7.panels)
     fig = Figure(figsize=(w, h + BOTTOM_HEIGHT), layout="constrained")
     top, bottom = fig.subfigures(2, 1, height_ratios=[h, BOTTOM_HEIGHT])
-    extra = [Line2D([], [], color=style.WORST_COLOR, lw=2.0, ls=style.WORST_LS, path_effects=style.halo(3.6),
+    extra = [Line2D([], [], color=style.WORST_COLOR, lw=2.0, ls=style.WORST_LS,
+                    path_effects=style.halo(3.6),
                     label="cluster bound: one agent leaving N-1 fails above it"),
              Line2D([], [], ls="none", marker="o", mfc="white", mec="black",
                     label="adversarial search point, all candidates converge"),

@@ -216,7 +216,8 @@ def local_v0_max(X0, N, R, gamma=1.0, delta=1.0):
     eq. (HaHaKimLarge) with ``||eta_R||_inf <= N`` (section 5).  ``R = 0``
     recovers Theorem thm:hhk.  Units: velocity^2.
     """
-    return scalar_or_array(np.square(hhk_integral(X0, N, delta) + extended_integral_chi(X0, N, R, gamma)))
+    return scalar_or_array(np.square(hhk_integral(X0, N, delta)
+                                     + extended_integral_chi(X0, N, R, gamma)))
 
 
 def psi_eps_v0_max(X0, N, eps, gamma=1.0, delta=1.0):
@@ -226,7 +227,7 @@ def psi_eps_v0_max(X0, N, eps, gamma=1.0, delta=1.0):
     Units: velocity^2.
     """
     return scalar_or_array(np.square(hhk_integral(X0, N, delta)
-                          + extended_integral_psi_eps(X0, N, eps, gamma)))
+                                     + extended_integral_psi_eps(X0, N, eps, gamma)))
 
 
 def psi_R_theta_v0_max(X0, N, R, theta, gamma=1.0, delta=1.0):
@@ -236,13 +237,14 @@ def psi_R_theta_v0_max(X0, N, R, theta, gamma=1.0, delta=1.0):
     Units: velocity^2.
     """
     return scalar_or_array(np.square(hhk_integral(X0, N, delta)
-                          + extended_integral_psi_R_theta(X0, N, R, theta, gamma)))
+                                     + extended_integral_psi_R_theta(X0, N, R, theta, gamma)))
 
 
 def paper_psi_R_theta_v0_max_as_printed(X0, N, R, theta, gamma=1.0, delta=1.0):
     """``V0`` bound obtained with the paper's printed ``psi_{R,theta}`` integral (erroneous)."""
     return scalar_or_array(np.square(hhk_integral(X0, N, delta)
-                          + paper_psi_R_theta_integral_as_printed(X0, N, R, theta, gamma)))
+                                     + paper_psi_R_theta_integral_as_printed(X0, N, R, theta,
+                                                                             gamma)))
 
 
 _PSI_FAMILIES = ("chi", "psi_eps", "psi_R_theta")
@@ -292,7 +294,7 @@ def extended_v0_max_quad(X0, N, kernel: Callable, psi: Callable | None = None, g
     N = n_agents(N)
     gamma = gain(gamma)
     eta = float(N) if eta_norm is None else validate.number("eta_norm", eta_norm, low=1.0,
-                                                             high=float(N))
+                                                            high=float(N))
     root = np.sqrt(array("X0", X0))
     total = np.asarray(integral(kernel, root, N, breaks=breaks), dtype=float)
     if psi is not None and gamma > 0:
