@@ -104,8 +104,9 @@ def test_every_module_is_classified_as_numerics_or_not():
     pkg = Path(replication.__file__).parent
     found = {"replication", "replication.engine", "replication.paper"} | {
         f"replication.{p.parent.relative_to(pkg).as_posix().replace('/', '.')}.{p.stem}".replace(
-            "replication...", "replication.") for p in [*pkg.glob("*.py"), *pkg.glob("*/*.py")]
-        if p.stem != "__init__"}
+            "replication...", "replication.")
+        for p in [*pkg.glob("*.py"), *pkg.glob("*/*.py"), *pkg.glob("paper/theory/*.py")]
+        if p.stem != "__init__"} | {"replication.paper.theory"}
     numerics = set(F.NUMERICS_MODULES) | {F.SWEEP_ROOTS[0]}
     assert not numerics & set(F.NOT_NUMERICS)
     assert found == numerics | set(F.NOT_NUMERICS), found ^ (numerics | set(F.NOT_NUMERICS))

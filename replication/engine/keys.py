@@ -29,7 +29,8 @@ NUMERICS_MODULES = ("replication.engine.compiled", "replication.engine.rk4_templ
                     "replication.engine.model", "replication.engine.kernels",
                     "replication.engine.controls", "replication.engine.observables",
                     "replication.engine.initial", "replication.engine.labels",
-                    "replication.paper.theory")
+                    "replication.paper.theory.regions", "replication.paper.theory.decay",
+                    "replication.paper.theory.two_agents", "replication.paper.theory.arguments")
 #: in sweep.py only the integrate-and-label loop and what it calls count (the
 #: checkpoint and Dask code around it does not change any number)
 SWEEP_ROOTS = ("replication.engine.sweep", ("run_points", "point_initial_conditions"))
@@ -39,7 +40,8 @@ SWEEP_ROOTS = ("replication.engine.sweep", ("run_points", "point_initial_conditi
 NOT_NUMERICS = ("replication", "replication.__main__", "replication.engine",
                 "replication.engine.validate", "replication.paper", "replication.paper.checks",
                 "replication.paper.cli", "replication.engine.keys", "replication.engine.logs",
-                "replication.paper.paths", "replication.paper.report")
+                "replication.paper.paths", "replication.paper.report",
+                "replication.paper.theory")
 
 
 def _strip_strings(tree: ast.AST) -> ast.AST:
