@@ -5,8 +5,8 @@ import dataclasses
 
 import pytest
 
-from replication import cli, controls as C, logs, simulate
-from replication import experiments as E
+from replication import cli, controls, logs, simulate
+from replication import experiments
 from replication.experiments import _common, leader, regions, trajectories, verify
 from replication.initial import initial_conditions
 
@@ -30,7 +30,7 @@ def _table(capsys, *argv):
 def test_current_quick_data_verify_and_every_log_is_listed(in_root, capsys):
     code, out = _table(capsys)
     assert code == 0, out
-    for name, exp in E.EXPERIMENTS.items():
+    for name, exp in experiments.EXPERIMENTS.items():
         for p in exp.module.paths(exp.quick, in_root):
             line = next(l for l in out.splitlines() if l.startswith(f"{name}: {p.name} "))
             assert " identical" in line, line
@@ -72,16 +72,16 @@ def test_missing_and_stale_logs_are_reported(in_root, capsys, monkeypatch):
 def test_experiments_added_later_are_covered_by_the_generic_check(in_root, capsys,
                                                                  monkeypatch):
     cfg = dataclasses.replace(leader.QUICK, name="extra", N=5)
-    monkeypatch.setitem(E.EXPERIMENTS, "extra",
-                        E.Experiment("extra", trajectories, cfg, cfg))
-    E.ensure("extra", quick=True)
+    monkeypatch.setitem(experiments.EXPERIMENTS, "extra",
+                        experiments.Experiment("extra", trajectories, cfg, cfg))
+    experiments.ensure("extra", quick=True)
     code, out = _table(capsys, "extra")
     assert code == 0, out
     assert sum(l.startswith("extra: extra-") and " identical" in l
                for l in out.splitlines()) == len(cfg.runs)
 
 
-def _result(control=C.Total(1.0)):
+def _result(control=controls.Total(1.0)):
     x, v = initial_conditions(0, None, 4, 2, 1.0, 1.0)
     return simulate(x, v, control, dt=0.05, t_end=1.0)
 
@@ -96,16 +96,16 @@ def _pair(tmp_path, control, scale):
 
 
 def test_tolerance_and_bytes_classes(tmp_path):
-    a, b = _pair(tmp_path, C.Total(1.0), 1e-14)
+    a, b = _pair(tmp_path, controls.Total(1.0), 1e-14)
     assert verify.compare_files(a, a)[1] == "identical"
     assert verify.compare_files(a, b)[1] == "MISMATCH"  # must be bit-identical
     assert verify.compare_files(a, b, libm="pow")[1] == "close"  # within 1e-9
-    a, b = _pair(tmp_path, C.Total(1.0), 1e-6)
+    a, b = _pair(tmp_path, controls.Total(1.0), 1e-6)
     assert verify.compare_files(a, b, libm="pow")[1] == "MISMATCH"  # beyond the tolerance
     c = tmp_path / "c.mcap"
     logs.write_run(str(c), _result(), meta={"note": "other"})
     check, result, detail = verify.compare_files(a, c)
     assert result == "MISMATCH" and "metadata" in detail and "note" in detail
-    assert verify.libm_reason(E.EXPERIMENTS["perturbed"].config)
-    assert verify.libm_reason(E.EXPERIMENTS["leader"].config) is None
-    assert verify.libm_reason(E.EXPERIMENTS["regions20"].config) is None
+    assert verify.libm_reason(experiments.EXPERIMENTS["perturbed"].config)
+    assert verify.libm_reason(experiments.EXPERIMENTS["leader"].config) is None
+    assert verify.libm_reason(experiments.EXPERIMENTS["regions20"].config) is None
