@@ -9,7 +9,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
 from ...engine.sweep import probability_table
-from . import _style as S
+from . import _style as style
 
 PATH_COLOR = "#7a9cc6"
 LEADER_COLOR = "#D55E00"
@@ -45,32 +45,54 @@ def trajectories(ax, run, *, highlight: int | None = None, highlight_label: str 
     """
     x = np.asarray(run.x, float)
     v = np.asarray(run.v, float)
-    N = x.shape[1]
+    ball_agent = _busiest_agent(x[-1, :, :2], ball) if ball else None
+    handles = _paths(ax, x, run.t, highlight, highlight_label)
+    view = _view(ax, x, v, ball, ball_agent)
+    if view["vmax"] > 0:
+        handles.append(_velocity_arrows(ax, x, v, view))
     if ball:
-        xf = x[-1, :, :2]
-        r = np.linalg.norm(xf[:, None, :] - xf[None, :, :], axis=-1)
-        count = (r <= ball).sum(axis=1)
-        tied = np.nonzero(count == count.max())[0]
-        # among ties, the agent nearest the flock's centroid
-        ball_agent = int(tied[np.argmin(np.linalg.norm(xf[tied] - xf.mean(axis=0), axis=1))])
+        handles.append(_ball(ax, x, v, ball, ball_agent, view))
+    ax.set_xlabel(r"$x_1$")
+    ax.set_ylabel(r"$x_2$")
+    return handles
+
+
+def _busiest_agent(xf: np.ndarray, ball: float) -> int:
+    """The agent with the most neighbours within ``ball`` at the final positions ``xf``
+    (among ties, the one nearest the flock's centroid)."""
+    r = np.linalg.norm(xf[:, None, :] - xf[None, :, :], axis=-1)
+    count = (r <= ball).sum(axis=1)
+    tied = np.nonzero(count == count.max())[0]
+    return int(tied[np.argmin(np.linalg.norm(xf[tied] - xf.mean(axis=0), axis=1))])
+
+
+def _paths(ax, x, t, highlight, highlight_label) -> list:
+    """Paths, initial and final positions and the highlighted agent; their legend handles."""
+    N = x.shape[1]
     ax.add_collection(LineCollection([x[:, i, :2] for i in range(N)], colors=PATH_COLOR,
                                      linewidths=0.45, alpha=0.6, zorder=1))
     handles = [Line2D([], [], color=PATH_COLOR, lw=0.8, label="agent paths")]
     ax.scatter(x[0, :, 0], x[0, :, 1], s=7, facecolors="none", edgecolors="0.35",
                linewidths=0.5, zorder=2)
     handles.append(Line2D([], [], ls="none", marker="o", mfc="none", mec="0.35", ms=3.5,
-                          mew=0.6, label=rf"initial positions ($t = {S.fmt(run.t[0])}$)"))
+                          mew=0.6, label=rf"initial positions ($t = {style.fmt(t[0])}$)"))
     ax.scatter(x[-1, :, 0], x[-1, :, 1], s=7, color=FINAL_COLOR, linewidths=0, zorder=4)
     handles.append(Line2D([], [], ls="none", marker="o", color=FINAL_COLOR, ms=3,
-                          label=rf"final positions ($t = {S.fmt(run.t[-1])}$)"))
+                          label=rf"final positions ($t = {style.fmt(t[-1])}$)"))
     if highlight is not None:
         ax.plot(x[:, highlight, 0], x[:, highlight, 1], color=LEADER_COLOR, lw=1.5, zorder=5)
         ax.plot(x[-1, highlight, 0], x[-1, highlight, 1], "o", color=LEADER_COLOR, ms=4.5,
                 mec="white", mew=0.6, zorder=7)
         handles.append(Line2D([], [], color=LEADER_COLOR, lw=1.5, marker="o", ms=4,
                               label=highlight_label))
+    return handles
 
-    # limits: the paths, the ball and the arrow tips, equal aspect, a small margin
+
+def _view(ax, x, v, ball, ball_agent) -> dict:
+    """Square limits around the paths, the ball (if it fits) and the arrow tips, with a
+    small margin.  Returns the arrow scale (``per_speed``: length per velocity,
+    ``vmax``), ``half`` the half-width of the view, ``ball_fits`` and ``frac``, where
+    the drawing is in axes fractions (to place the key and the inset in empty space)."""
     pts = [x[..., :2].reshape(-1, 2)]
     ball_fits = bool(ball) and 2 * ball <= 1.2 * float(np.max(np.ptp(pts[0], axis=0)))
     if ball_fits:
@@ -82,7 +104,7 @@ def trajectories(ax, run, *, highlight: int | None = None, highlight_label: str 
     vf = v[-1, :, :2]
     speed = np.linalg.norm(vf, axis=1)
     vmax = float(np.max(speed)) if speed.size else 0.0
-    per_speed = ARROW_FRACTION * span / vmax if vmax > 0 else 0.0   # length / velocity
+    per_speed = ARROW_FRACTION * span / vmax if vmax > 0 else 0.0
     tips = x[-1, :, :2] + per_speed * vf
     lo = np.minimum(lo, tips.min(axis=0))
     hi = np.maximum(hi, tips.max(axis=0))
@@ -91,43 +113,50 @@ def trajectories(ax, run, *, highlight: int | None = None, highlight_label: str 
     ax.set_xlim(mid[0] - half, mid[0] + half)
     ax.set_ylim(mid[1] - half, mid[1] + half)
     ax.set_aspect("equal", adjustable="box")
-    # where the drawing is, in axes fractions (to place the key and the inset in empty space)
     frac = (np.concatenate([x[..., :2].reshape(-1, 2), tips]) - (mid - half)) / (2 * half)
+    return {"per_speed": per_speed, "vmax": vmax, "half": half, "ball_fits": ball_fits,
+            "frac": frac}
 
-    if vmax > 0:
-        q = ax.quiver(x[-1, :, 0], x[-1, :, 1], vf[:, 0], vf[:, 1], angles="xy",
-                      scale_units="xy", scale=1.0 / per_speed, color=ARROW_COLOR, width=0.0035,
-                      headwidth=3.5, headlength=4, headaxislength=3.5, alpha=0.9, zorder=6)
-        key = _nice(vmax)
-        # the key goes in the emptiest corner of the panel (fewest points and arrow tips)
-        spots = [(0.07, 0.95, "E", (0.02, 0.32)), (0.93, 0.95, "W", (0.68, 0.98)),
-                 (0.07, 0.04, "E", (0.02, 0.32)), (0.93, 0.04, "W", (0.68, 0.98))]
 
-        def crowd(spot):
-            (x0, x1), y = spot[3], spot[1]
-            inside = (frac[:, 0] > x0) & (frac[:, 0] < x1) & (np.abs(frac[:, 1] - y) < 0.06)
-            return int(np.sum(inside))
+def _velocity_arrows(ax, x, v, view):
+    """Final velocity arrows and their key, in the emptiest corner; the legend handle."""
+    vf, frac = v[-1, :, :2], view["frac"]
+    q = ax.quiver(x[-1, :, 0], x[-1, :, 1], vf[:, 0], vf[:, 1], angles="xy",
+                  scale_units="xy", scale=1.0 / view["per_speed"], color=ARROW_COLOR,
+                  width=0.0035, headwidth=3.5, headlength=4, headaxislength=3.5, alpha=0.9,
+                  zorder=6)
+    key = _nice(view["vmax"])
+    # the key goes in the emptiest corner of the panel (fewest points and arrow tips)
+    spots = [(0.07, 0.95, "E", (0.02, 0.32)), (0.93, 0.95, "W", (0.68, 0.98)),
+             (0.07, 0.04, "E", (0.02, 0.32)), (0.93, 0.04, "W", (0.68, 0.98))]
 
-        kx, ky, pos, _ = min(spots, key=crowd)
-        ax.quiverkey(q, kx, ky, key, rf"$|v| = {S.fmt(key)}$", labelpos=pos,
-                     coordinates="axes", fontproperties={"size": 7})
-        handles.append(Line2D([], [], color=ARROW_COLOR, lw=0, marker=r"$\rightarrow$", ms=9,
-                              label="final velocities"))
-    if ball:
-        c = x[-1, ball_agent, :2]
-        ax.add_patch(Circle(c, ball, fill=False, ls="--", lw=1.1, color=BALL_COLOR, zorder=8))
-        ax.plot(*c, "o", color=BALL_COLOR, ms=4.5, mec="white", mew=0.6, zorder=8)
-        handles.append(Line2D([], [], color=BALL_COLOR, ls="--", lw=1.1, marker="o", ms=4,
-                              label=r"ball of radius $R$ around the agent with most neighbours"))
-    if ball and not ball_fits:
+    def crowd(spot):
+        (x0, x1), y = spot[3], spot[1]
+        inside = (frac[:, 0] > x0) & (frac[:, 0] < x1) & (np.abs(frac[:, 1] - y) < 0.06)
+        return int(np.sum(inside))
+
+    kx, ky, pos, _ = min(spots, key=crowd)
+    ax.quiverkey(q, kx, ky, key, rf"$|v| = {style.fmt(key)}$", labelpos=pos,
+                 coordinates="axes", fontproperties={"size": 7})
+    return Line2D([], [], color=ARROW_COLOR, lw=0, marker=r"$\rightarrow$", ms=9,
+                  label="final velocities")
+
+
+def _ball(ax, x, v, ball, agent, view):
+    """The dashed ball around ``agent``, a note when it is clipped, an inset when it is
+    too small to see; the legend handle."""
+    c = x[-1, agent, :2]
+    ax.add_patch(Circle(c, ball, fill=False, ls="--", lw=1.1, color=BALL_COLOR, zorder=8))
+    ax.plot(*c, "o", color=BALL_COLOR, ms=4.5, mec="white", mew=0.6, zorder=8)
+    handle = Line2D([], [], color=BALL_COLOR, ls="--", lw=1.1, marker="o", ms=4,
+                    label=r"ball of radius $R$ around the agent with most neighbours")
+    if not view["ball_fits"]:
         ax.text(0.5, 0.02, "the ball is larger than the view (clipped)", transform=ax.transAxes,
                 ha="center", va="bottom", fontsize=6.5, color=BALL_COLOR,
-                path_effects=S.halo(2.0))
-    if ball and 2 * ball < ZOOM_BELOW * 2 * half:
-        _ball_zoom(ax, x, v, ball, ball_agent, frac)
-    ax.set_xlabel(r"$x_1$")
-    ax.set_ylabel(r"$x_2$")
-    return handles
+                path_effects=style.halo(2.0))
+    if 2 * ball < ZOOM_BELOW * 2 * view["half"]:
+        _ball_zoom(ax, x, v, ball, agent, view["frac"])
+    return handle
 
 
 def _ball_zoom(ax, x, v, ball, agent, frac):
@@ -175,12 +204,12 @@ def decay_curves(cfg, data, symbol: str, attr: str, bound):
     for label, control in cfg.runs:
         if label in data:
             run = data[label]
-            curves.append((rf"${symbol} = {S.fmt(getattr(control, attr))}$", run,
+            curves.append((rf"${symbol} = {style.fmt(getattr(control, attr))}$", run,
                            lambda t, run=run, c=control: bound(float(run.V[0]), t - t[0], c)))
     return curves
 
 
-def decay(axX, axV, curves, *, bound_label: str, threshold: float = S.CONSENSUS_THRESHOLD):
+def decay(axX, axV, curves, *, bound_label: str, threshold: float = style.CONSENSUS_THRESHOLD):
     """X(t) and V(t) on log axes, one line per run, each with its dashed reference curve.
 
     ``curves``: (legend label, RunLog, reference or None) triples, ``reference(t)``
@@ -189,7 +218,7 @@ def decay(axX, axV, curves, *, bound_label: str, threshold: float = S.CONSENSUS_
     """
     vpos = []
     for k, (label, run, reference) in enumerate(curves):
-        color = S.COLORS[k % len(S.COLORS)]
+        color = style.COLORS[k % len(style.COLORS)]
         t = np.asarray(run.t, float)
         X = np.asarray(run.X, float)
         V = np.asarray(run.V, float)
@@ -208,7 +237,7 @@ def decay(axX, axV, curves, *, bound_label: str, threshold: float = S.CONSENSUS_
     axV.axhline(threshold, color="0.3", ls=":", lw=1.0)
     for ax in (axX, axV):
         ax.set_yscale("log")
-        ax.set_xlabel(S.TIME_LABEL)
+        ax.set_xlabel(style.TIME_LABEL)
         ax.grid(True, which="major")
         ax.set_xlim(min(c[1].t[0] for c in curves), max(c[1].t[-1] for c in curves))
     axX.set_ylabel(r"position spread $X(t)$")
@@ -220,7 +249,7 @@ def decay(axX, axV, curves, *, bound_label: str, threshold: float = S.CONSENSUS_
     handles = handles + [
         Line2D([], [], color="0.3", ls=(0, (4, 2.5)), lw=1.0, label=bound_label),
         Line2D([], [], color="0.3", ls=":", lw=1.0,
-               label=rf"consensus threshold $V = {S.fmt(threshold)}$")]
+               label=rf"consensus threshold $V = {style.fmt(threshold)}$")]
     axX.figure.legend(handles=handles, loc="outside lower center",
                       ncols=min(len(handles), 6), frameon=False, handlelength=2.6)
     return handles
@@ -232,7 +261,7 @@ def probability_grid(frame, column: str = "consensus"):
     """(X0 centers, V0 centers, P[iv, ix]): mean of ``column`` per grid point."""
     table = probability_table(frame if column == "consensus"
                               else frame.assign(consensus=frame[column].astype(bool)))
-    return S.grid(table, "p")
+    return style.grid(table, "p")
 
 
 def probability_map(ax, frame, *, origin: bool = True):
@@ -243,23 +272,23 @@ def probability_map(ax, frame, *, origin: bool = True):
     X0 -> 0; the strip below/left of the first cells is not sampled and shows grey.
     """
     xc, vc, P = probability_grid(frame)
-    ax.set_xlabel(S.X0_LABEL)
-    ax.set_ylabel(S.V0_LABEL)
+    ax.set_xlabel(style.X0_LABEL)
+    ax.set_ylabel(style.V0_LABEL)
     if P.size == 0:
-        ax.set_facecolor(S.UNSAMPLED)
+        ax.set_facecolor(style.UNSAMPLED)
         ax.text(0.5, 0.5, "no recorded runs", transform=ax.transAxes, ha="center")
         return None, xc, vc, P
-    xe, ve = S.cell_edges(xc), S.cell_edges(vc)
-    mesh = ax.pcolormesh(xe, ve, P, cmap=S.PROB_CMAP, vmin=0.0, vmax=1.0, shading="flat",
+    xe, ve = style.cell_edges(xc), style.cell_edges(vc)
+    mesh = ax.pcolormesh(xe, ve, P, cmap=style.PROB_CMAP, vmin=0.0, vmax=1.0, shading="flat",
                          rasterized=True, edgecolors="face", linewidth=0)
-    ax.set_facecolor(S.UNSAMPLED)
+    ax.set_facecolor(style.UNSAMPLED)
     ax.set_xlim(min(0.0, xe[0]) if origin else xe[0], xe[-1])
     ax.set_ylim(min(0.0, ve[0]) if origin else ve[0], ve[-1])
     return mesh, xc, vc, P
 
 
 
-def level_lines(ax, xc, vc, Z, levels, *, color=S.CONTOUR_COLOR, ls="--", lw=1.3,
+def level_lines(ax, xc, vc, Z, levels, *, color=style.CONTOUR_COLOR, ls="--", lw=1.3,
                 label_fmt=None, outline="black", min_cells: float = 1.5, zorder=7):
     """Contour lines of grid values ``Z[iv, ix]`` (on the cell centers) at ``levels``.
 
@@ -282,9 +311,9 @@ def level_lines(ax, xc, vc, Z, levels, *, color=S.CONTOUR_COLOR, ls="--", lw=1.3
     dv = float(np.min(np.diff(vc))) if len(vc) > 1 else 1.0
     gen = contourpy.contour_generator(xc, vc, np.ma.masked_invalid(Z),
                                       line_type=contourpy.LineType.Separate)
-    pe = S.halo(lw + 1.4, outline) if outline else None
+    pe = style.halo(lw + 1.4, outline) if outline else None
     for level in levels:
-        if not S.crosses(Z, level):
+        if not style.crosses(Z, level):
             continue
         keep = []
         for line in gen.lines(level):
@@ -314,15 +343,15 @@ def level_lines(ax, xc, vc, Z, levels, *, color=S.CONTOUR_COLOR, ls="--", lw=1.3
                 mid = ln[len(ln) // 2]
                 ax.text(mid[0], mid[1], label_fmt(level), color=color, fontsize=6.5,
                         ha="center", va="center", zorder=zorder + 1, clip_on=True,
-                        path_effects=S.halo(2.0, outline or "black"))
+                        path_effects=style.halo(2.0, outline or "black"))
     return out
 
 
-def boundary(ax, X0_lo, X0_hi, fn, *, lw=2.0, color=S.THEORY_COLOR, n=400, fill=False, **kw):
+def boundary(ax, X0_lo, X0_hi, fn, *, lw=2.0, color=style.THEORY_COLOR, n=400, fill=False, **kw):
     """Theoretical boundary ``V0 = fn(X0)`` over [X0_lo, X0_hi] (clipped to the axes)."""
     X = np.linspace(X0_lo, X0_hi, n)
     Vb = np.asarray(fn(X), float)
-    line, = ax.plot(X, Vb, color=color, lw=lw, path_effects=S.halo(lw + 1.6), zorder=6, **kw)
+    line, = ax.plot(X, Vb, color=color, lw=lw, path_effects=style.halo(lw + 1.6), zorder=6, **kw)
     if fill:
         ax.fill_between(X, 0, Vb, facecolor=(1, 1, 1, 0.45), edgecolor=color, hatch="////",
                         lw=0, zorder=5)
@@ -340,8 +369,8 @@ def trajectory_figure(cfg, data, *, title, suptitle, highlight=None, highlight_l
     n = len(runs)
     ncols = max(1, min(ncols, n))
     nrows = max(1, math.ceil(n / ncols))
-    fig, axes = S.new_figure(nrows, ncols, figsize=(panel_size[0] * ncols,
-                                                    panel_size[1] * nrows + 0.9))
+    fig, axes = style.new_figure(nrows, ncols, figsize=(panel_size[0] * ncols,
+                                                        panel_size[1] * nrows + 0.9))
     handles = []
     for k, ax in enumerate(axes.flat):
         if k >= n:
