@@ -1,0 +1,371 @@
+"""Open-loop optimal control of eq. (cuckersmale), discretise-then-optimise.
+
+The cost (issue 17) is ``J = int_0^T [V(t) + nu L(u(t))] dt`` with
+``L = (1/N) sum_i |u_i|^2`` (``cost="quadratic"``) or ``L = (1/N) sum_i |u_i|``
+(``cost="sparse"``, the group-l1 penalty of CFPT's "sparse is better").  The
+running cost is integrated by the same RK4 as the state (augmented state,
+``adjoint_kernels``), so the discrete ``J`` is an exact function of the
+discrete controls and the discrete adjoint gives its exact gradient.
+
+Control grid
+------------
+``grid="step"``: ``u[n, i]`` is constant on ``[t_n, t_{n+1})`` (the issue's
+setting), the array has shape ``(K, N, d)``.  ``grid="stage"``: one value per
+RK4 stage, shape ``(K, 4, N, d)``; stages 2 and 3 share the time
+``t_n + h/2`` but are separate unknowns.  Why both: a feedback's realised
+control is evaluated at the stage states, so it is exactly representable only
+on the stage grid; there :func:`realised` reproduces the feedback's discrete
+run to round-off, its ``J`` is the feedback's ``J``, and since every solver
+below is monotone, the optimum started from it satisfies ``J_opt <= J_feedback``
+exactly.  On the step grid the start (the feedback sampled at the step starts
+of its own trajectory, a sample-and-hold control) has a ``J`` that differs from
+the feedback's by the O(h) hold error, so ``J_opt <= J_feedback`` holds only up
+to that; the experiment uses the stage grid for this reason.  The control part
+of the stage grid is weighted ``h b_s`` (RK4 weights ``b = (1, 2, 2, 1)/6``).
+
+Solvers (all monotone: the returned ``history`` never increases)
+-----------------------------------------------------------------
+* quadratic, no bound: scipy L-BFGS-B without bounds, in the variables
+  ``sqrt(w) u`` (``w`` the quadrature weight of each value) so the metric is the
+  L2(0, T) one and the iteration count does not grow as ``h -> 0``;
+* quadratic with ``|u_i| <= M``: projected gradient onto the Euclidean ball of
+  each agent, step and stage (L-BFGS-B's box bounds would bound each component,
+  a different set), Barzilai-Borwein steps with Armijo backtracking;
+* sparse: proximal gradient (ISTA) with the same steps: group soft-thresholding
+  of each ``u_{n,s,i}`` then projection onto the ball of radius M (the prox of
+  ``l1 + ball indicator``, both radial).  Backtracking accepts a step only if
+  the composite cost decreases, so ``J`` never increases.
+
+Kernel: :class:`~replication.engine.kernels.CuckerSmale` only (``da/ds`` in
+closed form); other kernels raise ``ValueError``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+from scipy.optimize import minimize
+
+from . import adjoint_kernels as _ak, kernels as _kernels, validate as _validate, model as _model
+
+#: an agent counts as controlled when |u_i| exceeds this (speed/time units); the
+#: prox sets the others to exactly 0, feedbacks' zeros are exact too
+CONTROLLED = 1e-8
+_B = np.array(_ak._B)
+_A = np.array(_ak._A)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The discrete optimal-control problem on ``[0, t_end]``.
+
+    nu     control price (> 0), dimension of V over that of L;
+    t_end  horizon (time units), a whole multiple of ``dt`` (> 0);
+    cost   ``"quadratic"`` or ``"sparse"``; grid ``"step"`` or ``"stage"``;
+    M      optional bound on each ``|u_i|`` (speed/time), None: unbounded;
+    kernel a CuckerSmale kernel (default delta = 1, the paper's numerics);
+    inv_n  interaction normalisation (default None: 1/N of the arrays; a sub-flock
+           seen by one agent of a larger flock passes the flock's 1/N).
+    """
+
+    nu: float
+    t_end: float
+    dt: float = 0.05
+    cost: str = "quadratic"
+    grid: str = "step"
+    M: Optional[float] = None
+    kernel: object = field(default_factory=lambda: _kernels.CuckerSmale(1.0))
+    inv_n: Optional[float] = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "nu", _validate.number("nu", self.nu, low=0.0, low_open=True))
+        object.__setattr__(self, "dt", _validate.number("dt", self.dt, low=0.0, low_open=True))
+        object.__setattr__(self, "t_end", _validate.number("t_end", self.t_end, low=0.0,
+                                                            low_open=True))
+        if self.cost not in ("quadratic", "sparse"):
+            raise ValueError(f"cost must be 'quadratic' or 'sparse', got {self.cost!r}")
+        if self.grid not in ("step", "stage"):
+            raise ValueError(f"grid must be 'step' or 'stage', got {self.grid!r}")
+        if self.M is not None:
+            object.__setattr__(self, "M", _validate.number("M", self.M, low=0.0, low_open=True))
+        if self.inv_n is not None:
+            object.__setattr__(self, "inv_n", _validate.number("inv_n", self.inv_n, low=0.0,
+                                                                low_open=True))
+        if not isinstance(self.kernel, _kernels.CuckerSmale):
+            raise ValueError("kernel must be a CuckerSmale kernel (the adjoint needs da/dr^2 "
+                             f"in closed form), got {self.kernel!r}")
+        steps = _validate.steps(self.dt, self.t_end)
+        if abs(steps * self.dt - self.t_end) > 1e-9 * self.t_end:
+            raise ValueError(f"t_end must be a whole multiple of dt, got t_end={self.t_end}, "
+                             f"dt={self.dt}")
+
+    @property
+    def steps(self) -> int:
+        return _validate.steps(self.dt, self.t_end)
+
+    @property
+    def stages(self) -> int:
+        """Control values per step: 1 (step grid) or 4 (stage grid)."""
+        return 4 if self.grid == "stage" else 1
+
+    def shape(self, N: int, d: int) -> tuple:
+        """Shape of a control array for N agents in d dimensions."""
+        return (self.steps, N, d) if self.grid == "step" else (self.steps, 4, N, d)
+
+    def weights(self) -> np.ndarray:
+        """Quadrature weight (time units) of each control value: ``h`` per step, or
+        ``h b_s`` per stage; shape ``(1 or 4,)``."""
+        return np.array([self.dt]) if self.grid == "step" else self.dt * _B
+
+    def zeros(self, N: int, d: int) -> np.ndarray:
+        return np.zeros(self.shape(N, d))
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A discrete run under a given control.  ``x``, ``v`` (K + 1, N, d) at the step
+    times ``t``; ``V`` (K + 1,); the three cost integrals ``JV = int V``,
+    ``u2 = int (1/N) sum |u_i|^2``, ``u1 = int (1/N) sum |u_i|`` (RK4 quadrature,
+    exact for the piecewise-constant control) and ``J`` for the problem's cost."""
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    V: np.ndarray
+    JV: float
+    u2: float
+    u1: float
+    J: float
+
+
+def _inv_n(problem: Problem, N: int) -> float:
+    return 1.0 / N if problem.inv_n is None else problem.inv_n
+
+
+def _check(problem: Problem, x0, v0, u) -> tuple:
+    x0, v0 = _validate.state(x0, v0)
+    if x0.ndim != 2:
+        raise ValueError(f"x0, v0 must have shape (N, d) (one run), got {x0.shape}")
+    u = np.asarray(u, dtype=float)
+    want = problem.shape(*x0.shape)
+    if u.shape != want:
+        raise ValueError(f"u must have shape {want} for this problem, got {u.shape}")
+    if not np.all(np.isfinite(u)):
+        raise ValueError("u must be finite")
+    return np.ascontiguousarray(x0), np.ascontiguousarray(v0), u
+
+
+def _as4(problem: Problem, u: np.ndarray) -> np.ndarray:
+    """u as (K, S, N, d), S = 1 or 4 (a view)."""
+    return u[:, None] if problem.grid == "step" else u
+
+
+def penalties(problem: Problem, u) -> tuple:
+    """``(u2, u1)``: the quadratures of ``(1/N) sum |u_i|^2`` and ``(1/N) sum |u_i|``."""
+    return _penalties4(problem, _as4(problem, np.asarray(u, dtype=float)))
+
+
+def _penalties4(problem: Problem, u4: np.ndarray) -> tuple:
+    N = u4.shape[2]
+    norms2 = np.einsum("nsik,nsik->ns", u4, u4)
+    norms1 = np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4)).sum(axis=-1)
+    w = problem.weights()
+    return float((norms2 @ w).sum() / N), float((norms1 @ w).sum() / N)
+
+
+def _forward(problem, x0, v0, u4, keep_stages):
+    K, N, d = problem.steps, x0.shape[0], x0.shape[1]
+    stages = np.empty((K, 4, 2, N, d)) if keep_stages else np.empty((0, 4, 2, N, d))
+    states, Vs = np.empty((K + 1, 2, N, d)), np.empty(K + 1)
+    JV = _ak.forward(x0, v0, np.ascontiguousarray(u4), problem.dt, problem.kernel.delta,
+                     _inv_n(problem, N), stages, states, Vs)
+    if not np.isfinite(JV) or not np.all(np.isfinite(states)):
+        raise FloatingPointError(f"the state became non-finite; reduce dt (= {problem.dt:g}) "
+                                 "or the control")
+    return JV, stages, states, Vs
+
+
+def evaluate(problem: Problem, x0, v0, u) -> Trajectory:
+    """The discrete run from ``(x0, v0)`` under control ``u`` and its cost parts."""
+    x0, v0, u = _check(problem, x0, v0, u)
+    JV, _, states, Vs = _forward(problem, x0, v0, _as4(problem, u), False)
+    u2, u1 = penalties(problem, u)
+    J = JV + problem.nu * (u2 if problem.cost == "quadratic" else u1)
+    return Trajectory(t=np.arange(problem.steps + 1) * problem.dt, x=states[:, 0],
+                      v=states[:, 1], V=Vs, JV=JV, u2=u2, u1=u1, J=float(J))
+
+
+def smooth_gradient(problem: Problem, x0, v0, u) -> tuple:
+    """``(F, dF/du)`` of the smooth part ``F``: ``int V`` plus, for the quadratic cost,
+    ``nu u2``.  The gradient is the exact discrete adjoint (``adjoint_kernels``)."""
+    x0, v0, u = _check(problem, x0, v0, u)
+    u4 = _as4(problem, u)
+    JV, stages, _, _ = _forward(problem, x0, v0, u4, True)
+    grad = np.empty_like(u4)
+    _ak.backward(stages, u4.shape[1], problem.dt, problem.kernel.delta,
+                 _inv_n(problem, x0.shape[0]), grad)
+    F = JV
+    if problem.cost == "quadratic":
+        w = problem.weights()[None, :, None, None] / u4.shape[2]
+        F += problem.nu * float((w * u4 * u4).sum())
+        grad += 2.0 * problem.nu * w * u4
+    return F, grad.reshape(u.shape)
+
+
+def realised(problem: Problem, x0, v0, control) -> np.ndarray:
+    """The control a feedback ``control`` (with ``u(x, v, r)``) applies along its own RK4
+    run from ``(x0, v0)`` (the run :func:`~replication.engine.integrate.simulate` makes),
+    on the problem's grid: the four stage values (stage grid, exact), or the value at
+    each step's start (step grid, sample-and-hold).  Batched: ``x0`` (B, N, d) gives
+    (B, *shape)."""
+    x, v = _validate.state(x0, v0)
+    single = x.ndim == 2
+    x, v = (x[None], v[None]) if single else (x, v)
+    kernel, h = problem.kernel, problem.dt
+    out = np.empty((x.shape[0], problem.steps, 4) + x.shape[1:])
+    for n in range(problem.steps):
+        xs, vs, kx, kv = x, v, None, None
+        sx, sv = np.zeros_like(x), np.zeros_like(v)
+        for s in range(4):
+            if s:
+                xs, vs = x + h * _A[s] * kx, v + h * _A[s] * kv
+            r = _model.distances(xs)
+            out[:, n, s] = control.u(xs, vs, r)
+            kx, kv = vs, _model.alignment(kernel, xs, vs, r) + out[:, n, s]
+            sx, sv = sx + _B[s] * kx, sv + _B[s] * kv
+        x, v = x + h * sx, v + h * sv
+    if problem.grid == "step":
+        out = out[:, :, 0]
+    return out[0] if single else out
+
+
+def controlled(problem: Problem, u, threshold: float = CONTROLLED) -> np.ndarray:
+    """Boolean (K, N): agent i controlled during step n (``|u_i| > threshold`` at
+    any of the step's stages)."""
+    u4 = _as4(problem, np.asarray(u, dtype=float))
+    return (np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4)) > threshold).any(axis=1)
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Output of :func:`solve`: the control ``u``, its :class:`Trajectory`, ``history``
+    (the cost after every accepted iteration, ``history[0]`` the start's; never
+    increasing), ``iterations`` and ``converged`` (the stopping test was met)."""
+
+    u: np.ndarray
+    trajectory: Trajectory
+    history: np.ndarray
+    iterations: int
+    converged: bool
+
+    @property
+    def J(self) -> float:
+        return self.trajectory.J
+
+
+def _smooth4(problem, x0, v0, u4, shape):
+    """(smooth part F, its gradient in the L2(0, T) metric, composite J) at u4."""
+    F, g = smooth_gradient(problem, x0, v0, u4.reshape(shape))
+    J = F + (problem.nu * _penalties4(problem, u4)[1] if problem.cost == "sparse" else 0.0)
+    return F, _as4(problem, g) / problem.weights()[None, :, None, None], J
+
+
+def _ball(problem, u4, radius):
+    """Project every ``u_{n,s,i}`` onto the ball of ``radius`` (in place safe copy)."""
+    if radius is None:
+        return u4
+    norm = np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4))[..., None]
+    return u4 * np.minimum(1.0, radius / np.maximum(norm, 1e-300))
+
+
+def _prox(problem, u4, step):
+    """Prox of ``step`` times the nonsmooth part in the metric of the weights: group
+    soft-thresholding (sparse cost) by ``step nu / N``, then the ball of radius M."""
+    if problem.cost == "sparse":
+        tau = step * problem.nu / u4.shape[2]
+        norm = np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4))[..., None]
+        u4 = u4 * np.maximum(0.0, 1.0 - tau / np.maximum(norm, 1e-300))
+    return _ball(problem, u4, problem.M)
+
+
+def _lbfgs(problem, x0, v0, u, iterations, tol):
+    w = np.sqrt(np.broadcast_to(problem.weights()[:, None, None],
+                                _as4(problem, u).shape[1:]))
+    w = np.broadcast_to(w, _as4(problem, u).shape).reshape(u.shape)
+    history = []
+
+    def fun(z):
+        F, g = smooth_gradient(problem, x0, v0, (z / w.ravel()).reshape(u.shape))
+        return F, (g / w).ravel()
+
+    def record(intermediate_result):
+        history.append(float(intermediate_result.fun))
+
+    res = minimize(fun, (u * w).ravel(), jac=True, method="L-BFGS-B", callback=record,
+                   options={"maxiter": iterations, "gtol": tol, "ftol": 1e-15})
+    return (res.x / w.ravel()).reshape(u.shape), history, bool(res.status == 0)
+
+
+def _proximal(problem, x0, v0, u, iterations, tol):
+    """Monotone proximal gradient with Barzilai-Borwein steps and backtracking in the
+    metric of the quadrature weights (mesh independent)."""
+    w = problem.weights()[None, :, None, None]
+    u4 = _prox(problem, _as4(problem, u).copy(), 0.0)
+    F, g4, J = _smooth4(problem, x0, v0, u4, u.shape)
+    step, history, converged = 1.0, [], False
+    for _ in range(iterations):
+        while True:
+            trial = _prox(problem, u4 - step * g4, step)
+            d = trial - u4
+            dd = float((w * d * d).sum())
+            Ft, gt4, Jt = _smooth4(problem, x0, v0, trial, u.shape)
+            # the standard ISTA backtracking test (F below its quadratic model) makes
+            # the composite cost decrease; the second test makes it explicit
+            if Ft <= F + float((w * g4 * d).sum()) + dd / (2.0 * step) and Jt <= J:
+                break
+            step *= 0.5
+            if step < 1e-14:
+                return u4.reshape(u.shape), history, True
+        sy = float((w * d * (gt4 - g4)).sum())
+        u4, g4, F, J = trial, gt4, Ft, Jt
+        history.append(J)
+        if np.sqrt(dd) / step <= tol:
+            converged = True
+            break
+        step = dd / sy if sy > 0 else 2.0 * step  # BB1 step for the next iteration
+    return u4.reshape(u.shape), history, converged
+
+
+def solve(problem: Problem, x0, v0, start=None, *, iterations: int = 200,
+          tol: float = 1e-8) -> Solution:
+    """Minimise the problem's J from ``(x0, v0)``.
+
+    ``start``: None (u = 0), a control array of the problem's shape, or a feedback
+    control (its :func:`realised` control on the problem's grid).  ``iterations``:
+    at most this many iterations; ``tol``: stop when the L2(0, T) norm of the
+    (projected / proximal) gradient falls below it.  The returned J is never above
+    the start's (every solver is monotone; see the module docstring).
+    """
+    iterations = _validate.integer("iterations", iterations, low=0)
+    tol = _validate.number("tol", tol, low=0.0)
+    x0a, v0a = _validate.state(x0, v0)
+    N, d = x0a.shape[-2:]
+    if start is None:
+        u = problem.zeros(N, d)
+    elif hasattr(start, "u") and not isinstance(start, np.ndarray):
+        u = realised(problem, x0a, v0a, start)
+    else:
+        u = np.asarray(start, dtype=float)
+    x0a, v0a, u = _check(problem, x0a, v0a, u)
+    first = evaluate(problem, x0a, v0a, u)
+    if problem.cost == "quadratic" and problem.M is None:
+        out, history, conv = _lbfgs(problem, x0a, v0a, u, iterations, tol)
+    else:
+        out, history, conv = _proximal(problem, x0a, v0a, u, iterations, tol)
+    traj = evaluate(problem, x0a, v0a, out)
+    if traj.J > first.J:  # cannot happen for a monotone solver; never return worse
+        out, traj = u, first
+    history = np.minimum.accumulate(np.array([first.J] + history))
+    return Solution(u=out, trajectory=traj, history=history, iterations=len(history) - 1,
+                    converged=conv)
