@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from .. import paths as _paths
-from . import (convergence, cover, ensembles, growth, leader, local, perturbed, perturbed_strong,
-               regions, trajectories, worstcase)
+from . import (convergence, cover, ensembles, growth, leader, local, optimal, perturbed,
+               perturbed_strong, regions, trajectories, worstcase)
 from . import verify as _verify
 
 
@@ -57,6 +57,7 @@ EXPERIMENTS = {
                               convergence.QUICK),
     "worstcase": Experiment("worstcase", worstcase, worstcase.CONFIG, worstcase.QUICK),
     "growth": Experiment("growth", growth, growth.CONFIG, growth.QUICK),
+    "optimal": Experiment("optimal", optimal, optimal.CONFIG, optimal.QUICK),
 }
 
 

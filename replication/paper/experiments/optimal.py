@@ -20,8 +20,14 @@ Choices, and why:
   infinite-horizon LQ gain is ``P/nu = -1 + sqrt(1 + 1/nu) = 1.24``, close to the
   feedbacks' gain 1, so the optimum and the feedbacks pay comparable prices and
   the comparison is not decided by the price alone.  The sparse cost uses the
-  same nu on ``(1/N) sum |u_i|``.  No bound M (CFPT's bound is supported by the
-  solver, but with M the feedbacks' realised controls are not admissible starts).
+  same nu on ``(1/N) sum |u_i|``.
+* ``M = 2.5`` bounds ``|u_i|`` for the sparse optimum only (CFPT's setting): without
+  a bound the l1 optimum is an impulse (every agent kicked to the mean within
+  one step), which says nothing about sparsity.  2.5 is above the largest
+  ``|u_i|`` any gain-1 feedback applies on this ensemble (about 1.8; the column
+  ``max_u`` records it), so every feedback is an admissible start and the
+  comparison is against all of them; a start above M would be reported, not
+  projected.  The quadratic optimum is unbounded.
 * T = 10: gain-1 feedbacks bring V0 = 1 to 1e-5 in about 6 time units; the
   farthest-agent feedback (rate 1/N) cannot, which the report states.
 * The optimum is solved on the *stage* grid (``optimal`` module docstring), started
@@ -39,6 +45,8 @@ parts ``JV = int V``, ``u2 = int (1/N) sum |u_i|^2``, ``u1 = int (1/N) sum |u_i|
 both costs ``J_quadratic = JV + nu u2`` and ``J_sparse = JV + nu u1``, ``V_T``,
 the first step time with ``V <= threshold`` (inf if never), the median and mean
 over steps of the share of agents with ``|u_i| > optimal.CONTROLLED`` (1e-8),
+the mean share over the steps where any agent is controlled (``controlled_active``),
+the largest ``|u_i|`` (``max_u``),
 and for the optima the start (``start``, ``J_start``).  ``data/optimal-raster.mcap``:
 ``|u_i|`` per step and agent for the raster member and the strategies of
 figure 12.
@@ -74,6 +82,7 @@ class OptimalConfig:
     dt: float = 0.05
     t_end: float = 10.0
     nu: float = 0.25
+    M: float = 2.5
     radii: tuple = (0.5, 1.0, 2.0)
     iterations: int = 150
     H: float = 2.0
@@ -108,7 +117,7 @@ class OptimalConfig:
 
     def problem(self, cost: str) -> _opt.Problem:
         return _opt.Problem(nu=self.nu, t_end=self.t_end, dt=self.dt, cost=cost, grid="stage",
-                            kernel=K.CuckerSmale(1.0))
+                            M=self.M if cost == "sparse" else None, kernel=K.CuckerSmale(1.0))
 
 
 def members(c: OptimalConfig):
@@ -126,13 +135,16 @@ def paths(c: OptimalConfig, data_dir: Path) -> list[Path]:
     return [Path(data_dir) / f"{c.name}.mcap", Path(data_dir) / f"{c.name}-raster.mcap"]
 
 
-def _row(c, label, kind, b, V, parts, share):
+def _row(c, label, kind, b, V, parts, norms):
     JV, u2, u1 = parts
+    share = (norms > _opt.CONTROLLED).mean(axis=1)
     hit = np.flatnonzero(V <= c.threshold)
     return {"strategy": label, "kind": kind, "member": b, "JV": JV, "u2": u2, "u1": u1,
             "J_quadratic": JV + c.nu * u2, "J_sparse": JV + c.nu * u1, "V_T": float(V[-1]),
             "t_consensus": float(hit[0] * c.dt) if hit.size else math.inf,
             "controlled_median": float(np.median(share)), "controlled_mean": float(share.mean()),
+            "controlled_active": float(share[share > 0].mean()) if (share > 0).any() else 0.0,
+            "max_u": float(norms.max()),
             "start": "", "J_start": math.nan}
 
 
@@ -151,8 +163,9 @@ def _strategies(c, x0, v0):
         U = _opt.realised(pq, x0, v0, control)
         for b in range(c.size):
             tr = _opt.evaluate(pq, x0[b], v0[b], U[b])
+            admissible = {"quadratic": True, "sparse": _norms(U[b]).max() <= c.M}
             for cost, J in (("quadratic", tr.JV + c.nu * tr.u2), ("sparse", tr.JV + c.nu * tr.u1)):
-                if J < best[cost][b]:
+                if admissible[cost] and J < best[cost][b]:
                     best[cost][b], starts[cost][b] = J, (label, U[b])
             yield label, "feedback", b, tr.V, (tr.JV, tr.u2, tr.u1), U[b], math.nan, ""
     for label, controller in c.receding():
@@ -163,7 +176,7 @@ def _strategies(c, x0, v0):
     for cost in ("quadratic", "sparse"):
         p = c.problem(cost)
         for b in range(c.size):
-            start, U0 = starts[cost][b]
+            start, U0 = starts[cost][b] or ("zero", None)  # no admissible feedback
             sol = _opt.solve(p, x0[b], v0[b], U0, iterations=c.iterations, tol=1e-9)
             tr = sol.trajectory
             yield f"opt_{cost}", "optimum", b, tr.V, (tr.JV, tr.u2, tr.u1), sol.u, \
@@ -180,8 +193,7 @@ def run(c: OptimalConfig, data_dir: Path, *, force: bool = False) -> list[Path]:
     rows, raster = [], []
     for label, kind, b, V, parts, u, J_start, start in _strategies(c, x0, v0):
         norms = _norms(u)
-        share = (norms > _opt.CONTROLLED).mean(axis=1)
-        row = _row(c, label, kind, b, V, parts, share)
+        row = _row(c, label, kind, b, V, parts, norms)
         row.update({"X0": float(X0[b]), "V0": float(V0[b]), "inside": bool(inside[b]),
                     "start": start, "J_start": J_start})
         rows.append(row)
