@@ -145,7 +145,7 @@ def quartiles(a) -> np.ndarray:
     ordered last and a quartile interpolating into it is inf."""
     a = np.where(np.isinf(np.asarray(a, dtype=float)), 1e300, a)
     q = np.quantile(a, [0.25, 0.5, 0.75])
-    return np.where(q > 1e299, np.inf, q)
+    return np.where(q > 1e290, np.inf, q)  # any positive weight on a never-reached value
 
 
 def _iqr(a) -> str:

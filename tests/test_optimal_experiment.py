@@ -1,0 +1,115 @@
+"""The ``optimal`` experiment (quick preset) and the checks of figures 11 and 12."""
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from replication.paper import checks as Ck, theory
+from replication.paper.claims import fig11, fig12
+from replication.paper.experiments import optimal as E
+
+
+def test_members_are_seeded_and_straddle_the_certified_region():
+    c = E.CONFIG
+    a, b = E.members(c), E.members(c)
+    for p, q in zip(a, b):
+        np.testing.assert_array_equal(p, q)
+    x, v, X0, V0, inside = a
+    bound = theory.hhk_v0_max(X0, c.N)
+    assert inside.sum() == c.size // 2
+    assert np.all(V0[inside] < bound[inside]) and np.all(V0[~inside] > 10 * bound[~inside])
+    V = ((v - v.mean(axis=1, keepdims=True)) ** 2).sum(axis=-1).mean(axis=1)
+    np.testing.assert_allclose(V, V0, rtol=1e-12)
+
+
+def test_quick_logs_are_byte_identical_on_rerun_and_reused(tmp_path):
+    first = E.run(E.QUICK, tmp_path / "a")
+    second = E.run(E.QUICK, tmp_path / "b", force=True)
+    for p, q in zip(first, second):
+        assert p.read_bytes() == q.read_bytes()
+    stamp = [p.stat().st_mtime_ns for p in first]
+    E.run(E.QUICK, tmp_path / "a")  # current config hash: nothing is recomputed
+    assert [p.stat().st_mtime_ns for p in first] == stamp
+    data = E.load(E.QUICK, tmp_path / "a")
+    runs = data["runs"]
+    labels = [s for s, _ in E.QUICK.feedbacks()] + ["mpc", "mpc_local", "opt_quadratic",
+                                                     "opt_sparse"]
+    assert list(dict.fromkeys(runs.strategy)) == labels
+    assert len(runs) == len(labels) * E.QUICK.size
+    # the recorded parts add up to the recorded costs
+    np.testing.assert_allclose(runs.J_quadratic, runs.JV + E.QUICK.nu * runs.u2, rtol=1e-14)
+    raster = data["raster"]
+    assert set(raster.strategy) <= set(E.QUICK.raster) and len(raster) > 0
+
+
+def test_checks_pass_on_the_quick_data(tmp_path):
+    E.run(E.QUICK, tmp_path)
+    runs = E.load(E.QUICK, tmp_path)["runs"]
+    v = fig11.optimum_below(runs, E.QUICK.M)
+    assert v.status == Ck.REPRODUCED
+    assert v.measured["max |J_start - J_best| / J_best", "quadratic"] < 1e-12
+    assert fig12.sparse_few(runs).status == Ck.REPRODUCED
+
+
+def _frame(opt_q=0.5, opt_s=0.3, mpc=0.7, share_s=0.05, V_T_mpc=1e-9):
+    """Two members, two feedbacks (J 1 and 2), MPC, two optima; known answers."""
+    rows = []
+    for b in range(2):
+        for s, kind, Jq, Js, share, V_T in (
+                ("total", "feedback", 1.0, 1.0, 1.0, 1e-9), ("farthest", "feedback", 2.0, 2.0,
+                                                              0.1, 1e-3),
+                ("mpc", "mpc", mpc, mpc, 1.0, V_T_mpc),
+                ("mpc_local", "mpc", mpc, mpc, 1.0, 1e-9),
+                ("opt_quadratic", "optimum", opt_q, 0.9, 1.0, 1e-9),
+                ("opt_sparse", "optimum", 0.9, opt_s, share_s, 1e-9)):
+            rows.append({"strategy": s, "kind": kind, "member": b, "J_quadratic": Jq,
+                         "J_sparse": Js, "J_start": 1.0, "max_u": 1.0, "V_T": V_T,
+                         "controlled_mean": share, "controlled_median": share,
+                         "controlled_active": share})
+    return pd.DataFrame(rows)
+
+
+def test_optimum_check_fails_when_a_feedback_is_cheaper():
+    assert fig11.optimum_below(_frame(), None).status == Ck.REPRODUCED
+    v = fig11.optimum_below(_frame(opt_q=1.5), None)
+    assert v.status == Ck.PARTIAL and v.measured["violations", "quadratic"] == 2
+    # a feedback above the bound M is not an admissible sparse start: the optimum is
+    # then compared with the admissible ones only
+    f = _frame(opt_s=1.5)
+    assert fig11.optimum_below(f, None).status == Ck.PARTIAL
+    f.loc[f.strategy == "total", "max_u"] = 5.0
+    assert fig11.optimum_below(f, 2.0).status == Ck.REPRODUCED
+
+
+def test_mpc_check_reports_which_side_is_crossed():
+    assert fig11.mpc_between(_frame()).status == Ck.REPRODUCED
+    v = fig11.mpc_between(_frame(mpc=1.2))
+    assert v.status == Ck.NOT_REPRODUCED
+    assert v.measured["members above the best feedback", "mpc"] == 2
+    v = fig11.mpc_between(_frame(mpc=0.4))
+    assert v.measured["members below the optimum", "mpc_local"] == 2
+
+
+def test_consensus_check_reports_a_new_strategy_failing_where_a_feedback_succeeds():
+    assert fig11.consensus(_frame(), 1e-5).status == Ck.REPRODUCED
+    v = fig11.consensus(_frame(V_T_mpc=1e-3), 1e-5)
+    assert v.status == Ck.PARTIAL and v.measured["fails where a feedback succeeds", "mpc"] == 2
+
+
+def test_sparsity_check_fails_for_a_dense_sparse_optimum():
+    assert fig12.sparse_few(_frame()).status == Ck.REPRODUCED
+    assert fig12.sparse_few(_frame(share_s=0.6)).status == Ck.NOT_REPRODUCED
+
+
+def test_quartiles_order_never_reached_last():
+    q = fig11.quartiles([1.0, 2.0, np.inf, np.inf])
+    assert q[0] == pytest.approx(1.75) and np.isinf(q[1]) and np.isinf(q[2])
+
+
+def test_new_engine_modules_do_not_import_the_paper_layer():
+    code = ("import sys, replication.engine.optimal, replication.engine.mpc, "
+            "replication.engine.adjoint_kernels; "
+            "assert not [m for m in sys.modules if m.startswith('replication.paper')]")
+    subprocess.run([sys.executable, "-c", code], check=True)
