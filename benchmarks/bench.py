@@ -10,12 +10,16 @@ compare across machines (and survive a busy machine better than absolutes):
    N = 20, 100, 1000;
 3. the cost of bit-identity: the compiled integrator without fastmath against the
    same integrator with ``fastmath=True`` (reassociation and FMA contraction,
-   results that depend on the CPU).
+   results that depend on the CPU);
+4. one exact adjoint gradient of the optimal-control cost (``engine/optimal.py``:
+   forward with stored stages plus the backward sweep) against a compiled forward
+   run of the same size (``simulate``, one run, same steps): target <= 3x (issue 17).
 
 Target (issue 2): >= 4e5 steps/s for N = 20, d = 2, delta = 1, B = 1000.
 """
 from __future__ import annotations
 
+import math
 import os
 import sys
 import tempfile
@@ -134,7 +138,34 @@ def log_read():
               f"({os.path.getsize(path) / 1e6:.1f} MB)")
 
 
+def _best(fn, repeats=5):
+    fn()
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def adjoint_cost():
+    from replication.engine import optimal as O
+    print(f"\n{'N':>5} {'grid':<6} {'forward (s)':>12} {'gradient (s)':>13} {'gradient/forward':>17}")
+    worst = 0.0
+    for n in (20, 100):
+        x, v = rp.initial_conditions(5, None, n, 2, 1.0, 0.5)
+        fwd = _best(lambda: rp.simulate(x, v, None, dt=0.05, t_end=10.0, store="observables"))
+        for grid in ("step", "stage"):
+            p = O.Problem(nu=0.25, t_end=10.0, dt=0.05, grid=grid)
+            u = 0.1 * np.ones(p.shape(n, 2))
+            g = _best(lambda: O.smooth_gradient(p, x, v, u))
+            worst = max(worst, g / fwd)
+            print(f"{n:>5} {grid:<6} {fwd:>12.3g} {g:>13.3g} {g / fwd:>17.2f}")
+    print(f"worst gradient/forward ratio {worst:.2f} (target <= 3)")
+
+
 def main():
+    adjoint_cost()
     builtins_vs_numpy()
     user_vs_builtin()
     fastmath_cost()

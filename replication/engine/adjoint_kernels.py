@@ -1,6 +1,11 @@
 """Compiled forward RK4 and its exact discrete adjoint for the Cucker-Smale kernel.
 
-One run at a time, state arrays ``x[i, k]``, ``v[i, k]`` of shape ``(N, d)``.
+One run at a time.  As in the engine's integrator (``rk4_template.py``) the
+arrays are component-major, ``x[k, i]`` of shape ``(d, N)``, ``dim`` a tuple of
+length d (a compile-time constant), and the pair loops run over partners ``j``
+outside and agents ``i`` inside, so the inner loop is elementwise over ``i``
+and vectorises (the adjoint's pair terms are written as sums over ``j`` for
+each ``i``, never scattered to ``j``).
 The step is the classical RK4 of eq. (cuckersmale) augmented with the running
 cost ``c' = V(v)`` (section 2's velocity spread), with the stage controls held
 in ``U[n, s]`` (``S = U.shape[1]`` is 1: one value per step, or 4: one per
@@ -27,73 +32,81 @@ import math
 import numpy as np
 from numba import njit
 
-_JIT = dict(cache=True, error_model="numpy")
+_JIT = dict(cache=True, boundscheck=False, error_model="numpy")
 _A = (0.0, 0.5, 0.5, 1.0)
 _B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _kernel(r2, delta):
-    """(a, da/ds) at s = r2; exact forms for delta = 1, 1/2 and 0 (no libm pow)."""
+    """(a, da/ds) at s = r2; exact forms for delta = 1 and 0 (no libm pow)."""
     if delta == 1.0:
         a = 1.0 / (1.0 + r2)
         return a, -a * a
     if delta == 0.0:
         return 1.0, 0.0
-    if delta == 0.5:
-        a = 1.0 / math.sqrt(1.0 + r2)
-        return a, -0.5 * a / (1.0 + r2)
     a = (1.0 + r2) ** (-delta)
     return a, -delta * a / (1.0 + r2)
 
 
+@njit(inline="always", **_JIT)
+def _r2(x, j, i, D):
+    d0 = x[0, j] - x[0, i]
+    r2 = d0 * d0
+    if D > 1:
+        d1 = x[1, j] - x[1, i]
+        r2 += d1 * d1
+    if D > 2:
+        d2 = x[2, j] - x[2, i]
+        r2 += d2 * d2
+    return r2
+
+
 @njit(**_JIT)
-def accel(x, v, delta, inv_n, out):
+def accel(x, v, delta, inv_n, out, dim):
     """``out = f(x, v)``, the alignment term of eq. (cuckersmale)."""
-    N, D = x.shape
+    D, N = len(dim), x.shape[1]
     out[:, :] = 0.0
-    for i in range(N):
-        for j in range(i + 1, N):
-            r2 = 0.0
+    for j in range(N):
+        for i in range(N):
+            a = _kernel(_r2(x, j, i, D), delta)[0]
             for k in range(D):
-                r2 += (x[i, k] - x[j, k]) ** 2
-            a = _kernel(r2, delta)[0] * inv_n
-            for k in range(D):
-                dv = a * (v[j, k] - v[i, k])
-                out[i, k] += dv
-                out[j, k] -= dv
+                out[k, i] += a * (v[k, j] - v[k, i])
+    for k in range(D):
+        for i in range(N):
+            out[k, i] *= inv_n
 
 
 @njit(**_JIT)
 def spread(v):
     """``V = (1/N) sum_i |v_i - vbar|^2``."""
-    N, D = v.shape
+    D, N = v.shape
     s = 0.0
     for k in range(D):
         m = 0.0
         for i in range(N):
-            m += v[i, k]
+            m += v[k, i]
         m /= N
         for i in range(N):
-            s += (v[i, k] - m) ** 2
+            s += (v[k, i] - m) ** 2
     return s / N
 
 
 @njit(**_JIT)
-def forward(x0, v0, U, h, delta, inv_n, stages, states, Vs):
-    """Run ``K = U.shape[0]`` steps from ``(x0, v0)``.  Fills ``states[n] = (x_n, v_n)``
-    (K + 1 entries), ``Vs[n] = V(v_n)``, and, if ``stages.shape[0] > 0``, the stage
-    states ``stages[n, s] = (x_s, v_s)``.  Returns ``sum_n h sum_s b_s V(v_{n,s})``."""
+def forward(x0, v0, U, h, delta, inv_n, stages, states, Vs, dim):
+    """Run ``K = U.shape[0]`` steps from ``(x0, v0)`` (``U[n, s]`` of shape (d, N)).
+    Fills ``states[n] = (x_n, v_n)`` (K + 1 entries), ``Vs[n] = V(v_n)``, and, if
+    ``stages.shape[0] > 0``, the stage states ``stages[n, s] = (x_s, v_s)``.
+    Returns ``sum_n h sum_s b_s V(v_{n,s})``."""
     K, S = U.shape[0], U.shape[1]
-    N, D = x0.shape
+    D, N = x0.shape
     keep = stages.shape[0] > 0
     a_s = np.array(_A)
     b_s = np.array(_B)
     x, v = x0.copy(), v0.copy()
-    xs, vs = np.empty_like(x), np.empty_like(v)
-    kx, kv = np.empty_like(x), np.empty_like(v)
+    xs, vs = x0.copy(), v0.copy()
+    kv = np.empty_like(v)
     sx, sv = np.empty_like(x), np.empty_like(v)
-    f = np.empty_like(v)
     total = 0.0
     states[0, 0], states[0, 1] = x, v
     Vs[0] = spread(v)
@@ -102,28 +115,25 @@ def forward(x0, v0, U, h, delta, inv_n, stages, states, Vs):
         sv[:, :] = 0.0
         run = 0.0
         for s in range(4):
-            if s == 0:
-                xs[:, :], vs[:, :] = x, v
-            else:
-                for i in range(N):
-                    for k in range(D):
-                        xs[i, k] = x[i, k] + h * a_s[s] * kx[i, k]
-                        vs[i, k] = v[i, k] + h * a_s[s] * kv[i, k]
             if keep:
                 stages[n, s, 0], stages[n, s, 1] = xs, vs
-            accel(xs, vs, delta, inv_n, f)
+            accel(xs, vs, delta, inv_n, kv, dim)
             u = U[n, s if S == 4 else 0]
-            for i in range(N):
-                for k in range(D):
-                    kx[i, k] = vs[i, k]
-                    kv[i, k] = f[i, k] + u[i, k]
-                    sx[i, k] += b_s[s] * kx[i, k]
-                    sv[i, k] += b_s[s] * kv[i, k]
             run += b_s[s] * spread(vs)
-        for i in range(N):
+            c = h * a_s[s + 1] if s < 3 else 0.0
             for k in range(D):
-                x[i, k] += h * sx[i, k]
-                v[i, k] += h * sv[i, k]
+                for i in range(N):
+                    kvi = kv[k, i] + u[k, i]
+                    sx[k, i] += b_s[s] * vs[k, i]
+                    sv[k, i] += b_s[s] * kvi
+                    xs[k, i] = x[k, i] + c * vs[k, i]
+                    vs[k, i] = v[k, i] + c * kvi
+        for k in range(D):
+            for i in range(N):
+                x[k, i] += h * sx[k, i]
+                v[k, i] += h * sv[k, i]
+        xs[:, :] = x
+        vs[:, :] = v
         total += h * run
         states[n + 1, 0], states[n + 1, 1] = x, v
         Vs[n + 1] = spread(v)
@@ -131,72 +141,99 @@ def forward(x0, v0, U, h, delta, inv_n, stages, states, Vs):
 
 
 @njit(**_JIT)
-def vjp(x, v, mux, muv, delta, inv_n, gx, gv):
-    """``(gx, gv) = DF(x, v)^T (mux, muv)`` for ``F = (v, f(x, v) + u)``."""
-    N, D = x.shape
-    gx[:, :] = 0.0
-    gv[:, :] = mux
-    for i in range(N):
-        for j in range(i + 1, N):
-            r2 = 0.0
-            for k in range(D):
-                r2 += (x[i, k] - x[j, k]) ** 2
+def vjp(x, v, mux, muv, delta, inv_n, gx, gv, dim):
+    """``(gx, gv) = DF(x, v)^T (mux, muv)`` for ``F = (v, f(x, v) + u)``:
+    ``gv_i = mux_i + inv_n sum_j a_ij (mu_j - mu_i)``,
+    ``gx_i = -inv_n sum_j 2 a'_ij c_ij (x_j - x_i)`` with
+    ``c_ij = <mu_i - mu_j, v_j - v_i>`` (the pair's two terms of <muv, f>).
+    Components unrolled and partner j's values in locals, as in ``rk4_template``:
+    a loop over k here kept LLVM from vectorising (15x slower, ``make bench``)."""
+    D, N = len(dim), x.shape[1]
+    for k in range(D):
+        for i in range(N):
+            gx[k, i] = 0.0
+            gv[k, i] = 0.0
+    xj1 = vj1 = mj1 = xj2 = vj2 = mj2 = 0.0
+    for j in range(N):
+        xj0, vj0, mj0 = x[0, j], v[0, j], muv[0, j]
+        if D > 1:
+            xj1, vj1, mj1 = x[1, j], v[1, j], muv[1, j]
+        if D > 2:
+            xj2, vj2, mj2 = x[2, j], v[2, j], muv[2, j]
+        for i in range(N):
+            e0 = xj0 - x[0, i]
+            r2 = e0 * e0
+            if D > 1:
+                e1 = xj1 - x[1, i]
+                r2 += e1 * e1
+            if D > 2:
+                e2 = xj2 - x[2, i]
+                r2 += e2 * e2
             a, da = _kernel(r2, delta)
-            a *= inv_n
-            c = 0.0  # <mu_i, v_j - v_i> + <mu_j, v_i - v_j>
-            for k in range(D):
-                dm = muv[j, k] - muv[i, k]
-                c -= dm * (v[j, k] - v[i, k])
-                gv[i, k] += a * dm
-                gv[j, k] -= a * dm
-            c *= 2.0 * da * inv_n
-            for k in range(D):
-                g = c * (x[i, k] - x[j, k])
-                gx[i, k] += g
-                gx[j, k] -= g
+            dm0 = mj0 - muv[0, i]
+            c = dm0 * (vj0 - v[0, i])
+            gv[0, i] += a * dm0
+            if D > 1:
+                dm1 = mj1 - muv[1, i]
+                c += dm1 * (vj1 - v[1, i])
+                gv[1, i] += a * dm1
+            if D > 2:
+                dm2 = mj2 - muv[2, i]
+                c += dm2 * (vj2 - v[2, i])
+                gv[2, i] += a * dm2
+            c *= 2.0 * da
+            gx[0, i] += c * e0
+            if D > 1:
+                gx[1, i] += c * e1
+            if D > 2:
+                gx[2, i] += c * e2
+    for k in range(D):
+        for i in range(N):
+            gx[k, i] *= inv_n
+            gv[k, i] = mux[k, i] + inv_n * gv[k, i]
 
 
 @njit(**_JIT)
 def _add_spread_grad(v, w, gv):
     """``gv += w grad V(v) = w (2/N)(v_i - vbar)``."""
-    N, D = v.shape
+    D, N = v.shape
     for k in range(D):
         m = 0.0
         for i in range(N):
-            m += v[i, k]
+            m += v[k, i]
         m /= N
         for i in range(N):
-            gv[i, k] += w * 2.0 / N * (v[i, k] - m)
+            gv[k, i] += w * 2.0 / N * (v[k, i] - m)
 
 
 @njit(**_JIT)
-def backward(stages, S, h, delta, inv_n, grad):
+def backward(stages, S, h, delta, inv_n, grad, dim):
     """Gradient of the forward's return value with respect to ``U`` (shape
-    ``(K, S, N, d)``), from the stage states the forward stored."""
+    ``(K, S, d, N)``), from the stage states the forward stored."""
     K = stages.shape[0]
-    N, D = stages.shape[3], stages.shape[4]
+    D, N = stages.shape[3], stages.shape[4]
     a_s = np.array(_A)
     b_s = np.array(_B)
-    lx, lv = np.zeros((N, D)), np.zeros((N, D))
-    mux, muv = np.empty((N, D)), np.empty((N, D))
-    xix, xiv = np.zeros((N, D)), np.zeros((N, D))
-    accx, accv = np.empty((N, D)), np.empty((N, D))
+    lx, lv = np.zeros((D, N)), np.zeros((D, N))
+    mux, muv = np.empty((D, N)), np.empty((D, N))
+    xix, xiv = np.zeros((D, N)), np.zeros((D, N))
+    accx, accv = np.empty((D, N)), np.empty((D, N))
     grad[:] = 0.0
     for n in range(K - 1, -1, -1):
         accx[:, :], accv[:, :] = lx, lv
         for s in range(3, -1, -1):
-            nxt = a_s[s + 1] if s < 3 else 0.0
-            for i in range(N):
-                for k in range(D):
-                    mux[i, k] = h * b_s[s] * lx[i, k] + h * nxt * xix[i, k]
-                    muv[i, k] = h * b_s[s] * lv[i, k] + h * nxt * xiv[i, k]
-            vjp(stages[n, s, 0], stages[n, s, 1], mux, muv, delta, inv_n, xix, xiv)
+            nxt = h * a_s[s + 1] if s < 3 else 0.0
+            for k in range(D):
+                for i in range(N):
+                    mux[k, i] = h * b_s[s] * lx[k, i] + nxt * xix[k, i]
+                    muv[k, i] = h * b_s[s] * lv[k, i] + nxt * xiv[k, i]
+            vjp(stages[n, s, 0], stages[n, s, 1], mux, muv, delta, inv_n, xix, xiv, dim)
             _add_spread_grad(stages[n, s, 1], h * b_s[s], xiv)
             g = grad[n, s if S == 4 else 0]
-            for i in range(N):
-                for k in range(D):
-                    g[i, k] += muv[i, k]
-                    accx[i, k] += xix[i, k]
-                    accv[i, k] += xiv[i, k]
+            for k in range(D):
+                for i in range(N):
+                    g[k, i] += muv[k, i]
+                    accx[k, i] += xix[k, i]
+                    accv[k, i] += xiv[k, i]
         lx[:, :], lv[:, :] = accx, accv
     return lx, lv

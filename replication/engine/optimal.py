@@ -175,15 +175,18 @@ def _penalties4(problem: Problem, u4: np.ndarray) -> tuple:
 
 
 def _forward(problem, x0, v0, u4, keep_stages):
+    """Compiled forward on the component-major layout of ``adjoint_kernels``; returns
+    (int V, stage states (K, 4, 2, d, N) or empty, states (K + 1, 2, N, d), V_n)."""
     K, N, d = problem.steps, x0.shape[0], x0.shape[1]
-    stages = np.empty((K, 4, 2, N, d)) if keep_stages else np.empty((0, 4, 2, N, d))
-    states, Vs = np.empty((K + 1, 2, N, d)), np.empty(K + 1)
-    JV = _ak.forward(x0, v0, np.ascontiguousarray(u4), problem.dt, problem.kernel.delta,
-                     _inv_n(problem, N), stages, states, Vs)
+    stages = np.empty((K, 4, 2, d, N) if keep_stages else (0, 4, 2, d, N))
+    states, Vs = np.empty((K + 1, 2, d, N)), np.empty(K + 1)
+    JV = _ak.forward(np.ascontiguousarray(x0.T), np.ascontiguousarray(v0.T),
+                     np.ascontiguousarray(u4.transpose(0, 1, 3, 2)), problem.dt,
+                     problem.kernel.delta, _inv_n(problem, N), stages, states, Vs, (0,) * d)
     if not np.isfinite(JV) or not np.all(np.isfinite(states)):
         raise FloatingPointError(f"the state became non-finite; reduce dt (= {problem.dt:g}) "
                                  "or the control")
-    return JV, stages, states, Vs
+    return JV, stages, states.transpose(0, 1, 3, 2), Vs
 
 
 def evaluate(problem: Problem, x0, v0, u) -> Trajectory:
@@ -202,9 +205,10 @@ def smooth_gradient(problem: Problem, x0, v0, u) -> tuple:
     x0, v0, u = _check(problem, x0, v0, u)
     u4 = _as4(problem, u)
     JV, stages, _, _ = _forward(problem, x0, v0, u4, True)
-    grad = np.empty_like(u4)
+    grad = np.empty(u4.shape[:2] + u4.shape[:1:-1])
     _ak.backward(stages, u4.shape[1], problem.dt, problem.kernel.delta,
-                 _inv_n(problem, x0.shape[0]), grad)
+                 _inv_n(problem, x0.shape[0]), grad, (0,) * x0.shape[1])
+    grad = grad.transpose(0, 1, 3, 2)
     F = JV
     if problem.cost == "quadratic":
         w = problem.weights()[None, :, None, None] / u4.shape[2]
