@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from .. import checks as Ck
-from . import Check, Claim, Figure, Section
+from . import Check, Claim, Figure, Section, fig12
 from ._text import fmt, pct, table
 
 #: relative slack of J_opt <= J_feedback: the optimum starts from the cheapest
@@ -203,8 +203,10 @@ def _beyond(res) -> str:
            if fails else "Every MPC and optimal run reaches consensus wherever a feedback does. ")
         + f"The sparse optimum controls on average {pct(sp['mean controlled share', 'opt_sparse'])} "
         f"of the agent-time (quadratic optimum: {pct(sp['mean controlled share', 'opt_quadratic'])}), "
-        f"but while it acts it acts on {pct(sp['share while active', 'opt_sparse'])} of the "
-        "agents: it is sparse in time (bursts near the start) more than across agents.")
+        f"{'but' if sp['share while active', 'opt_sparse'] > fig12.SPARSE_SHARE else 'and'} "
+        f"while it acts it acts on {pct(sp['share while active', 'opt_sparse'])} of the agents"
+        + (": it is sparse in time more than across agents (figure 12)."
+           if sp['share while active', 'opt_sparse'] > fig12.SPARSE_SHARE else "."))
     tab = table(["strategy", "region", "consensus share", "J quadratic, median [IQR]",
                  "J sparse, median [IQR]", "time to V <= 1e-5, median [IQR]",
                  "controlled share", "share while active"], _strategy_rows(runs, thr))

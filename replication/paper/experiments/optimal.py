@@ -23,11 +23,11 @@ Choices, and why:
   same nu on ``(1/N) sum |u_i|``.
 * ``M = 2.5`` bounds ``|u_i|`` for the sparse optimum only (CFPT's setting): without
   a bound the l1 optimum is an impulse (every agent kicked to the mean within
-  one step), which says nothing about sparsity.  2.5 is above the largest
-  ``|u_i|`` any gain-1 feedback applies on this ensemble (about 1.8; the column
-  ``max_u`` records it), so every feedback is an admissible start and the
-  comparison is against all of them; a start above M would be reported, not
-  projected.  The quadratic optimum is unbounded.
+  one step), which says nothing about sparsity.  2.5 is meant to lie above the
+  largest ``|u_i|`` any gain-1 feedback applies on this ensemble (the column
+  ``max_u`` records it and figure 11's verdict counts the runs above M), so that
+  every feedback is an admissible start; a feedback above M would be left out of
+  the comparison and counted, not projected.  The quadratic optimum is unbounded.
 * T = 10: gain-1 feedbacks bring V0 = 1 to 1e-5 in about 6 time units; the
   farthest-agent feedback (rate 1/N) cannot, which the report states.
 * The optimum is solved on the *stage* grid (``optimal`` module docstring), started
@@ -212,6 +212,18 @@ def load(c: OptimalConfig, data_dir: Path) -> dict:
     return {"runs": logs.load_sweep(str(a)), "raster": logs.load_sweep(str(b))}
 
 
+def describe_params(c: OptimalConfig) -> str:
+    """One line for the report."""
+    return (f"N = {c.N}, d = {c.d}, {c.size} initial conditions (half inside the certified "
+            f"region, V0 = {c.inside_factor:g} x theory.hhk_v0_max; half at V0 = "
+            f"{c.V0_outside:g}), X0 log-uniform in [{c.X0_range[0]:g}, {c.X0_range[1]:g}], "
+            f"seed = {c.seed}, dt = {c.dt:g}, T = {c.t_end:g}, nu = {c.nu:g}, M = {c.M:g} "
+            f"(sparse optimum), {c.iterations} solver iterations; MPC H = {c.H:g}, tau = "
+            f"{c.tau:g} (decentralised: R = {c.R_mpc:g}, tau = {c.tau_local:g}), "
+            f"{c.mpc_iterations} iterations per decision; threshold V <= {c.threshold:g}.")
+
+
 CONFIG = OptimalConfig()
 QUICK = replace(CONFIG, N=6, size=2, t_end=2.0, iterations=15, mpc_iterations=5, H=1.0,
                 radii=(1.0,))
+
