@@ -196,3 +196,21 @@ def test_bad_control_shape_and_values_are_refused():
         O.solve(p, x, v, start=bad)
     with pytest.raises(ValueError, match="iterations"):
         O.solve(p, x, v, iterations=-1)
+
+
+@pytest.mark.parametrize("control", [Total(1.0), Farthest(1.0), Local(R=1.0, form="symmetric")])
+def test_feedback_cost_equals_simulates_own_cost_accumulation(control):
+    """The engine's cost accumulated inside the RK4 stages (simulate(cost=True), branch
+    `scale`) and the optimiser's forward of the feedback's realised stage control are
+    two implementations of the same discrete J."""
+    import inspect
+    if "cost" not in inspect.signature(simulate).parameters:
+        pytest.skip("simulate(cost=True) is not merged into this branch yet")
+    x, v = _state(N=6, seed=13)
+    p = O.Problem(nu=0.25, t_end=2.0, dt=0.05, grid="stage")
+    tr = O.evaluate(p, x, v, O.realised(p, x, v, control))
+    cost = simulate(x, v, control, dt=0.05, t_end=2.0, cost=True).cost
+    for got, want in ((cost.V, tr.JV), (cost.u2, tr.u2), (cost.u1, tr.u1),
+                      (cost.J(0.25, kind="quadratic"), tr.JV + 0.25 * tr.u2),
+                      (cost.J(0.25, kind="sparse"), tr.JV + 0.25 * tr.u1)):
+        assert float(np.squeeze(got)) == pytest.approx(want, rel=1e-10)
