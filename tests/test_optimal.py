@@ -3,7 +3,7 @@ linear-quadratic closed form, monotone solvers, feedback starts, bad input."""
 import numpy as np
 import pytest
 from hypothesis import given, strategies as st
-from scipy.integrate import solve_ivp
+from scipy.integrate import solve_ivp, trapezoid
 
 from replication.engine import kernels as K, optimal as O
 from replication.engine.controls import Farthest, Local, Total, Uncontrolled
@@ -58,7 +58,7 @@ def test_forward_is_the_engines_rk4():
     np.testing.assert_allclose(tr.x, ref.x, rtol=0, atol=1e-12)
     np.testing.assert_allclose(tr.v, ref.v, rtol=0, atol=1e-12)
     np.testing.assert_allclose(tr.V, ref.V, rtol=1e-12)
-    assert tr.JV == pytest.approx(np.trapezoid(ref.V, ref.t), rel=1e-3)
+    assert tr.JV == pytest.approx(trapezoid(ref.V, ref.t), rel=1e-3)
 
 
 def _riccati(nu, T):

@@ -27,7 +27,6 @@ normalisation).  ``V`` of the arrays passed (``1/len`` normalisation).
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numba import njit

@@ -294,9 +294,10 @@ def _prox(problem, u4, step):
 
 
 def _lbfgs(problem, x0, v0, u, iterations, tol):
-    w = np.sqrt(np.broadcast_to(problem.weights()[:, None, None],
-                                _as4(problem, u).shape[1:]))
-    w = np.broadcast_to(w, _as4(problem, u).shape).reshape(u.shape)
+    """Unbounded quadratic cost: L-BFGS in the variables ``z = sqrt(w) u``."""
+    u4 = _as4(problem, u)
+    w = np.sqrt(np.broadcast_to(problem.weights()[None, :, None, None], u4.shape))
+    w = w.reshape(u.shape)
     history = []
 
     def fun(z):
@@ -347,8 +348,9 @@ def solve(problem: Problem, x0, v0, start=None, *, iterations: int = 200,
 
     ``start``: None (u = 0), a control array of the problem's shape, or a feedback
     control (its :func:`realised` control on the problem's grid).  ``iterations``:
-    at most this many iterations; ``tol``: stop when the L2(0, T) norm of the
-    (projected / proximal) gradient falls below it.  The returned J is never above
+    at most this many iterations; ``tol``: stop when the gradient in the L2(0, T)
+    metric falls below it (its largest entry for L-BFGS; the L2 norm of the
+    projected / proximal step over the step size for the others).  The returned J is never above
     the start's (every solver is monotone; see the module docstring).
     """
     iterations = _validate.integer("iterations", iterations, low=0)

@@ -8,7 +8,6 @@ report section "Beyond the paper: optimal control" is declared here too.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pandas as pd

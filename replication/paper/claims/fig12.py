@@ -5,7 +5,7 @@ import pandas as pd
 
 from .. import checks as Ck
 from . import Check, Figure
-from ._text import fmt, pct
+from ._text import pct
 
 #: the sparse optimum "controls few agents at a time" when, on every member where it
 #: acts at all, it controls at most this share of the agent-time (mean over steps of
