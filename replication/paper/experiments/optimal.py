@@ -38,7 +38,8 @@ Choices, and why:
 * The MPC horizon H = 2 covers the time over which an applied control still
   lowers V appreciably (the feedbacks halve V in about 0.35); tau = 1/2 (1 for
   the decentralised variant, which solves N problems per decision) keeps the run
-  within the time budget (whole experiment about a minute on 2 cores).
+  within the time budget of `make data` (the whole experiment takes about a minute on
+  2 cores).
 
 Measures per (strategy, member), one row of ``data/optimal.mcap``: the cost
 parts ``JV = int V``, ``u2 = int (1/N) sum |u_i|^2``, ``u1 = int (1/N) sum |u_i|``,
