@@ -29,7 +29,8 @@ NUMERICS_MODULES = ("replication.engine.compiled", "replication.engine.rk4_templ
                     "replication.engine.model", "replication.engine.kernels",
                     "replication.engine.controls", "replication.engine.observables",
                     "replication.engine.initial", "replication.engine.labels",
-                    "replication.paper.theory")
+                    "replication.paper.theory", "replication.engine.optimal",
+                    "replication.engine.adjoint_kernels", "replication.engine.mpc")
 #: in sweep.py only the integrate-and-label loop and what it calls count (the
 #: checkpoint and Dask code around it does not change any number)
 SWEEP_ROOTS = ("replication.engine.sweep", ("run_points", "point_initial_conditions"))
