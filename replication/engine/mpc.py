@@ -142,13 +142,16 @@ def _decide(mpc, x, v, plan):
     new = np.zeros_like(plan)
     near = _model.distances(x) <= mpc.R
     problem = mpc.problem(1.0 / N)
+    solved = {}  # agents with the same ball solve the same problem (same warm start)
     for i in range(N):
         ball = np.flatnonzero(near[i])
         if ball.size < 2:
             continue  # alone: V of its problem is 0, the optimum is u_i = 0
-        sol = _opt.solve(problem, x[ball], v[ball], plan[:, ball],
-                         iterations=mpc.iterations, tol=mpc.tol)
-        new[:, i] = sol.u[:, int(np.searchsorted(ball, i))]
+        key = ball.tobytes()
+        if key not in solved:
+            solved[key] = _opt.solve(problem, x[ball], v[ball], plan[:, ball],
+                                     iterations=mpc.iterations, tol=mpc.tol).u
+        new[:, i] = solved[key][:, int(np.searchsorted(ball, i))]
     return new
 
 
