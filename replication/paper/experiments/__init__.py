@@ -22,8 +22,8 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from .. import paths as _paths
-from . import (convergence, cover, ensembles, growth, leader, local, perturbed, perturbed_strong,
-               regions, trajectories, worstcase)
+from . import (convergence, cover, ensembles, growth, leader, local, optimal, perturbed,
+               perturbed_strong, regions, trajectories, worstcase)
 from . import verify as _verify
 
 
@@ -65,11 +65,12 @@ PERTURBED_STRONG = Experiment("perturbed_strong", trajectories, perturbed_strong
 CONVERGENCE = Experiment("convergence", convergence, convergence.CONVERGENCE, convergence.QUICK)
 WORSTCASE = Experiment("worstcase", worstcase, worstcase.CONFIG, worstcase.QUICK)
 GROWTH = Experiment("growth", growth, growth.CONFIG, growth.QUICK)
+OPTIMAL = Experiment("optimal", optimal, optimal.CONFIG, optimal.QUICK)
 
 #: name -> experiment, in the order the command line and the report list them
 EXPERIMENTS = {e.name: e for e in (LEADER, PERTURBED, LOCAL, REGIONS2, REGIONS20, LEADER_ENSEMBLE,
                                    LOCAL_ENSEMBLE, COVER, PERTURBED_STRONG, CONVERGENCE,
-                                   WORSTCASE, GROWTH)}
+                                   WORSTCASE, GROWTH, OPTIMAL)}
 
 
 def _run_options(name: str) -> set:
