@@ -47,9 +47,10 @@ Metadata records (string maps):
 Chunks are zstd-compressed; chunk, data-section and summary CRCs are all
 written and all checked on load, along with the summary statistics and the
 presence of every step.  A damaged or foreign file raises :class:`LogError`.
-Writes go to ``path + ".partial-<pid>-<thread>"``, are fsynced, then renamed
-over ``path``: an interrupted write never leaves a file at ``path``, and the
-next write to ``path`` removes the partial files of writers that were killed.
+Writes go through :func:`replication.engine.files.atomic_write` (temporary
+file, fsync, rename): an interrupted write never leaves a file at ``path``, the
+next write removes the partial files of writers that were killed, a symbolic
+link is kept (its target is replaced) and a device or FIFO is refused.
 """
 from __future__ import annotations
 
@@ -59,13 +60,14 @@ import json
 import math
 import os
 import struct
-import threading
 import time
 import zlib
 from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Optional
 
 import numpy as np
+
+from .files import atomic_write
 
 __all__ = ["LogError", "RunLog", "write_run", "load_run", "write_sweep", "load_sweep",
            "validate", "read_index", "bench_load", "RUN_FORMAT", "SWEEP_FORMAT"]
@@ -183,62 +185,6 @@ def _mcap_version() -> str:
     return _w.__version__
 
 
-def _remove_orphans(path: str) -> None:
-    """Delete ``path.partial-<pid>-*`` files left by writers that were killed
-    (their process no longer exists); a live writer's file is left alone."""
-    folder, name = os.path.split(os.path.abspath(path))
-    prefix = name + ".partial-"
-    try:
-        entries = os.listdir(folder)
-    except OSError:
-        return
-    for entry in entries:
-        if not entry.startswith(prefix):
-            continue
-        try:
-            pid = int(entry[len(prefix):].split("-")[0])
-            os.kill(pid, 0)
-        except ValueError:
-            continue  # not one of ours
-        except ProcessLookupError:
-            try:
-                os.unlink(os.path.join(folder, entry))
-            except OSError:
-                pass
-        except OSError:
-            pass  # the process exists (owned by someone else)
-
-
-def atomic_write_file(path, write: Callable[[Any], None], mode: str = "wb") -> str:
-    """Run ``write(file)`` into ``path + ".partial-<pid>-<thread>"``, fsync, rename over
-    ``path``: readers see the old file or the whole new one, never a part.  Removes the
-    temporary file on any failure, and those of killed writers of ``path``."""
-    path = os.fspath(path)
-    _remove_orphans(path)
-    tmp = f"{path}.partial-{os.getpid()}-{threading.get_ident()}"
-    try:
-        with open(tmp, mode) as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    try:  # make the rename durable; not possible everywhere (e.g. Windows)
-        fd = os.open(os.path.dirname(os.path.abspath(path)), os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-    except OSError:
-        pass
-    return path
-
-
 def _atomic_write(path, fill: Callable[[Any], None]) -> str:
     """Run ``fill(mcap_writer)`` into a new MCAP file at ``path`` (atomically)."""
     from mcap.writer import CompressionType, Writer
@@ -250,7 +196,7 @@ def _atomic_write(path, fill: Callable[[Any], None]) -> str:
         fill(writer)
         writer.finish()
 
-    return atomic_write_file(path, write)
+    return atomic_write(path, write)
 
 
 def _merge_meta(params: dict, meta: Optional[dict]) -> tuple:

@@ -41,6 +41,7 @@ import numpy as np
 import pandas as pd
 
 from . import validate as _validate, labels, kernels as K
+from .files import write_json
 from .keys import numerics_version
 from .initial import initial_conditions
 from .integrate import simulate
@@ -230,11 +231,6 @@ def _chunks(spec: SweepSpec, runs_per_chunk: int):
     return [pts[k:k + per] for k in range(0, len(pts), per)]
 
 
-def _write_json_atomic(path, obj):
-    from .logs import atomic_write_file
-    atomic_write_file(path, lambda f: json.dump(obj, f), mode="w")
-
-
 def _load_checkpoint(path):
     try:
         with open(path) as f:
@@ -345,7 +341,7 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
     def finish(k, rows):
         results[k] = rows
         if ckpt:
-            _write_json_atomic(os.path.join(ckpt, f"chunk-{k:05d}.json"),
+            write_json(os.path.join(ckpt, f"chunk-{k:05d}.json"),
                                _chunk_record(spec, chunks[k], rows))
         bar.update(len(rows))
 

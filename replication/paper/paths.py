@@ -8,6 +8,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ..engine.files import check_regular
+
 
 def root() -> Path:
     env = os.environ.get("REPLICATION_ROOT")
@@ -33,15 +35,17 @@ def checkpoint_dir(quick: bool = False) -> Path:
 
 def check_writable(path, what: str = "output") -> Path:
     """Refuse, before any work is done, an output path that cannot be written:
-    empty, a directory, in a missing folder or in a folder that refuses new files.
-    Raises ``ValueError`` naming ``what``; returns the path."""
+    empty, a directory, a device, FIFO or socket (only regular files are written),
+    in a missing folder or in a folder that refuses new files.  A symbolic link is
+    judged by its target, which is what gets replaced.  Raises ``ValueError`` naming
+    ``what``; returns the path."""
     text = os.fspath(path)
     if not text.strip():
         raise ValueError(f"{what} must be a file path, got {text!r}")
     p = Path(text)
     if p.is_dir():
         raise ValueError(f"{what} {text!r} is a directory; give a file path")
-    folder = p.parent
+    folder = Path(check_regular(text, what)).parent
     if not folder.exists():
         raise ValueError(f"{what} {text!r}: folder {str(folder)!r} does not exist")
     if not folder.is_dir():

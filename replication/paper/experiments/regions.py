@@ -20,7 +20,8 @@ import pandas as pd
 from .. import theory
 from ...engine import kernels as K, logs
 from ...engine.controls import Local
-from ...engine.sweep import (SweepSpec, _load_checkpoint, _write_json_atomic, clear_checkpoint, point_initial_conditions, probability_table, run_points, run_sweep)
+from ...engine.files import write_json
+from ...engine.sweep import (SweepSpec, _load_checkpoint, clear_checkpoint, point_initial_conditions, probability_table, run_points, run_sweep)
 from ._common import config_hash, log_meta, up_to_date
 
 #: seed spawn-key prefixes (the convention of ``sweep.py``): panel k of radius
@@ -158,7 +159,7 @@ def run(config: RegionConfig, data_dir: Path, *, force: bool = False,
             if force and record:
                 redone.add(path.name)
                 record.parent.mkdir(parents=True, exist_ok=True)
-                _write_json_atomic(str(record), sorted(redone))
+                write_json(str(record), sorted(redone))
         frame = logs.load_sweep(str(path))
         table = probability_table(frame)
         mixed = table[(table.p > 0) & (table.p < 1)]

@@ -12,7 +12,6 @@
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import matplotlib
@@ -24,6 +23,7 @@ from matplotlib import patheffects  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from .. import paths  # noqa: E402
+from ...engine.files import atomic_write  # noqa: E402
 
 DPI = 200
 
@@ -86,16 +86,10 @@ def save(fig: Figure, name: str, quick: bool = False) -> list[Path]:
     written = []
     for ext, meta in (("png", PNG_METADATA), ("pdf", PDF_METADATA)):
         target = out_dir / f"{name}.{ext}"
-        tmp = target.with_name(f".{target.name}.partial-{os.getpid()}")
-        try:
-            with open(tmp, "wb") as fh:
-                fig.savefig(fh, format=ext, dpi=DPI, metadata=meta)
-            os.replace(tmp, target)
-            # the layout is solved once (on the PNG) and reused: same geometry in both files
-            fig.set_layout_engine("none")
-        finally:
-            if tmp.exists():
-                tmp.unlink()
+        atomic_write(target, lambda fh: fig.savefig(fh, format=ext, dpi=DPI, metadata=meta),
+                     what="figure")
+        # the layout is solved once (on the PNG) and reused: same geometry in both files
+        fig.set_layout_engine("none")
         written.append(target)
     return written
 
