@@ -1,0 +1,103 @@
+"""Issue 15, items 3 and 6: outputs never replace what is not ours, and temporary files
+of killed writers are removed on the next write.  Special files are FIFOs and links in a
+temporary folder, never real system files."""
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from replication import cli, simulate
+from replication.engine import files, logs, sweep
+
+SMALL = ["--N", "3", "--X0", "0.1", "--V0", "0.1", "--per-point", "1", "--t-end", "1"]
+
+
+@pytest.fixture
+def no_compute(monkeypatch):
+    def boom(*a, **k):
+        raise AssertionError("a run was computed before the output was checked")
+    monkeypatch.setattr(sweep, "run_points", boom)
+
+
+def test_fifo_output_is_refused_before_computing(tmp_path, capsys, no_compute):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    code = cli.main(["sweep", *SMALL, "--out", str(fifo)])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "FIFO" in err and "--out" in err
+    assert fifo.is_fifo()
+
+
+def test_link_to_a_fifo_is_refused_and_kept(tmp_path, capsys, no_compute):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    link = tmp_path / "out.mcap"
+    link.symlink_to(fifo)
+    assert cli.main(["sweep", *SMALL, "--out", str(link)]) == 2
+    assert "FIFO" in capsys.readouterr().err
+    assert link.is_symlink() and fifo.is_fifo()
+
+
+def test_python_api_refuses_a_fifo(tmp_path):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    res = simulate(np.zeros((2, 1)) + [[0.0], [1.0]], np.zeros((2, 1)), t_end=0.1, dt=0.05)
+    with pytest.raises(ValueError, match="FIFO"):
+        logs.write_run(str(fifo), res)
+    assert fifo.is_fifo()
+
+
+def test_symlink_is_followed_and_kept(tmp_path, capsys):
+    real = tmp_path / "store" / "run.mcap"
+    real.parent.mkdir()
+    real.write_bytes(b"old")
+    link = tmp_path / "latest.mcap"
+    link.symlink_to(real)
+    assert cli.main(["sweep", *SMALL, "--out", str(link)]) == 0, capsys.readouterr().err
+    assert link.is_symlink() and os.readlink(link) == str(real)
+    assert len(logs.load_sweep(str(real))) == 1      # the target was replaced, whole
+    assert sorted(os.listdir(real.parent)) == ["run.mcap"]   # no temporary file left
+
+
+def test_folder_target_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="folder"):
+        files.atomic_write(tmp_path, lambda f: f.write(b"x"))
+
+
+def _dead_pid():
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def test_orphans_of_killed_figure_and_log_writers_are_removed(tmp_path):
+    dead = _dead_pid()
+    target = tmp_path / "figure3.png"
+    old_style = tmp_path / f".figure3.png.partial-{dead}"      # figures before this change
+    new_style = tmp_path / f"figure3.png.partial-{dead}-7"
+    live = tmp_path / f"figure3.png.partial-{os.getpid()}-999"
+    other = tmp_path / f"figure4.png.partial-{dead}-1"
+    for f in (old_style, new_style, live, other):
+        f.write_bytes(b"half")
+    files.atomic_write(target, lambda f: f.write(b"png"))
+    assert target.read_bytes() == b"png"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["figure3.png", live.name, other.name])
+
+
+def test_figures_save_goes_through_the_helper(tmp_path, monkeypatch):
+    """A killed figure render's temporary file is removed when that figure is saved again."""
+    from replication.figures import _style
+    monkeypatch.setenv("REPLICATION_ROOT", str(tmp_path))
+    out = tmp_path / "figures"
+    out.mkdir()
+    dead = _dead_pid()
+    orphan = out / f".figure1.png.partial-{dead}"
+    orphan.write_bytes(b"half")
+    fig, _ = _style.new_figure(figsize=(1, 1))
+    _style.save(fig, "figure1")
+    assert not orphan.exists()
+    assert sorted(p.name for p in out.iterdir()) == ["figure1.pdf", "figure1.png"]
