@@ -17,8 +17,8 @@ import importlib.abc
 import importlib.util
 import sys
 
-from .engine import (NonFiniteStateError, Result, __version__, controls, initial_conditions,  # noqa: F401
-                     kernels, logs, observables, simulate, sweep)
+from .engine import (NonFiniteStateError, Result, __version__, check_guarantees, controls,  # noqa: F401
+                     initial_conditions, kernels, logs, observables, simulate, sweep)
 
 #: where each module of the flat layout of versions <= 0.1 lives now
 MOVED = {
@@ -82,5 +82,5 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["simulate", "initial_conditions", "Result", "NonFiniteStateError", "controls",
+__all__ = ["simulate", "check_guarantees", "initial_conditions", "Result", "NonFiniteStateError", "controls",
            "kernels", "logs", "observables", "sweep", "__version__", "engine", "paper"]

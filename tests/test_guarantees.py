@@ -1,11 +1,6 @@
-"""Every control's declared guarantees hold, checked from the numpy specification.
-
-The declarations (``controls.Guarantees``) are what the early labels of sweeps
-rely on, so each one is tested on random states: the exact identities
-``dV/dt = (2/N) sum_i <dv_i/dt, v_i - vbar>`` (proof of Lemma bigv_growth) and
-``d vbar/dt = (1/N) sum_i u_i``, and for ``convex`` the necessary condition that
-the largest velocity difference does not grow.  The checker itself is shown to
-reject false declarations.
+"""Every control's declared guarantees hold, checked by the engine's audit
+(``replication.check_guarantees``, from the numpy specification), and the checker
+rejects false declarations (more in ``test_audit.py``).
 """
 from __future__ import annotations
 
@@ -18,7 +13,7 @@ import pytest
 from hypothesis import given, strategies as st
 from numba import njit
 
-from replication import controls as C, dynamics, kernels as K, labels
+from replication import check_guarantees, controls as C, dynamics, kernels as K, labels
 from replication.initial import initial_conditions
 
 # one or more instances of every control class in replication.controls
@@ -37,41 +32,12 @@ def test_every_control_class_is_checked():
     assert classes == {type(c) for c in INSTANCES}
 
 
-def violations(control, kernel, x, v):
-    """The declared guarantees of ``control`` that fail at the state (x, v), (N, d)."""
-    g = control.guarantees
-    N = x.shape[0]
-    r = dynamics.distances(x[None])
-    u = control.u(x[None], v[None], r)[0]
-    acc = dynamics.alignment(kernel, x[None], v[None], r)[0] + u
-    vperp = v - v.mean(axis=0)
-    V = float((vperp ** 2).sum()) / N
-    dV = 2.0 / N * float((acc * vperp).sum())
-    scale = 1e-12 * (1.0 + float(np.abs(v).max()) ** 2)
-    bad = []
-    if g.mean_conserved and np.abs(u.sum(axis=0)).max() > scale:
-        bad.append("mean_conserved")
-    if g.v_nonincreasing and dV > scale:
-        bad.append("v_nonincreasing")
-    rate = g.rate(N)
-    if rate is not None and dV > -2.0 * rate * V + scale:
-        bad.append("decay_rate")
-    if g.convex:
-        diff = v[:, None, :] - v[None, :, :]
-        i, j = np.unravel_index(np.argmax((diff ** 2).sum(-1)), (N, N))
-        if float((acc[i] - acc[j]) @ (v[i] - v[j])) > scale:
-            bad.append("convex")
-    return bad
-
-
-@given(seed=st.integers(0, 2**32 - 1), N=st.integers(2, 8), d=st.integers(1, 3),
-       delta=st.sampled_from([0.0, 0.5, 1.0, 1.7]), X0=st.floats(0.05, 3.0))
-def test_declared_guarantees_hold(seed, N, d, delta, X0):
-    x, v = initial_conditions(seed, None, N, d, X0, 1.0)
+@given(seed=st.integers(0, 2**32 - 1), delta=st.sampled_from([0.0, 0.5, 1.0, 1.7]))
+def test_declared_guarantees_hold(seed, delta):
+    """The engine's audit (replication.engine.audit) at states drawn from ``seed``."""
     for control in INSTANCES:
-        if isinstance(control, C.Leader) and control.leader >= N:
-            continue
-        assert violations(control, K.CuckerSmale(delta), x, v) == [], control
+        a = check_guarantees(control, K.CuckerSmale(delta), seed=seed, states=10)
+        assert a.ok, [str(v) for v in a.violations]
 
 
 @njit(cache=True)
@@ -96,11 +62,8 @@ class SpringClaimingAll(Spring):
 
 def test_checker_rejects_false_declarations():
     """A spring to the centre declaring convexity and decay is caught on some state."""
-    found = set()
-    for seed in range(20):
-        x, v = initial_conditions(seed, None, 5, 2, 1.0, 0.01)
-        found.update(violations(SpringClaimingAll(3.0), K.CuckerSmale(1.0), x, v))
-    assert found == {"convex", "v_nonincreasing", "decay_rate"}
+    a = check_guarantees(SpringClaimingAll(3.0), K.CuckerSmale(1.0))
+    assert {v.guarantee for v in a.violations} == {"convex", "v_nonincreasing", "decay_rate"}
 
 
 def test_undeclared_control_gets_only_the_horizon():

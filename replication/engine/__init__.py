@@ -7,13 +7,15 @@ Reusable on its own; it knows nothing of the paper built on it
 - ``kernels``, ``controls``: frozen dataclasses with compiled hooks;
 - ``integrate.simulate``: fixed-step RK4 on one compiled path (``compiled``,
   specialised from ``rk4_template``);
-- ``labels``: proven early consensus labels, ``sweep``: consensus-probability maps;
+- ``labels``: proven early consensus labels (``audit.check_guarantees`` tests the
+  declarations they read), ``sweep``: consensus-probability maps;
 - ``logs``: MCAP logs, ``keys``: the one content-addressed reuse key;
 - ``initial``: seeded initial conditions, ``validate``: input checks.
 """
 from importlib.metadata import PackageNotFoundError, version as _version
 
 from . import controls, kernels, logs, observables, sweep  # noqa: F401
+from .audit import check_guarantees
 from .initial import initial_conditions
 from .integrate import NonFiniteStateError, Result, simulate
 
@@ -22,5 +24,5 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0"
 
-__all__ = ["simulate", "initial_conditions", "Result", "NonFiniteStateError", "controls",
+__all__ = ["simulate", "check_guarantees", "initial_conditions", "Result", "NonFiniteStateError", "controls",
            "kernels", "logs", "observables", "sweep", "__version__"]

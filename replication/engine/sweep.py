@@ -41,6 +41,7 @@ import numpy as np
 import pandas as pd
 
 from . import validate as _validate, labels, kernels as K
+from .audit import audit_once
 from .files import write_json
 from .keys import numerics_version
 from .initial import initial_conditions
@@ -314,6 +315,9 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
             f"{type(spec.control).__name__} declares no guarantees (controls.Guarantees): "
             f"no early label applies, every run is integrated to t_end = {spec.t_end:g}"),
             stacklevel=2)
+    elif spec.early_stop:
+        # the early labels are proofs only if the declarations they read are true
+        audit_once(spec.control, spec.kernel).raise_if_failed()
     chunks = _chunks(spec, runs_per_chunk)
     ckpt = None
     if checkpoint_dir is not None:

@@ -1,0 +1,275 @@
+"""``check_guarantees``: a seeded numerical audit of what a control declares.
+
+The early labels of sweeps (``labels.py``) trust a control's
+:class:`~replication.engine.controls.Guarantees`; a false declaration gives
+proven-looking labels that integration contradicts.  Each declaration is
+checked here at random and adversarial states (two groups far apart, a flock
+inside the control's ball, one outlier, near consensus), from the numpy form
+``control.u`` and the kernel, with the exact identities of the proof of Lemma
+bigv_growth:
+
+* ``dV/dt = (2/N) sum_i <dv_i/dt, v_i - vbar>`` for ``v_nonincreasing``
+  (``dV/dt <= 0``) and ``decay_rate`` (``dV/dt <= -2 rate V``);
+* ``d vbar/dt = (1/N) sum_i u_i`` for ``mean_conserved`` (``sum_i u_i = 0``);
+* ``convex``: the necessary condition that the largest velocity difference does
+  not grow, ``<a_i - a_j, v_i - v_j> <= 0`` for the pair realising it;
+* ``chi_ball`` (Theorem th:HaHaKimExtended): with ``k(r) = a(r) + gamma chi_[0,R](r)``,
+  ``dV/dt <= -2 k(D_x) V`` (``D_x`` the position diameter), at every state, or
+  only where the flock fits in the ball (``D_x <= R``) when ``needs_inside``;
+* ``symmetric_pairs``: ``u_i = sum_j w_ij (v_j - v_i)`` with ``w_ij = w_ji``, so the
+  Jacobian blocks ``du_i/dv_j`` (central differences, exact for such ``u``) are
+  symmetric and ``sum_i u_i = 0``.
+
+A pass is evidence at these states, not a proof; a failure is a counterexample,
+reported with the state.  :func:`audit_once` caches verdicts per process and on
+disk under a key of the control, the kernel and the code that defines them.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from . import model as _model, kernels as _kernels
+from .controls import Guarantees
+
+__all__ = ["check_guarantees", "Audit", "Violation", "GuaranteeError", "audit_once"]
+
+GUARANTEES = ("convex", "v_nonincreasing", "mean_conserved", "decay_rate", "chi_ball",
+              "symmetric_pairs")
+#: kinds of states audited, cycled through
+KINDS = ("random", "two groups", "inside ball", "outlier", "near consensus")
+
+
+class GuaranteeError(ValueError):
+    """A control declares a guarantee that fails at some state (the message gives it)."""
+
+
+@dataclass(frozen=True)
+class Violation:
+    """A declared guarantee that fails at the state ``x``, ``v`` (N, d):
+    ``measured`` exceeds ``bound`` (the quantity is named in ``what``)."""
+
+    guarantee: str
+    kind: str
+    x: np.ndarray
+    v: np.ndarray
+    what: str
+    measured: float
+    bound: float
+
+    def __str__(self) -> str:
+        N, d = self.x.shape
+        fmt = lambda a: np.array2string(a, precision=4, separator=",").replace("\n", "")  # noqa: E731
+        return (f"{self.guarantee} fails at a {self.kind} state (N={N}, d={d}): {self.what} "
+                f"= {self.measured:.6g} > {self.bound:.6g} at x = {fmt(self.x)}, v = {fmt(self.v)}")
+
+
+@dataclass(frozen=True)
+class Audit:
+    """The verdict of :func:`check_guarantees`: which declarations were checked, at how
+    many states, and the first violation of each one that failed."""
+
+    control: str
+    checked: tuple
+    states: int
+    violations: tuple
+
+    @property
+    def ok(self) -> bool:
+        return not self.violations
+
+    def raise_if_failed(self) -> None:
+        """Raise :class:`GuaranteeError` naming the first failed guarantee and its state."""
+        if self.violations:
+            raise GuaranteeError(f"{self.control} declares guarantees that do not hold, so "
+                                 f"its early labels would be wrong: {self.violations[0]}")
+
+
+def _declared(control) -> Guarantees:
+    return getattr(control, "guarantees", None) or Guarantees()
+
+
+def _state(rng, kind, N, d, ball_R):
+    e = rng.normal(size=d)
+    e /= np.linalg.norm(e)
+    if kind == "random":
+        x = rng.uniform(-1, 1, (N, d)) * 10 ** rng.uniform(-1.5, 1)
+        v = rng.uniform(-1, 1, (N, d)) * 10 ** rng.uniform(-2, 0.5)
+    elif kind == "two groups":
+        side = (np.arange(N) >= rng.integers(1, N))[:, None]
+        x = side * 10 ** rng.uniform(0.3, 1.7) * e + 0.3 * rng.uniform(-1, 1, (N, d))
+        v = side * rng.choice([-1.0, 1.0]) * 10 ** rng.uniform(-1, 0.3) * e \
+            + 0.1 * rng.normal(size=(N, d))
+    elif kind == "inside ball":
+        # a flock whose position diameter is below the ball radius (or small without one)
+        R = ball_R if ball_R is not None and 0 < ball_R < math.inf else 1.0
+        x = rng.normal(size=(N, d))
+        x *= 0.999 * R * rng.uniform(0.2, 1.0) / max(_diam(x), 1e-300)
+        v = rng.normal(size=(N, d)) * 10 ** rng.uniform(-2, 0)
+    elif kind == "outlier":
+        x = 0.1 * rng.normal(size=(N, d))
+        v = 0.1 * rng.normal(size=(N, d))
+        x[-1] += 10 ** rng.uniform(0, 1.5) * e
+        v[-1] += rng.uniform(0.5, 2) * e
+    else:  # near consensus
+        x = rng.normal(size=(N, d))
+        v = np.ones((N, d)) + 1e-4 * rng.normal(size=(N, d))
+    return x, v
+
+
+def _diam(a) -> float:
+    diff = a[:, None, :] - a[None, :, :]
+    return float(np.sqrt((diff ** 2).sum(-1).max()))
+
+
+def _u(control, x, v):
+    return control.u(x[None], v[None], _model.distances(x[None]))[0]
+
+
+def _violations(control, kernel, g: Guarantees, x, v, kind):
+    """The declared guarantees that fail at (x, v), as Violations."""
+    N = x.shape[0]
+    r = _model.distances(x[None])
+    u = control.u(x[None], v[None], r)[0]
+    acc = _model.alignment(kernel, x[None], v[None], r)[0] + u
+    vperp = v - v.mean(axis=0)
+    V = float((vperp ** 2).sum()) / N
+    dV = 2.0 / N * float((acc * vperp).sum())
+    # round-off of the sums above, relative to their terms
+    tol = 1e-9 * (1e-300 + float(np.abs(acc).max() * np.abs(vperp).max()) + V)
+    out = []
+
+    def fail(name, what, measured, bound):
+        out.append(Violation(name, kind, x.copy(), v.copy(), what, float(measured), float(bound)))
+
+    if g.mean_conserved or g.symmetric_pairs:
+        s = float(np.abs(u.sum(axis=0)).max())
+        if s > 1e-9 * (1e-300 + float(np.abs(u).max())) * N:
+            fail("mean_conserved" if g.mean_conserved else "symmetric_pairs",
+                 "|sum_i u_i|", s, 0.0)
+    if g.v_nonincreasing and dV > tol:
+        fail("v_nonincreasing", "dV/dt", dV, 0.0)
+    rate = g.rate(N)
+    if rate is not None and dV > -2.0 * rate * V + tol:
+        fail("decay_rate", "dV/dt", dV, -2.0 * rate * V)
+    if g.convex:
+        diff = v[:, None, :] - v[None, :, :]
+        i, j = np.unravel_index(np.argmax((diff ** 2).sum(-1)), (N, N))
+        grow = float((acc[i] - acc[j]) @ (v[i] - v[j]))
+        if grow > tol:
+            fail("convex", "d/dt |v_i - v_j|^2 / 2 of the widest pair", grow, 0.0)
+    if g.chi_ball is not None:
+        gamma, R, inside = g.chi_ball
+        Dx = _diam(x)
+        if Dx <= R or not inside:
+            k = float(kernel(np.array(Dx))) + (gamma if Dx <= R else 0.0)
+            if dV > -2.0 * k * V + tol:
+                fail("chi_ball", "dV/dt", dV, -2.0 * k * V)
+    if g.symmetric_pairs and not out:
+        h = 1e-6 * (1.0 + float(np.abs(v).max()))
+        d = x.shape[1]
+        J = np.zeros((N, d, N, d))
+        for j in range(N):
+            for c in range(d):
+                vp, vm = v.copy(), v.copy()
+                vp[j, c] += h
+                vm[j, c] -= h
+                J[:, :, j, c] = (_u(control, x, vp) - _u(control, x, vm)) / (2 * h)
+        asym = float(np.abs(J - J.transpose(2, 3, 0, 1)).max())
+        if asym > 1e-6 * (1.0 + float(np.abs(J).max())):
+            fail("symmetric_pairs", "max |du_i/dv_j - du_j/dv_i|", asym, 0.0)
+    return out
+
+
+def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120) -> Audit:
+    """Audit every guarantee ``control`` declares (module docstring) at ``states`` seeded
+    states, N from 2 to 7 and d from 1 to 3, with ``kernel`` (default CuckerSmale(1)).
+
+    Returns an :class:`Audit`; ``audit.raise_if_failed()`` raises
+    :class:`GuaranteeError` naming the failed guarantee and the state that broke it.
+    """
+    from . import validate as _validate
+    kernel = _kernels.CuckerSmale(1.0) if kernel is None else kernel
+    if not hasattr(control, "u") or not hasattr(control, "describe"):
+        raise ValueError(f"control must be a control from replication.controls, got {control!r}")
+    seed = _validate.integer("seed", seed, low=0)
+    states = _validate.integer("states", states, low=1)
+    g = _declared(control)
+    checked = tuple(n for n in GUARANTEES if getattr(g, n) not in (None, False))
+    name = control.describe().get("name", type(control).__name__)
+    if not checked:
+        return Audit(name, (), 0, ())
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    n_min = max(2, int(getattr(control, "leader", 0)) + 1)
+    ball_R = g.chi_ball.R if g.chi_ball is not None else None
+    found = {}
+    with np.errstate(all="ignore"):
+        for s in range(states):
+            kind = KINDS[s % len(KINDS)]
+            N = int(rng.integers(n_min, n_min + 6))
+            d = int(rng.integers(1, 4))
+            x, v = _state(rng, kind, N, d, ball_R)
+            for bad in _violations(control, kernel, g, x, v, kind):
+                found.setdefault(bad.guarantee, bad)
+    return Audit(name, checked, states, tuple(found[n] for n in GUARANTEES if n in found))
+
+
+_memo: dict = {}
+
+
+def _key(control, kernel, seed, states) -> Optional[str]:
+    """The cache key of a verdict: descriptions of the control and kernel, the code of
+    their modules and of this audit, the engine numerics; None when a module has no
+    source to fingerprint (defined in a notebook or an ``exec``)."""
+    from .keys import module_fingerprint, numerics_version
+    try:
+        code = [module_fingerprint(m) for m in sorted({type(control).__module__,
+                                                       type(kernel).__module__, __name__})]
+    except (OSError, TypeError, SyntaxError, ImportError):
+        return None
+    text = json.dumps({"control": control.describe(), "kernel": kernel.describe(),
+                       "classes": [type(control).__qualname__, type(kernel).__qualname__],
+                       "code": code, "numerics": numerics_version(), "seed": seed,
+                       "states": states}, sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def _cache_file(key: str):
+    from .compiled import _cache_dir
+    return os.path.join(_cache_dir(), "audit", f"{key}.json")
+
+
+def audit_once(control, kernel, *, seed: int = 0, states: int = 120) -> Audit:
+    """:func:`check_guarantees`, with passing verdicts cached under :func:`_key` (a
+    failure is recomputed, so its message always carries the state)."""
+    key = _key(control, kernel, seed, states)
+    if key is not None and key in _memo:
+        return _memo[key]
+    if key is not None:
+        try:
+            with open(_cache_file(key)) as f:
+                got = json.load(f)
+            if got.get("ok") is True:
+                audit = Audit(got["control"], tuple(got["checked"]), got["states"], ())
+                _memo[key] = audit
+                return audit
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+    audit = check_guarantees(control, kernel, seed=seed, states=states)
+    if key is not None and audit.ok:
+        _memo[key] = audit
+        try:
+            from .files import write_json
+            os.makedirs(os.path.dirname(_cache_file(key)), exist_ok=True)
+            write_json(_cache_file(key), {"ok": True, "control": audit.control,
+                                          "checked": list(audit.checked),
+                                          "states": audit.states})
+        except (OSError, ValueError):
+            pass  # a cache that cannot be written only costs the audit again
+    return audit
