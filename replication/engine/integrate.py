@@ -10,8 +10,9 @@ the compiled path is tested against.  Both give the same numbers to round-off.
 """
 from __future__ import annotations
 
-import math
+import os
 import sys
+import time
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -148,6 +149,166 @@ def _advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs):
     return status
 
 
+#: wall time (s) aimed at by one compiled call: Ctrl-C acts between two calls
+SLICE_SECONDS = 0.2
+#: pair interactions of the first call, before its speed is measured
+FIRST_SLICE_WORK = 1e7
+
+
+class HookError(ValueError):
+    """A hook of a kernel or control (``pair``, ``weight``, ``apply`` or ``u``) raised an
+    exception; the message names the kernel or control, the hook and the exception."""
+
+
+def _hook_failure(kernel, control, x, v) -> Optional[str]:
+    """Run each hook's Python source at the state ``(x, v)`` (B, N, d), kernel first: a
+    phrase naming the first one that raises, with its exception, or None."""
+    from .compiled import hook
+    r = dynamics.distances(x)
+    checks = []
+    pair = hook(kernel, "pair")
+    if pair is not None:
+        checks.append((f"kernel {type(kernel).__name__}", "pair",
+                       lambda: [getattr(pair, "py_func", pair)(float(s * s), kernel.params())
+                                for s in r.ravel()]))
+    weight = hook(control, "weight")
+    if weight is not None:
+        checks.append((f"control {type(control).__name__}", "weight",
+                       lambda: [getattr(weight, "py_func", weight)(float(s * s),
+                                                                   control.weight_params())
+                                for s in r.ravel()]))
+    checks.append((f"control {type(control).__name__}",
+                   "apply" if hook(control, "apply") is not None else "u",
+                   lambda: control.u(x, v, r)))
+    for who, name, run in checks:
+        try:
+            with np.errstate(all="ignore"):
+                run()
+        except Exception as e:  # noqa: BLE001 - a user's hook may raise anything
+            return (f"the {who} raised {type(e).__name__} in its hook {name!r} "
+                    f"({' '.join(str(e).split()) or 'no message'}); its parameters: "
+                    f"{(kernel if 'kernel' in who else control).describe()}")
+    return None
+
+
+def _raise_hook_error(kernel, control, x, v, exc):
+    found = _hook_failure(kernel, control, x, v)
+    raise HookError(found or f"the integrator for kernel {type(kernel).__name__} and control "
+                             f"{type(control).__name__} raised {type(exc).__name__} "
+                             f"({' '.join(str(exc).split())})") from None
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new allocation (``MemAvailable`` on Linux,
+    physical memory elsewhere)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, AttributeError):
+        return 2**63 - 1
+
+
+def _size(nbytes: float) -> str:
+    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if nbytes < 1024 or unit == "PiB":
+            return f"{nbytes:.1f} {unit}" if unit != "bytes" else f"{int(nbytes)} bytes"
+        nbytes /= 1024
+    raise AssertionError("unreachable")
+
+
+def check_memory(nbytes: float, what: str, advice: str = "use fewer agents (N) or runs") -> None:
+    """Raise ``ValueError`` giving both numbers when ``nbytes`` exceed the available memory."""
+    have = available_memory()
+    if nbytes > have:
+        raise ValueError(f"{what} would need about {_size(nbytes)} of memory, more than the "
+                         f"{_size(have)} available: {advice}")
+
+
+def result_bytes(B: int, N: int, d: int, kept: int, nsave: int) -> float:
+    """Peak bytes of :func:`simulate`: ``kept`` saved states of x and v, the observables
+    at ``nsave`` saves, and about ten copies of the state (input, working state, the
+    copy kept for error reports, the RK4 stages)."""
+    return 8.0 * B * (2 * kept * N * d + (2 + d) * nsave + 10 * N * d)
+
+
+def _slices(kernel, control, codes, x, v, dt, nsave, save_every, outs, keep, pair_work):
+    """Advance ``(x, v)`` in place over ``nsave - 1`` save intervals, filling ``outs``,
+    in compiled calls of about :data:`SLICE_SECONDS` each (sized from the speed
+    measured so far), so that Ctrl-C acts between two calls.  A save interval longer
+    than a slice is run in pieces whose last save is copied to its place: the steps,
+    and so every number, are the same as in one call.  Yields ``(calls, steps)``."""
+    B, N, d = x.shape
+    if nsave == 1:  # t_end = 0: record the initial state
+        _checked_advance(kernel, control, codes, x, v, dt, 0, save_every, outs, 0)
+        return
+    scratch = (np.zeros((B, 2 if keep else 0, N, d)), np.zeros((B, 2 if keep else 0, N, d)),
+               np.zeros((B, 2)), np.zeros((B, 2)), np.zeros((B, 2, d)))
+    budget = max(1, int(FIRST_SLICE_WORK / pair_work))   # steps in the next call
+    s = sub = 0                                          # saves done, steps into the next
+    calls = 0
+    while s < nsave - 1:
+        t0 = time.perf_counter()
+        step0 = s * save_every + sub
+        if sub == 0 and budget >= save_every:
+            k = min(budget // save_every, nsave - 1 - s)
+            view = tuple(a[:, s:s + k + 1] for a in outs)  # xs, vs may be empty
+            steps = k * save_every
+            _checked_advance(kernel, control, codes, x, v, dt, steps, save_every, view, step0)
+            s += k
+        else:
+            steps = min(budget, save_every - sub)
+            _checked_advance(kernel, control, codes, x, v, dt, steps, steps, scratch, step0)
+            sub += steps
+            if sub == save_every:
+                s, sub = s + 1, 0
+                for full, piece in zip(outs, scratch):
+                    if full.shape[1]:
+                        full[:, s] = piece[:, 1]
+        calls += 1
+        elapsed = time.perf_counter() - t0
+        rate = steps / max(elapsed, 1e-6)
+        budget = max(1, min(int(rate * SLICE_SECONDS), 4 * budget))
+        yield calls, steps
+
+
+def _checked_advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs, step0):
+    """:func:`_advance`, turning a non-finite state or an exception raised by a hook into
+    an error that says what failed (``step0``: steps done before this call)."""
+    x_start, v_start = x.copy(), v.copy()
+    try:
+        status = _advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs)
+    except (KeyboardInterrupt, MemoryError, ValueError, NonFiniteStateError):
+        raise
+    except Exception as e:  # noqa: BLE001 - raised inside a user's hook
+        _raise_hook_error(kernel, control, x_start, v_start, e)
+    if not (status >= 0).any():
+        return
+    b = int(np.argmax(status >= 0))
+    t_bad = (step0 + int(status[b])) * dt
+    try:
+        # replay run b (runs are independent) to the last finite state
+        last = simulate(x_start[b], v_start[b], control, kernel=kernel, dt=dt,
+                        t_end=(int(status[b]) - 1) * dt, store="observables",
+                        backend="numpy" if codes is None else "numba", progress=False)
+        culprit = _blame(kernel, control, last.x_final[None], last.v_final[None], dt)
+    except (KeyboardInterrupt, MemoryError, ValueError, NonFiniteStateError):
+        raise
+    except Exception as e:  # noqa: BLE001 - the hooks' Python source raised
+        _raise_hook_error(kernel, control, x_start[b:b + 1], v_start[b:b + 1], e)
+    if culprit is not None:
+        raise NonFiniteStateError(f"state became non-finite at t = {t_bad:g} "
+                                  f"(run {b}): {culprit}")
+    raise NonFiniteStateError(
+        f"state became non-finite at t = {t_bad:g} (run {b}) with dt = {dt:g}; "
+        f"reduce the step size dt")
+
+
 def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: float = 10.0,
              save_every: int = 1, store: str = "all", backend: str = "auto",
              progress: Optional[bool] = None) -> Result:
@@ -206,43 +367,25 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
 
     nsave = nsteps // save_every + 1
     keep = store == "all"
+    check_memory(result_bytes(B, N, d, nsave if keep else 0, nsave),
+                 f"simulate of {B} run(s), N = {N}, {nsave} saves",
+                 "use fewer runs or agents, a larger save_every, or store='observables'")
     xs = np.zeros((B, nsave if keep else 0, N, d))
     vs = np.zeros_like(xs)
     Xo, Vo, Mo = np.zeros((B, nsave)), np.zeros((B, nsave)), np.zeros((B, nsave, d))
+    outs = (xs, vs, Xo, Vo, Mo)
 
-    work = B * nsteps * N * N
     if progress is None:
-        progress = work > 2e9 and sys.stderr.isatty()
-    n_chunks = min(nsave - 1, 100) if progress else 1
-    bounds = (np.linspace(0, nsave - 1, n_chunks + 1).round().astype(int) if nsave > 1
-              else [0, 0])  # t_end = 0: one empty chunk still records the initial state
+        progress = B * nsteps * N * N > 2e9 and sys.stderr.isatty()
     bar = None
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=B * nsteps, unit="step", desc="simulate", unit_scale=True)
     try:
-        for s0, s1 in zip(bounds[:-1], bounds[1:]):
-            x_start, v_start = x.copy(), v.copy()
-            outs = (xs[:, s0:s1 + 1] if keep else xs, vs[:, s0:s1 + 1] if keep else vs,
-                    Xo[:, s0:s1 + 1], Vo[:, s0:s1 + 1], Mo[:, s0:s1 + 1])
-            status = _advance(kernel, control, codes, x, v, dt, (s1 - s0) * save_every,
-                              save_every, outs)
-            if (status >= 0).any():
-                b = int(np.argmax(status >= 0))
-                t_bad = (s0 * save_every + int(status[b])) * dt
-                # replay run b (runs are independent) to the last finite state
-                last = simulate(x_start[b], v_start[b], control, kernel=kernel, dt=dt,
-                                t_end=(int(status[b]) - 1) * dt, store="observables",
-                                backend="numpy" if codes is None else "numba", progress=False)
-                culprit = _blame(kernel, control, last.x_final[None], last.v_final[None], dt)
-                if culprit is not None:
-                    raise NonFiniteStateError(f"state became non-finite at t = {t_bad:g} "
-                                              f"(run {b}): {culprit}")
-                raise NonFiniteStateError(
-                    f"state became non-finite at t = {t_bad:g} (run {b}) with dt = {dt:g}; "
-                    f"reduce the step size dt")
+        for done, steps in _slices(kernel, control, codes, x, v, dt, nsave, save_every, outs,
+                                   keep, B * N * N):
             if bar is not None:
-                bar.update(B * (s1 - s0) * save_every)
+                bar.update(B * steps)
     finally:
         if bar is not None:
             bar.close()

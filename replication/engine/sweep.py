@@ -45,7 +45,7 @@ from .audit import audit_once
 from .files import write_json
 from .keys import numerics_version
 from .initial import initial_conditions
-from .integrate import simulate
+from .integrate import check_memory, result_bytes, simulate
 from .observables import V, X
 
 CHECK_FIRST = 20.0  # time units before the first early-decision check
@@ -226,6 +226,17 @@ def label_states(spec: SweepSpec, x, v) -> list[dict]:
              "X_decided": float(X_dec[r])} for r in range(n)]
 
 
+def chunk_bytes(spec: SweepSpec, runs: int) -> float:
+    """Peak bytes of labelling ``runs`` runs together: the integrator's
+    (:func:`~replication.engine.integrate.result_bytes`, two saves, observables only),
+    the states held by :func:`label_states`, and the pairwise arrays of the early
+    labels (``labels.decide``: velocity diameters and the split scan, about
+    ``(2 d + 4) N^2`` floats per run)."""
+    pairs = (2 * spec.d + 4) * spec.N ** 2 if spec.early_stop else 0
+    return result_bytes(runs, spec.N, spec.d, 0, 2) + 8.0 * runs * (
+        4 * spec.N * spec.d + pairs)
+
+
 def _chunks(spec: SweepSpec, runs_per_chunk: int):
     per = max(1, runs_per_chunk // spec.per_point)
     pts = spec.points
@@ -319,6 +330,9 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
         # the early labels are proofs only if the declarations they read are true
         audit_once(spec.control, spec.kernel).raise_if_failed()
     chunks = _chunks(spec, runs_per_chunk)
+    check_memory(chunk_bytes(spec, max(len(c) for c in chunks) * spec.per_point),
+                 f"a chunk of {max(len(c) for c in chunks) * spec.per_point} runs at "
+                 f"N = {spec.N}, d = {spec.d}")
     ckpt = None
     if checkpoint_dir is not None:
         ckpt = checkpoint_path(spec, checkpoint_dir)

@@ -381,8 +381,15 @@ def _register_sweep(sub) -> None:
         p.add_argument(f"--{opt}", type=float, default=None,
                        help=f"{unit}; only for --control {_used_by(opt)} "
                             f"(default: {', '.join(defaults)})")
-    p.add_argument("--delta", type=float, default=1.0,
-                   help="Cucker-Smale kernel exponent: a(r) = (1 + r^2)^-delta")
+    p.add_argument("--kernel", default="cucker-smale", metavar="KERNEL",
+                   help="the interaction kernel a(r): cucker-smale, or MODULE:CLASS for your "
+                        "own kernel class (a replication.kernels.Kernel)")
+    p.add_argument("--kernel-param", action="append", default=[], metavar="NAME=VALUE",
+                   help="a field of a MODULE:CLASS kernel, e.g. --kernel-param scale=2 "
+                        "(repeatable)")
+    p.add_argument("--delta", type=float, default=None,
+                   help="Cucker-Smale kernel exponent: a(r) = (1 + r^2)^-delta "
+                        "(default: 1.0)")
     p.add_argument("--N", type=int, default=20, help="number of agents (>= 2)")
     p.add_argument("--d", type=int, default=2, help="dimension (1, 2 or 3)")
     p.add_argument("--X0", type=_Grid, default=_Grid("0.05:1:20"),
@@ -403,43 +410,104 @@ def _register_sweep(sub) -> None:
     p.set_defaults(func=run_sweep_command)
 
 
-def _value(text: str):
-    for kind in (int, float):
+def _field_value(cls, field, option: str, text: str):
+    """``text`` converted to the declared type of ``field`` of the dataclass ``cls``
+    (float, int, bool or str; other annotations take a number or the text)."""
+    import typing
+    try:
+        kind = typing.get_type_hints(cls).get(field.name, field.type)
+    except Exception:  # noqa: BLE001 - an annotation that does not evaluate
+        kind = field.type
+    name = getattr(kind, "__name__", str(kind)).replace("typing.", "")
+    where = f"{option} {field.name}={text}: field {field.name!r} of {cls.__name__} is {name}"
+    if kind in (bool, "bool"):
+        if text.lower() in ("true", "1", "yes"):
+            return True
+        if text.lower() in ("false", "0", "no"):
+            return False
+        raise UsageError(f"{where}; give true or false")
+    if kind in (int, "int"):
         try:
-            return kind(text)
+            return int(text)
+        except ValueError:
+            raise UsageError(f"{where}; give an integer") from None
+    if kind in (float, "float"):
+        try:
+            return float(text)
+        except ValueError:
+            raise UsageError(f"{where}; give a number") from None
+    if kind in (str, "str"):
+        return text
+    for conv in (int, float):
+        try:
+            return conv(text)
         except ValueError:
             pass
     return text
 
 
-def _user_control(a):
-    """Build ``MODULE:CLASS`` with the ``--param NAME=VALUE`` fields."""
+def _user_class(option: str, text: str, base, items, param_option: str):
+    """Build ``MODULE:CLASS`` (a subclass of ``base``) with the ``NAME=VALUE`` fields
+    ``items``, each converted to the field's declared type before anything compiles."""
+    import dataclasses
     import importlib
     import os
     import sys
-    from ..engine import controls as C
-    module, _, name = a.control.partition(":")
+    module, _, name = text.partition(":")
     if os.getcwd() not in sys.path:  # the console script does not put it there
         sys.path.insert(0, os.getcwd())
     try:
         cls = getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError) as e:
-        raise UsageError(f"--control {a.control}: cannot import {name!r} from {module!r} "
+        raise UsageError(f"{option} {text}: cannot import {name!r} from {module!r} "
                          f"({e})") from None
-    if not (isinstance(cls, type) and issubclass(cls, C.Control)):
-        raise UsageError(f"--control {a.control} is not a replication.controls.Control class")
-    fields = {}
-    for item in a.param:
-        key, eq, text = item.partition("=")
+    except Exception as e:  # noqa: BLE001 - the user's module raised while importing
+        raise UsageError(f"{option} {text}: importing {module!r} failed: "
+                         f"{type(e).__name__}: {' '.join(str(e).split())}") from None
+    if not (isinstance(cls, type) and issubclass(cls, base)):
+        raise UsageError(f"{option} {text} is not a {base.__module__.replace('.engine', '')}."
+                         f"{base.__name__} class")
+    fields = {f.name: f for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) \
+        else {}
+    given = {}
+    for item in items:
+        key, eq, value = item.partition("=")
         if not eq or not key:
-            raise UsageError(f"--param must be NAME=VALUE, got {item!r}")
-        fields[key] = _value(text)
+            raise UsageError(f"{param_option} must be NAME=VALUE, got {item!r}")
+        if key not in fields:
+            raise UsageError(f"{param_option} {item}: {cls.__name__} has no field {key!r}; "
+                             f"its fields: {', '.join(fields) or '(none)'}")
+        given[key] = _field_value(cls, fields[key], param_option, value)
     try:
-        return cls(**fields)
+        return cls(**given)
     except TypeError as e:
-        raise UsageError(f"--param: {e}") from None
+        raise UsageError(f"{param_option}: {e}") from None
     except ValueError as e:
         raise UsageError(str(e)) from None
+    except Exception as e:  # noqa: BLE001 - the user's __post_init__ (or a kernel check) raised
+        raise UsageError(f"{option} {text}: building {cls.__name__}({', '.join(items)}) "
+                         f"raised {type(e).__name__}: {' '.join(str(e).split())}") from None
+
+
+def _user_control(a):
+    from ..engine import controls as C
+    return _user_class("--control", a.control, C.Control, a.param, "--param")
+
+
+def _kernel_from_args(a):
+    """``--kernel``: the Cucker-Smale kernel of ``--delta``, or MODULE:CLASS."""
+    from ..engine import kernels as K
+    if a.kernel == "cucker-smale":
+        if a.kernel_param:
+            raise UsageError("--kernel-param applies only to a MODULE:CLASS kernel; the "
+                             "Cucker-Smale kernel takes --delta")
+        return K.CuckerSmale(1.0 if a.delta is None else a.delta)
+    if ":" not in a.kernel:
+        raise UsageError(f"--kernel must be cucker-smale or MODULE:CLASS, got {a.kernel!r}")
+    if a.delta is not None:
+        raise UsageError(f"--delta applies to the Cucker-Smale kernel; give the fields of "
+                         f"{a.kernel} as --kernel-param NAME=VALUE")
+    return _user_class("--kernel", a.kernel, K.Kernel, a.kernel_param, "--kernel-param")
 
 
 def _control_from_args(a):
@@ -471,7 +539,7 @@ def _control_from_args(a):
 def run_sweep_command(args) -> int:
     import os
     from . import paths
-    from ..engine import kernels, sweep
+    from ..engine import sweep
     runs = len(args.X0) * len(args.V0) * max(args.per_point, 1)
     if runs > sweep.MAX_RUNS:
         raise UsageError(f"--X0 x --V0 x --per-point = {len(args.X0)} x {len(args.V0)} x "
@@ -479,7 +547,7 @@ def run_sweep_command(args) -> int:
                          f"{sweep.MAX_RUNS:,}: use a coarser grid or split the sweep")
     try:
         spec = sweep.SweepSpec(_control_from_args(args), N=args.N, X0=args.X0.values(),
-                               V0=args.V0.values(), kernel=kernels.CuckerSmale(args.delta),
+                               V0=args.V0.values(), kernel=_kernel_from_args(args),
                                d=args.d, per_point=args.per_point, seed=args.seed,
                                dt=args.dt, t_end=args.t_end, threshold=args.threshold,
                                early_stop=not args.no_early_stop)
