@@ -91,8 +91,9 @@ def _no_hook(*args):  # placeholder for an absent hook; its call is compiled out
     return 0.0
 
 
-def integrator(pair, weight, apply, fastmath=None):
-    """The compiled ``rk4_batch`` for these hooks (``weight``/``apply`` may be None).
+def integrator(pair, weight, apply, fastmath=None, what=""):
+    """The compiled ``rk4_batch`` for these hooks (``weight``/``apply`` may be None);
+    ``what`` names them in the message printed when a new one is compiled.
 
     ``fastmath`` overrides the template's flags (``make bench`` measures their cost).
     """
@@ -122,6 +123,8 @@ def integrator(pair, weight, apply, fastmath=None):
         digest.update(src.encode())
         path = _cache_dir() / f"rk4_{digest.hexdigest()[:24]}.py"
         if not path.exists() or path.read_text() != src:
+            print(f"compiling the integrator for {what or 'these hooks'} (once per machine, "
+                  f"about 5 s)", file=sys.stderr, flush=True)
             tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
             tmp.write_text(src)
             os.replace(tmp, path)

@@ -75,7 +75,8 @@ def _compiled(kernel, control):
         return None
     weight, apply = hook(control, "weight"), hook(control, "apply")
     floats = lambda p: tuple(float(a) for a in p)  # noqa: E731
-    return (integrator(pair, weight, apply), floats(kernel.params()),
+    what = f"{type(kernel).__name__} + {type(control).__name__}"
+    return (integrator(pair, weight, apply, what=what), floats(kernel.params()),
             floats(control.weight_params()), floats(control.params()))
 
 
@@ -244,9 +245,10 @@ def _slices(kernel, control, codes, x, v, dt, nsave, save_every, outs, keep, pai
     than a slice is run in pieces whose last save is copied to its place: the steps,
     and so every number, are the same as in one call.  Yields ``(calls, steps)``."""
     B, N, d = x.shape
-    if nsave == 1:  # t_end = 0: record the initial state
-        _checked_advance(kernel, control, codes, x, v, dt, 0, save_every, outs, 0)
-        return
+    # record the initial state (a call of zero steps saves it): a first save interval run
+    # in pieces would not
+    _checked_advance(kernel, control, codes, x, v, dt, 0, save_every,
+                     tuple(a[:, :1] for a in outs), 0)
     scratch = (np.zeros((B, 2 if keep else 0, N, d)), np.zeros((B, 2 if keep else 0, N, d)),
                np.zeros((B, 2)), np.zeros((B, 2)), np.zeros((B, 2, d)))
     budget = max(1, int(FIRST_SLICE_WORK / pair_work))   # steps in the next call

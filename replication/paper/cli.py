@@ -273,13 +273,23 @@ def run_data(args) -> int:
 
 
 def _say_stale(experiments, name, quick, seed=None):
-    """One line on stderr before recomputing logs that are stale or missing."""
+    """One line on stderr: the recorded logs are reused (inputs unchanged), or why some
+    are recomputed (missing, unreadable or corrupt, or recorded with other inputs)."""
+    from .experiments._common import recorded_hash
     old = experiments.stale(name, quick=quick, seed=seed)
-    if old:
-        missing = sum(not p.exists() for p in old)
-        print(f"[{name}] recomputing {len(old)} log(s): {missing} missing, "
-              f"{len(old) - missing} recorded with other inputs (config, numerics version "
-              f"or runner code)", file=sys.stderr)
+    if not old:
+        print(f"[{name}] reusing the recorded logs in {experiments.data_dir(quick, seed)} "
+              f"(same config, numerics version and runner code; --force recomputes)",
+              file=sys.stderr)
+        return
+    missing = sum(not p.exists() for p in old)
+    corrupt = sum(p.exists() and recorded_hash(p) is None for p in old)
+    why = [f"{missing} missing"] if missing else []
+    why += [f"{corrupt} unreadable or corrupt"] if corrupt else []
+    if len(old) - missing - corrupt:
+        why.append(f"{len(old) - missing - corrupt} recorded with other inputs (config, "
+                   f"numerics version or runner code)")
+    print(f"[{name}] recomputing {len(old)} log(s): {', '.join(why)}", file=sys.stderr)
 
 
 def run_figures(args) -> int:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 import pandas as pd
@@ -267,11 +268,18 @@ def _validation_rows(config, form, R, spec, panel, frame, sample):
 
 # --------------------------------------------------------------------------- entry point
 
-def verify(names, *, quick: bool = False, sample: int = 1, seed: int = 0) -> list[Row]:
-    """Check the recorded logs of the experiments ``names``; one :class:`Row` per log."""
+def verify(names, *, quick: bool = False, sample: int = 1, seed: int = 0,
+           progress: Optional[bool] = None) -> list[Row]:
+    """Check the recorded logs of the experiments ``names``; one :class:`Row` per log.
+    ``progress``: a bar over the experiments on stderr (default: on a terminal)."""
+    import sys
+    from tqdm import tqdm
     from . import EXPERIMENTS, data_dir
     rows = []
-    for name in names:
+    bar = tqdm(names, unit="experiment", desc="verify",
+               disable=(not sys.stderr.isatty()) if progress is None else not progress)
+    for name in bar:
+        bar.set_postfix_str(name)
         exp = EXPERIMENTS[name]
         config = exp.pick(quick)
         rng = np.random.default_rng([seed, sum(map(ord, name))])

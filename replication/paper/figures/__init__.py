@@ -16,6 +16,7 @@ files.
 from __future__ import annotations
 
 import importlib
+from typing import Optional
 from pathlib import Path
 
 
@@ -48,17 +49,22 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def render(numbers, quick: bool = False) -> list[Path]:
-    """Render the given figure numbers; the written paths, in order."""
+def render(numbers, quick: bool = False, progress: Optional[bool] = None) -> list[Path]:
+    """Render the given figure numbers; the written paths, in order.  ``progress``: a
+    bar over the figures on stderr (default: on a terminal)."""
+    import sys
+    from tqdm import tqdm
     figures = globals().get("FIGURES") or __getattr__("FIGURES")
-    out: list[Path] = []
     for n in numbers:
         if n not in figures:
             raise ValueError(f"no figure {n!r}; valid: {', '.join(map(str, figures))}")
+    out: list[Path] = []
+    for n in tqdm(numbers, unit="figure", desc="figures",
+                  disable=(not sys.stderr.isatty()) if progress is None else not progress):
         out.extend(figures[n].main(quick=quick))
     return out
 
 
-def render_all(quick: bool = False) -> list[Path]:
+def render_all(quick: bool = False, progress: Optional[bool] = None) -> list[Path]:
     """Render every declared figure from the recorded data; the written PNG and PDF paths."""
-    return render(tuple(_registry()), quick=quick)
+    return render(tuple(_registry()), quick=quick, progress=progress)
