@@ -28,6 +28,7 @@ threads over the runs of a chunk, or a Dask cluster (``dask_address``).
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -310,7 +311,9 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
     """Run (or resume) a sweep; returns one row per run, ordered by (ix, iv, rep).
 
     ``checkpoint_dir``: where finished chunks are kept (in a folder named by the
-    config hash).  ``out``: write the sweep log there (``logs.write_sweep`` with
+    config hash, locked with ``fcntl`` while a sweep uses it: an identical sweep started
+    meanwhile waits, then reuses the output written by the first, or resumes; empty
+    folders are removed).  ``out``: write the sweep log there (``logs.write_sweep`` with
     ``meta``) and only then remove the checkpoints; without ``out`` they stay
     until :func:`clear_checkpoint`, so a caller that writes the result itself
     loses nothing if that write fails.  ``dask_address``: run chunks on that
@@ -333,10 +336,88 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
     check_memory(chunk_bytes(spec, max(len(c) for c in chunks) * spec.per_point),
                  f"a chunk of {max(len(c) for c in chunks) * spec.per_point} runs at "
                  f"N = {spec.N}, d = {spec.d}")
-    ckpt = None
-    if checkpoint_dir is not None:
-        ckpt = checkpoint_path(spec, checkpoint_dir)
-        os.makedirs(ckpt, exist_ok=True)
+    if checkpoint_dir is None:
+        return _run_chunks(spec, chunks, None, out, meta, dask_address, dask_timeout, progress)
+    ckpt = checkpoint_path(spec, checkpoint_dir)
+    # one sweep at a time owns these checkpoints: a second identical sweep waits here,
+    # then reuses the output the first wrote, or resumes from what it left
+    with _locked(ckpt + ".lock") as waited:
+        try:
+            if waited and out is not None:
+                frame = _written_by_twin(spec, out, meta)
+                if frame is not None:
+                    return frame
+            os.makedirs(ckpt, exist_ok=True)
+            return _run_chunks(spec, chunks, ckpt, out, meta, dask_address, dask_timeout,
+                               progress)
+        finally:
+            _remove_empty(ckpt)
+
+
+def _remove_empty(folder) -> None:
+    try:
+        os.rmdir(folder)
+    except OSError:
+        pass  # not empty (finished chunks to resume from) or already gone
+
+
+@contextlib.contextmanager
+def _locked(path):
+    """Hold an exclusive ``fcntl`` lock on the file ``path`` (created, and removed on
+    release, together with its folder once empty); yields whether another process held
+    it first.  A waiter that wakes on a lock file removed meanwhile locks the new one."""
+    import fcntl
+    waited = False
+    while True:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except FileNotFoundError:
+            continue  # the folder was removed between the two calls
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            waited = True
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        try:
+            if os.fstat(fd).st_ino == os.stat(path).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+    try:
+        yield waited
+    finally:
+        try:
+            os.unlink(path)  # still held: a waiter wakes, sees it gone and starts afresh
+        except OSError:
+            pass
+        os.close(fd)
+        _remove_empty(os.path.dirname(path))
+
+
+def _written_by_twin(spec: SweepSpec, out, meta) -> Optional[pd.DataFrame]:
+    """The sweep an identical run wrote to ``out`` while we waited, or None: reused only
+    if its metadata equal ours and carry this spec's config hash (which fixes the rows)."""
+    from . import logs
+    merged = logs._merge_meta({}, meta)[0]
+    if merged.get("config_hash") != spec.config_hash():
+        return None
+    try:
+        info = logs.read_index(out)
+        if info.metadata["provenance"].get("config_sha256") != hashlib.sha256(
+                logs._canon(merged).encode()).hexdigest():
+            return None
+        frame = logs.load_sweep(out)
+    except (logs.LogError, OSError, KeyError):
+        return None
+    frame.attrs = {"config": spec.config(), "config_hash": spec.config_hash()}
+    return frame
+
+
+def _run_chunks(spec, chunks, ckpt, out, meta, dask_address, dask_timeout, progress):
+    """Run the chunks not finished in ``ckpt`` (a folder, or None for no checkpoints),
+    then write ``out`` and remove the checkpoints; see :func:`run_sweep`."""
     results: dict[int, list] = {}
     if ckpt:
         for k in range(len(chunks)):
@@ -360,7 +441,7 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
         results[k] = rows
         if ckpt:
             write_json(os.path.join(ckpt, f"chunk-{k:05d}.json"),
-                               _chunk_record(spec, chunks[k], rows))
+                       _chunk_record(spec, chunks[k], rows))
         bar.update(len(rows))
 
     try:
@@ -380,9 +461,11 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
     if out is not None:
         from . import logs
         logs.write_sweep(out, frame, meta=meta)
-        if checkpoint_dir is not None:
-            clear_checkpoint(spec, checkpoint_dir)
+        if ckpt is not None:
+            shutil.rmtree(ckpt, ignore_errors=True)
     return frame
+
+
 
 
 def _dask_chunk(spec, k, points):
