@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test test-thorough bench figures data verify clean
+.PHONY: setup test test-thorough bench figures data verify clean clean-cache
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -35,3 +35,9 @@ verify: $(STAMP)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis
+
+# the compiled integrators and guarantee audits (rebuilt on demand); REPLICATION_CACHE_DIR moves it
+CACHE_DIR ?= $(or $(REPLICATION_CACHE_DIR),$(or $(XDG_CACHE_HOME),$(HOME)/.cache)/replication/rk4)
+clean-cache:
+	@du -sh $(CACHE_DIR) 2>/dev/null || true
+	rm -rf $(CACHE_DIR)

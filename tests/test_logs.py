@@ -314,6 +314,9 @@ def test_plain_mcap_and_protobuf_decoding_gives_the_same_arrays(good_log):
             meta[m.name] = m.metadata
         for schema, channel, message in reader.iter_messages(log_time_order=False):
             run = channel.topic.split("/")[2]
+            if channel.topic.endswith("/arrows"):     # velocity arrows, derived from v
+                assert schema.name == "foxglove.SceneUpdate"
+                continue
             if schema.encoding == "protobuf":
                 if schema.id not in classes:
                     pool = descriptor_pool.DescriptorPool()

@@ -7,7 +7,8 @@
 File layout (see ``docs/reading_logs.md`` for reading the files elsewhere)
 --------------------------------------------------------------------------
 Run log, one channel pair per run (``/agents`` + ``/observables`` for a single
-run, ``/run/0000/agents`` + ``/run/0000/observables``, ... for a batch):
+run, ``/run/0000/agents`` + ``/run/0000/observables``, ... for a batch), plus the
+velocity arrows (``/arrows``, ``/run/0000/arrows``, ...) when every state was kept:
 
 * ``.../agents``: schema ``foxglove.PointCloud`` (protobuf, the embedded schema
   is a ``FileDescriptorSet``), one message per saved step.  ``data`` holds the
@@ -19,6 +20,11 @@ run, ``/run/0000/agents`` + ``/run/0000/observables``, ... for a batch):
   observables (``store="observables"``) the channel holds a single message,
   the final state at ``t[-1]``, and the ``layout`` metadata says
   ``"states": "final"``.
+* ``.../arrows``: schema ``foxglove.SceneUpdate`` (protobuf), one message per saved
+  step: one entity ``velocities`` in frame ``world`` with an arrow per agent from
+  ``x_i`` along ``v_i``, of length ``|v_i|`` (the displacement in one time unit), for
+  Foxglove's 3D panel.  Derived from the states, so the loader checks them but does
+  not return them.
 * ``.../observables``: schema ``replication.Observables`` (``jsonschema``),
   JSON messages ``{"t": ..., "X": ..., "V": ..., "vbar": [...]}``, one per
   saved step.  Python's float repr is shortest-round-trip, so the numbers are
@@ -77,6 +83,7 @@ SWEEP_FORMAT = "replication.sweep/1"
 OBSERVABLES_SCHEMA = "replication.Observables"
 SWEEP_SCHEMA = "replication.SweepRow"
 POINTCLOUD_SCHEMA = "foxglove.PointCloud"
+SCENE_SCHEMA = "foxglove.SceneUpdate"
 _MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
 _FOOTER_LEN = 1 + 8 + 8 + 8 + 4          # opcode, length, summary_start, offset_start, crc
 _AXES = ("x", "y", "z")
@@ -265,6 +272,57 @@ def _cloud_template(d: int):
     return msg
 
 
+def _scene_schema() -> bytes:
+    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+    from mcap_protobuf.schema import build_file_descriptor_set
+    return build_file_descriptor_set(SceneUpdate).SerializeToString(deterministic=True)
+
+
+def _arrow_topics(batched: bool, B: int) -> List[str]:
+    return ["/arrows"] if not batched else [f"/run/{b:04d}/arrows" for b in range(B)]
+
+
+def _arrow_frames(x, v):
+    """Per saved step and agent (T, N): arrow base (3,), orientation quaternion
+    ``(x, y, z, w)`` turning +x onto ``v_i`` and length ``|v_i|`` (the displacement in
+    one time unit), for ``x``, ``v`` of shape (T, N, d), padded to 3-D."""
+    T, N, d = x.shape
+    pos = np.zeros((T, N, 3))
+    vel = np.zeros((T, N, 3))
+    pos[..., :d], vel[..., :d] = x, v
+    big = np.abs(vel).max(-1)                 # scaled, so that |v| ~ 1e300 does not overflow
+    u = vel / np.where(big > 0, big, 1.0)[..., None]
+    norm = np.sqrt((u ** 2).sum(-1))
+    with np.errstate(over="ignore"):
+        length = big * norm
+    u /= np.where(norm > 0, norm, 1.0)[..., None]
+    u[big == 0] = (1.0, 0.0, 0.0)
+    # the half-way rotation: axis e_x x u, w = 1 + u_x; u = -e_x turns about z
+    quat = np.stack([np.zeros_like(length), -u[..., 2], u[..., 1], 1.0 + u[..., 0]], -1)
+    back = quat[..., 3] < 1e-12
+    quat[back] = (0.0, 0.0, 1.0, 0.0)
+    quat /= np.sqrt((quat ** 2).sum(-1))[..., None]
+    return pos, quat, length
+
+
+def _scene_bytes(pos, quat, length, ns: int) -> bytes:
+    """One ``foxglove.SceneUpdate`` with an arrow per agent (one saved step)."""
+    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+    msg = SceneUpdate()
+    ent = msg.entities.add()
+    ent.timestamp.seconds, ent.timestamp.nanos = divmod(ns, 10**9)
+    ent.frame_id, ent.id = "world", "velocities"
+    for p, q, n in zip(pos.tolist(), quat.tolist(), length.tolist()):
+        a = ent.arrows.add()
+        a.pose.position.x, a.pose.position.y, a.pose.position.z = p
+        a.pose.orientation.x, a.pose.orientation.y, a.pose.orientation.z, \
+            a.pose.orientation.w = q
+        a.shaft_length, a.head_length = 0.75 * n, 0.25 * n
+        a.shaft_diameter, a.head_diameter = 0.06 * n, 0.15 * n
+        a.color.r, a.color.g, a.color.b, a.color.a = 0.9, 0.3, 0.1, 1.0
+    return msg.SerializeToString(deterministic=True)
+
+
 def _ns(t: float) -> int:
     return int(round(float(t) * 1e9))
 
@@ -342,10 +400,11 @@ def write_run(path, result, *, meta: Optional[dict] = None) -> str:
     merged, flat, meta_keys = _merge_meta(params, meta)
     states = "all" if "x" in arrays else "final"
     topics = _run_topics(batched, B)
+    arrows = _arrow_topics(batched, B) if states == "all" else []
     layout = {"format": RUN_FORMAT, "batched": batched, "runs": B, "steps": T, "agents": N,
               "dim": d, "states": states, "meta_keys": meta_keys,
               "point_fields": _field_names(d),
-              "topics": [list(p) for p in topics]}
+              "topics": [list(p) for p in topics], "arrow_topics": arrows}
     t = arrays["t"]
     ns = [_ns(s) for s in t]
     if states == "all":
@@ -365,6 +424,14 @@ def write_run(path, result, *, meta: Optional[dict] = None) -> str:
         obs_schema = w.register_schema(OBSERVABLES_SCHEMA, "jsonschema", _observables_schema(d))
         chans = [(w.register_channel(a, "protobuf", pc_schema),
                   w.register_channel(o, "json", obs_schema)) for a, o in topics]
+        if arrows:
+            scene_schema = w.register_schema(SCENE_SCHEMA, "protobuf", _scene_schema())
+            for b, topic in enumerate(arrows):
+                ch = w.register_channel(topic, "protobuf", scene_schema)
+                frames = _arrow_frames(arrays["x"][b], arrays["v"][b])
+                for s in range(T):
+                    w.add_message(ch, log_time=ns[s], publish_time=ns[s], sequence=s,
+                                  data=_scene_bytes(*(f[s] for f in frames), ns[s]))
         for s in range(T):
             sec, nsec = divmod(ns[s], 10**9)
             cloud.timestamp.seconds, cloud.timestamp.nanos = sec, nsec
@@ -813,6 +880,24 @@ def _decode_clouds(path, topic, msgs, N, d):
     return a[..., :d].astype(np.float64), a[..., d:].astype(np.float64)
 
 
+def _check_scenes(path, topic, msgs, N):
+    """Every message on an arrow topic is a SceneUpdate with one arrow per agent, stamped
+    with its log time (the arrows are derived from the states; they are not loaded)."""
+    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+    from google.protobuf.message import DecodeError
+    msg = SceneUpdate()
+    for i, m in enumerate(msgs):
+        try:
+            msg.ParseFromString(m.data)
+        except DecodeError as e:
+            _fail(path, f"bad message {i} on {topic!r}: undecodable SceneUpdate ({e})")
+        ent = msg.entities
+        if len(ent) != 1 or len(ent[0].arrows) != N or \
+                ent[0].timestamp.seconds * 10**9 + ent[0].timestamp.nanos != m.log_time:
+            _fail(path, f"bad message {i} on {topic!r}: expected one entity with {N} arrows "
+                        f"stamped at the log time")
+
+
 def load_run(path) -> RunLog:
     """Read a log written by :func:`write_run`, checking everything; see :class:`RunLog`.
 
@@ -833,6 +918,13 @@ def _load_run(info: FileIndex) -> RunLog:
     topics = _run_topics(batched, B)
     if layout.get("topics") != [list(p) for p in topics]:
         _fail(path, "metadata record 'layout' lists unexpected topics")
+    # velocity arrows: logs written before they existed have none
+    arrows = layout.get("arrow_topics", [])
+    if arrows and (states != "all" or arrows != _arrow_topics(batched, B)):
+        _fail(path, "metadata record 'layout' lists unexpected arrow topics")
+    for topic in arrows:
+        _check_scenes(path, topic, _channel(info, topic, SCENE_SCHEMA, "protobuf", "protobuf",
+                                            T), N)
     ts, Xs, Vs, vbars, xs, vs = [], [], [], [], [], []
     for agents, observables in topics:
         om = _channel(info, observables, OBSERVABLES_SCHEMA, "jsonschema", "json", T)

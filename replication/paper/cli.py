@@ -178,6 +178,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         # FloatingPointError: integrate.NonFiniteStateError (a run blew up)
         print(f"{PROG} {args.command}: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. piped into `head` (before OSError, its base class)
+        return 0
     except OSError as e:  # e.g. disk full or a folder that became read-only
         where = f"{e.filename}: " if getattr(e, "filename", None) else ""
         print(f"{PROG} {args.command}: error: {where}{e.strerror or e}; finished work is "
@@ -187,8 +189,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"{PROG} {args.command}: interrupted; finished work is kept, rerun the same "
               f"command to resume", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # e.g. piped into `head`
-        return 0
 
 
 # --------------------------------------------------------------------------- experiments
@@ -570,6 +570,39 @@ def run_sweep_command(args) -> int:
     table = sweep.probability_table(frame)
     print(f"{args.out}: {len(frame)} runs, {len(table)} points, "
           f"consensus in {frame.consensus.mean():.1%} of runs")
+    return 0
+
+
+# --------------------------------------------------------------------------- animate
+
+@command("animate")
+def _register_animate(sub) -> None:
+    p = sub.add_parser("animate", help="render a run log to an animated GIF",
+                       formatter_class=_DefaultsFormatter,
+                       description="Render one run of a run log (written with every state "
+                                   "kept) to an animated GIF: the agents, an arrow along "
+                                   "each velocity, and t, X(t), V(t); for looking at a run "
+                                   "without Foxglove.")
+    p.add_argument("log", help="an .mcap run log written by replication.logs")
+    p.add_argument("--out", required=True, help="the GIF to write (.gif); required")
+    p.add_argument("--run", type=_nonneg_int, default=0, help="which run of a batch")
+    p.add_argument("--every", type=_int_from(1), default=1, help="draw every k-th saved step")
+    p.add_argument("--fps", type=_int_from(1), default=20, help="frames per second (<= 100)")
+    p.set_defaults(func=run_animate)
+
+
+def run_animate(args) -> int:
+    from . import animate, paths
+    if not args.out.lower().endswith(".gif"):
+        raise UsageError(f"--out must name a .gif file, got {args.out!r}")
+    out = paths.check_writable(args.out, "--out")
+    try:
+        written = animate.animate(args.log, str(out), run=args.run, every=args.every,
+                                  fps=args.fps)
+    except ValueError as e:
+        raise UsageError(str(e).replace("run must", "--run must").replace(
+            "fps must", "--fps must")) from None
+    print(written)
     return 0
 
 
