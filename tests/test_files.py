@@ -101,3 +101,16 @@ def test_figures_save_goes_through_the_helper(tmp_path, monkeypatch):
     _style.save(fig, "figure1")
     assert not orphan.exists()
     assert sorted(p.name for p in out.iterdir()) == ["figure1.pdf", "figure1.png"]
+
+
+def test_make_clean_cache_removes_the_cache_folder(tmp_path):
+    cache = tmp_path / "rk4"
+    (cache / "audit").mkdir(parents=True)
+    (cache / "rk4_abc.py").write_text("x = 1\n")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    done = subprocess.run(["make", "-s", "-C", root, "clean-cache"], capture_output=True,
+                          text=True, env=dict(os.environ, REPLICATION_CACHE_DIR=str(cache)),
+                          timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert not cache.exists() and tmp_path.exists()
+    assert str(cache) in done.stdout          # its size, printed by du before removal
