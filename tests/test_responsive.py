@@ -9,20 +9,43 @@ import pytest
 from replication import cli, experiments as E
 
 
+def _stderr_on_a_terminal(code, env):
+    """Run ``python -c code`` with stderr on a pseudo-terminal; (exit code, stderr)."""
+    import pty
+    master, slave = pty.openpty()
+    p = subprocess.Popen([sys.executable, "-c", code], env=env, stderr=slave,
+                         stdout=subprocess.DEVNULL)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:          # EIO: the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    return p.wait(timeout=300), b"".join(chunks).decode(errors="replace")
+
+
 def test_compile_message_once_per_new_specialisation(tmp_path):
     code = ("import numpy as np, replication as r\n"
             "x = np.array([[0.0, 0.0], [1.0, 0.5]])\n"
             "r.simulate(x, -x, r.controls.Total(0.5), t_end=0.1)\n")
     env = dict(os.environ, REPLICATION_CACHE_DIR=str(tmp_path),
                PYTHONPATH=os.pathsep.join([os.getcwd(), os.environ.get("PYTHONPATH", "")]))
-    first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                           text=True, timeout=300)
-    assert first.returncode == 0, first.stderr
-    assert first.stderr.count("compiling the integrator for CuckerSmale + Total "
-                              "(once per machine") == 1, first.stderr
-    again = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                           text=True, timeout=300)
-    assert again.returncode == 0 and "compiling" not in again.stderr, again.stderr
+    code1, err = _stderr_on_a_terminal(code, env)
+    assert code1 == 0, err
+    assert err.count("compiling the integrator for CuckerSmale + Total "
+                     "(once per machine") == 1, err
+    code2, err = _stderr_on_a_terminal(code, env)
+    assert code2 == 0 and "compiling" not in err, err
+    # off a terminal (pipes, logs, tests) it stays silent, like the progress bars
+    tmp2 = tmp_path / "other"
+    quiet = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           env=dict(env, REPLICATION_CACHE_DIR=str(tmp2)), timeout=300)
+    assert quiet.returncode == 0 and "compiling" not in quiet.stderr, quiet.stderr
 
 
 @pytest.fixture

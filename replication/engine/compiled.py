@@ -123,8 +123,9 @@ def integrator(pair, weight, apply, fastmath=None, what=""):
         digest.update(src.encode())
         path = _cache_dir() / f"rk4_{digest.hexdigest()[:24]}.py"
         if not path.exists() or path.read_text() != src:
-            print(f"compiling the integrator for {what or 'these hooks'} (once per machine, "
-                  f"about 5 s)", file=sys.stderr, flush=True)
+            if sys.stderr.isatty():  # like the progress bars: for a person watching
+                print(f"compiling the integrator for {what or 'these hooks'} (once per "
+                      f"machine, about 5 s)", file=sys.stderr, flush=True)
             tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
             tmp.write_text(src)
             os.replace(tmp, path)
