@@ -65,8 +65,8 @@ def test_reuse_and_recompute_are_explained(root, capsys):
     os.unlink(logs_[1])
     assert cli.main(["run", "leader", "--quick"]) == 0
     err = capsys.readouterr().err
-    assert "recomputing 2 log(s): 1 missing, 1 unreadable or corrupt" in err, err
-    assert "other inputs" not in err
+    assert "recomputing 2 log(s): 1 missing, 1 unreadable or corrupt, 0 recorded with " \
+        "other inputs" in err, err
 
 
 def test_verify_and_figures_show_progress(root, capsys):

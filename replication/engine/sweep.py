@@ -319,8 +319,9 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
     loses nothing if that write fails.  ``dask_address``: run chunks on that
     Dask scheduler (needs the ``dask`` extra), waiting at most ``dask_timeout``
     seconds for a worker.  ``runs_per_chunk`` bounds the work between two
-    checkpoints (and so the delay before Ctrl-C takes effect, and the work it
-    drops).  ``progress``: a tqdm bar (default: on a terminal).
+    checkpoints (and so the work Ctrl-C drops; the interrupt itself acts within a
+    compiled slice of :func:`~replication.engine.integrate.simulate`).  ``progress``:
+    a tqdm bar (default: on a terminal).
     """
     runs_per_chunk = _validate.integer("runs_per_chunk", runs_per_chunk, low=1)
     dask_timeout = _validate.number("dask_timeout", dask_timeout, low=0.0, low_open=True)

@@ -284,11 +284,9 @@ def _say_stale(experiments, name, quick, seed=None):
         return
     missing = sum(not p.exists() for p in old)
     corrupt = sum(p.exists() and recorded_hash(p) is None for p in old)
-    why = [f"{missing} missing"] if missing else []
-    why += [f"{corrupt} unreadable or corrupt"] if corrupt else []
-    if len(old) - missing - corrupt:
-        why.append(f"{len(old) - missing - corrupt} recorded with other inputs (config, "
-                   f"numerics version or runner code)")
+    why = [f"{missing} missing"] + ([f"{corrupt} unreadable or corrupt"] if corrupt else [])
+    why.append(f"{len(old) - missing - corrupt} recorded with other inputs (config, "
+               f"numerics version or runner code)")
     print(f"[{name}] recomputing {len(old)} log(s): {', '.join(why)}", file=sys.stderr)
 
 
