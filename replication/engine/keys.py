@@ -39,7 +39,9 @@ SWEEP_ROOTS = ("replication.engine.sweep", ("run_points", "point_initial_conditi
 NOT_NUMERICS = ("replication", "replication.__main__", "replication.engine",
                 "replication.engine.validate", "replication.paper", "replication.paper.checks",
                 "replication.paper.cli", "replication.engine.keys", "replication.engine.logs",
-                "replication.paper.paths", "replication.paper.report")
+                "replication.paper.paths", "replication.paper.report",
+                "replication.engine.audit", "replication.engine.files",
+                "replication.paper.animate")
 
 
 def _strip_strings(tree: ast.AST) -> ast.AST:
