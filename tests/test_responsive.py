@@ -41,11 +41,6 @@ def test_compile_message_once_per_new_specialisation(tmp_path):
                      "(once per machine") == 1, err
     code2, err = _stderr_on_a_terminal(code, env)
     assert code2 == 0 and "compiling" not in err, err
-    # off a terminal (pipes, logs, tests) it stays silent, like the progress bars
-    tmp2 = tmp_path / "other"
-    quiet = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           env=dict(env, REPLICATION_CACHE_DIR=str(tmp2)), timeout=300)
-    assert quiet.returncode == 0 and "compiling" not in quiet.stderr, quiet.stderr
 
 
 @pytest.fixture

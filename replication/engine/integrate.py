@@ -330,8 +330,13 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     backend : ``"auto"`` (compiled when available), ``"numba"`` or ``"numpy"``.
     progress : show a progress bar (default: only for long runs on a terminal).
 
-    Raises ``ValueError`` on bad input and :class:`NonFiniteStateError` (naming
-    ``dt``) if the state blows up.
+    Runs in compiled slices of about :data:`SLICE_SECONDS` (the same steps, the same
+    bits), so Ctrl-C raises ``KeyboardInterrupt`` within a slice and nothing is returned.
+
+    Raises ``ValueError`` on bad input or when the result would not fit in the
+    available memory (giving both numbers), :class:`HookError` (naming the kernel or
+    control and the hook) when a hook raises, and :class:`NonFiniteStateError` (naming
+    ``dt`` or the piece that returned NaN or inf) if the state blows up.
     """
     control = _controls.Uncontrolled() if control is None else control
     kernel = _kernels.CuckerSmale(1.0) if kernel is None else kernel
