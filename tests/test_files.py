@@ -114,3 +114,20 @@ def test_make_clean_cache_removes_the_cache_folder(tmp_path):
     assert done.returncode == 0, done.stderr
     assert not cache.exists() and tmp_path.exists()
     assert str(cache) in done.stdout          # its size, printed by du before removal
+
+
+def test_a_device_is_refused(tmp_path, monkeypatch):
+    """A character device (as /dev/null) is never replaced.  No device is created or
+    touched: ``os.stat`` reports one for a path in the temporary folder."""
+    import stat as st
+    fake = tmp_path / "null"
+    real_stat = os.stat
+
+    def stat(path, *a, **k):
+        if os.fspath(path) == str(fake):
+            return os.stat_result((st.S_IFCHR | 0o666,) + tuple(real_stat(tmp_path))[1:])
+        return real_stat(path, *a, **k)
+    monkeypatch.setattr(files.os, "stat", stat)
+    with pytest.raises(ValueError, match="is a device; only regular files are written"):
+        files.atomic_write(fake, lambda f: f.write(b"x"))
+    assert os.listdir(tmp_path) == []          # nothing written beside it either
