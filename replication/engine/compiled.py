@@ -93,8 +93,9 @@ def _no_hook(*args):  # placeholder for an absent hook; its call is compiled out
     return 0.0
 
 
-def integrator(pair, weight, apply, fastmath=None, cost=False):
-    """The compiled ``rk4_batch`` for these hooks (``weight``/``apply`` may be None).
+def integrator(pair, weight, apply, fastmath=None, cost=False, what=""):
+    """The compiled ``rk4_batch`` for these hooks (``weight``/``apply`` may be None);
+    ``what`` names them in the message printed when a new one is compiled.
 
     ``fastmath`` overrides the template's flags (``make bench`` measures their cost);
     ``cost=True`` compiles the accumulation of the running costs in (a separate
@@ -127,6 +128,9 @@ def integrator(pair, weight, apply, fastmath=None, cost=False):
         digest = keys.reuse_key({"source": src}, __name__, *present.values())
         path = _cache_dir() / f"rk4_{digest}.py"
         if not path.exists() or path.read_text() != src:
+            if sys.stderr.isatty():  # like the progress bars: for a person watching
+                print(f"compiling the integrator for {what or 'these hooks'} (once per "
+                      f"machine, about 5 s)", file=sys.stderr, flush=True)
             tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
             tmp.write_text(src)
             os.replace(tmp, path)

@@ -106,6 +106,9 @@ class Control:
         """The parameters passed to ``weight`` (default: ``params()``)."""
         return self.params()
 
+    def check_agents(self, N: int) -> None:
+        """Raise ``ValueError`` if this control cannot act on ``N`` agents (default: any N)."""
+
     @property
     def compiled(self) -> bool:
         """True when the integrator can run this control compiled."""
@@ -236,10 +239,12 @@ class Leader(Control):
     def guarantees(self):
         return Guarantees(convex=True, v_nonincreasing=True, decay_rate=self.gamma * self.q)
 
+    def check_agents(self, N: int) -> None:
+        if self.leader >= N:
+            raise ValueError(f"leader must be in [0, N-1] = [0, {N - 1}], got {self.leader}")
+
     def u(self, x, v, r):
-        if self.leader >= v.shape[-2]:
-            raise ValueError(f"leader must be in [0, N-1] = [0, {v.shape[-2] - 1}], "
-                             f"got {self.leader}")
+        self.check_agents(v.shape[-2])
         return self.gamma * self.q * (v[..., self.leader:self.leader + 1, :] - v)
 
 

@@ -28,6 +28,7 @@ threads over the runs of a chunk, or a Dask cluster (``dask_address``).
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -42,8 +43,10 @@ import pandas as pd
 
 from . import validate as _validate, labels, kernels as K
 from . import keys
+from .audit import audit_once
+from .files import write_json
 from .initial import initial_conditions
-from .integrate import simulate
+from .integrate import check_memory, result_bytes, simulate
 from .observables import V, X
 
 CHECK_FIRST = 20.0  # time units before the first early-decision check
@@ -234,15 +237,21 @@ def label_states(spec: SweepSpec, x, v) -> list[dict]:
              "X_decided": float(X_dec[r])} for r in range(n)]
 
 
+def chunk_bytes(spec: SweepSpec, runs: int) -> float:
+    """Peak bytes of labelling ``runs`` runs together: the integrator's
+    (:func:`~replication.engine.integrate.result_bytes`, two saves, observables only),
+    the states held by :func:`label_states`, and the pairwise arrays of the early
+    labels (``labels.decide``: velocity diameters and the split scan, about
+    ``(2 d + 4) N^2`` floats per run)."""
+    pairs = (2 * spec.d + 4) * spec.N ** 2 if spec.early_stop else 0
+    return result_bytes(runs, spec.N, spec.d, 0, 2) + 8.0 * runs * (
+        4 * spec.N * spec.d + pairs)
+
+
 def _chunks(spec: SweepSpec, runs_per_chunk: int):
     per = max(1, runs_per_chunk // spec.per_point)
     pts = spec.points
     return [pts[k:k + per] for k in range(0, len(pts), per)]
-
-
-def _write_json_atomic(path, obj):
-    from .logs import atomic_write_file
-    atomic_write_file(path, lambda f: json.dump(obj, f), mode="w")
 
 
 def _load_checkpoint(path):
@@ -312,14 +321,17 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
     """Run (or resume) a sweep; returns one row per run, ordered by (ix, iv, rep).
 
     ``checkpoint_dir``: where finished chunks are kept (in a folder named by the
-    config hash).  ``out``: write the sweep log there (``logs.write_sweep`` with
+    config hash, locked with ``fcntl`` while a sweep uses it: an identical sweep started
+    meanwhile waits, then reuses the output written by the first, or resumes; empty
+    folders are removed).  ``out``: write the sweep log there (``logs.write_sweep`` with
     ``meta``) and only then remove the checkpoints; without ``out`` they stay
     until :func:`clear_checkpoint`, so a caller that writes the result itself
     loses nothing if that write fails.  ``dask_address``: run chunks on that
     Dask scheduler (needs the ``dask`` extra), waiting at most ``dask_timeout``
     seconds for a worker.  ``runs_per_chunk`` bounds the work between two
-    checkpoints (and so the delay before Ctrl-C takes effect, and the work it
-    drops).  ``progress``: a tqdm bar (default: on a terminal).
+    checkpoints (and so the work Ctrl-C drops; the interrupt itself acts within a
+    compiled slice of :func:`~replication.engine.integrate.simulate`).  ``progress``:
+    a tqdm bar (default: on a terminal).
     """
     runs_per_chunk = _validate.integer("runs_per_chunk", runs_per_chunk, low=1)
     dask_timeout = _validate.number("dask_timeout", dask_timeout, low=0.0, low_open=True)
@@ -328,17 +340,101 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
             f"{type(spec.control).__name__} declares no guarantees (controls.Guarantees): "
             f"no early label applies, every run is integrated to t_end = {spec.t_end:g}"),
             stacklevel=2)
+    elif spec.early_stop:
+        # the early labels are proofs only if the declarations they read are true
+        audit_once(spec.control, spec.kernel).raise_if_failed()
     chunks = _chunks(spec, runs_per_chunk)
-    ckpt = None
+    check_memory(chunk_bytes(spec, max(len(c) for c in chunks) * spec.per_point),
+                 f"a chunk of {max(len(c) for c in chunks) * spec.per_point} runs at "
+                 f"N = {spec.N}, d = {spec.d}")
     if checkpoint_dir is not None and spec.code_key() is None:
         warnings.warn(CheckpointWarning(
             f"{type(spec.control).__name__} or its kernel has no source file (defined in a "
             f"notebook or an exec): its code cannot be keyed, so no checkpoint is kept or "
             f"resumed"), stacklevel=2)
         checkpoint_dir = None
-    if checkpoint_dir is not None:
-        ckpt = checkpoint_path(spec, checkpoint_dir)
-        os.makedirs(ckpt, exist_ok=True)
+    if checkpoint_dir is None:
+        return _run_chunks(spec, chunks, None, out, meta, dask_address, dask_timeout, progress)
+    ckpt = checkpoint_path(spec, checkpoint_dir)
+    # one sweep at a time owns these checkpoints: a second identical sweep waits here,
+    # then reuses the output the first wrote, or resumes from what it left
+    with _locked(ckpt + ".lock") as waited:
+        try:
+            if waited and out is not None:
+                frame = _written_by_twin(spec, out, meta)
+                if frame is not None:
+                    return frame
+            os.makedirs(ckpt, exist_ok=True)
+            return _run_chunks(spec, chunks, ckpt, out, meta, dask_address, dask_timeout,
+                               progress)
+        finally:
+            _remove_empty(ckpt)
+
+
+def _remove_empty(folder) -> None:
+    try:
+        os.rmdir(folder)
+    except OSError:
+        pass  # not empty (finished chunks to resume from) or already gone
+
+
+@contextlib.contextmanager
+def _locked(path):
+    """Hold an exclusive ``fcntl`` lock on the file ``path`` (created, and removed on
+    release, together with its folder once empty); yields whether another process held
+    it first.  A waiter that wakes on a lock file removed meanwhile locks the new one."""
+    import fcntl
+    waited = False
+    while True:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except FileNotFoundError:
+            continue  # the folder was removed between the two calls
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            waited = True
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        try:
+            if os.fstat(fd).st_ino == os.stat(path).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+    try:
+        yield waited
+    finally:
+        try:
+            os.unlink(path)  # still held: a waiter wakes, sees it gone and starts afresh
+        except OSError:
+            pass
+        os.close(fd)
+        _remove_empty(os.path.dirname(path))
+
+
+def _written_by_twin(spec: SweepSpec, out, meta) -> Optional[pd.DataFrame]:
+    """The sweep an identical run wrote to ``out`` while we waited, or None: reused only
+    if its metadata equal ours and carry this spec's config hash (which fixes the rows)."""
+    from . import logs
+    merged = logs._merge_meta({}, meta)[0]
+    if merged.get("config_hash") != spec.config_hash():
+        return None
+    try:
+        info = logs.read_index(out)
+        if info.metadata["provenance"].get("config_sha256") != hashlib.sha256(
+                logs._canon(merged).encode()).hexdigest():
+            return None
+        frame = logs.load_sweep(out)
+    except (logs.LogError, OSError, KeyError):
+        return None
+    frame.attrs = {"config": spec.config(), "config_hash": spec.config_hash()}
+    return frame
+
+
+def _run_chunks(spec, chunks, ckpt, out, meta, dask_address, dask_timeout, progress):
+    """Run the chunks not finished in ``ckpt`` (a folder, or None for no checkpoints),
+    then write ``out`` and remove the checkpoints; see :func:`run_sweep`."""
     results: dict[int, list] = {}
     if ckpt:
         for k in range(len(chunks)):
@@ -361,8 +457,8 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
     def finish(k, rows):
         results[k] = rows
         if ckpt:
-            _write_json_atomic(os.path.join(ckpt, f"chunk-{k:05d}.json"),
-                               _chunk_record(spec, chunks[k], rows))
+            write_json(os.path.join(ckpt, f"chunk-{k:05d}.json"),
+                       _chunk_record(spec, chunks[k], rows))
         bar.update(len(rows))
 
     try:
@@ -382,9 +478,11 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
     if out is not None:
         from . import logs
         logs.write_sweep(out, frame, meta=meta)
-        if checkpoint_dir is not None:
-            clear_checkpoint(spec, checkpoint_dir)
+        if ckpt is not None:
+            shutil.rmtree(ckpt, ignore_errors=True)
     return frame
+
+
 
 
 def _dask_chunk(spec, k, points):
