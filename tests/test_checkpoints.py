@@ -47,7 +47,7 @@ def test_failed_final_write_keeps_every_chunk(tmp_path, monkeypatch, full):
     """Disk full during the write of the log: the chunks survive, no partial file is left,
     and the rerun recomputes nothing."""
     spec, ckpt, out = small_spec(), tmp_path / ".partial", tmp_path / "s.mcap"
-    real = logs._atomic_write
+    real = logs.container.write_mcap
 
     def disk_full(path, fill):
         def failing(w):
@@ -55,14 +55,14 @@ def test_failed_final_write_keeps_every_chunk(tmp_path, monkeypatch, full):
             raise OSError(28, "No space left on device")
         return real(path, failing)
 
-    monkeypatch.setattr(logs, "_atomic_write", disk_full)
+    monkeypatch.setattr(logs.container, "write_mcap", disk_full)
     with pytest.raises(OSError):
         sweep.run_sweep(spec, checkpoint_dir=str(ckpt), out=str(out), runs_per_chunk=8,
                         progress=False)
     assert not out.exists()
     assert sorted(os.listdir(tmp_path)) == [".partial"]  # no orphan s.mcap.partial-*
     assert len(_chunk_files(ckpt)) == len(sweep._chunks(spec, 8))
-    monkeypatch.setattr(logs, "_atomic_write", real)
+    monkeypatch.setattr(logs.container, "write_mcap", real)
     calls = _counting(monkeypatch)
     got = sweep.run_sweep(spec, checkpoint_dir=str(ckpt), out=str(out), runs_per_chunk=8,
                           progress=False)
@@ -76,13 +76,13 @@ def test_failed_final_write_keeps_every_chunk(tmp_path, monkeypatch, full):
 KILL_DURING_WRITE = """
 import os, signal, sys
 from replication import cli, logs
-real = logs._atomic_write
+real = logs.container.write_mcap
 def dying(path, fill):
     def fill_then_die(w):
         fill(w)
         os.kill(os.getpid(), signal.SIGKILL)
     return real(path, fill_then_die)
-logs._atomic_write = dying
+logs.container.write_mcap = dying
 sys.exit(cli.main(sys.argv[1:]))
 """
 

@@ -67,16 +67,16 @@ def test_out_in_a_read_only_folder(tmp_path, capsys, monkeypatch, no_compute):
 def test_write_failure_after_computing_is_one_line_and_resumable(tmp_path, capsys,
                                                                  monkeypatch):
     from replication import logs
-    real = logs._atomic_write
+    real = logs.container.write_mcap
 
     def disk_full(path, fill):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
-    monkeypatch.setattr(logs, "_atomic_write", disk_full)
+    monkeypatch.setattr(logs.container, "write_mcap", disk_full)
     out = tmp_path / "s.mcap"
     line = _fails_with_one_line(capsys, ["sweep", *SMALL, "--out", str(out)],
                                 "No space left on device", "resume")
     assert str(out) in line
-    monkeypatch.setattr(logs, "_atomic_write", real)
+    monkeypatch.setattr(logs.container, "write_mcap", real)
     calls = []
     real_points = sweep.run_points
     monkeypatch.setattr(sweep, "run_points",

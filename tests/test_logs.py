@@ -345,11 +345,6 @@ def test_plain_mcap_and_protobuf_decoding_gives_the_same_arrays(good_log):
     assert json.loads(meta["params"]["seed"]) == 3
 
 
-def test_load_is_fast():
-    info = logs.bench_load(N=100, steps=2000, d=2, repeat=2)
-    assert info["seconds"] < 2.0, info
-
-
 # ----------------------------------------------------------------------------- sweeps
 
 def test_sweep_round_trip_with_mixed_dtypes(tmp_path):

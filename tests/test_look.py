@@ -79,7 +79,7 @@ def test_arrows_point_along_the_velocities(run_log):
 
 
 def test_antiparallel_velocity_arrow():
-    pos, quat, length = logs._arrow_frames(np.zeros((1, 1, 3)), np.array([[[-2.0, 0, 0]]]))
+    pos, quat, length = logs.runs._arrow_frames(np.zeros((1, 1, 3)), np.array([[[-2.0, 0, 0]]]))
     np.testing.assert_allclose(_rotate(quat[0, 0], np.array([1.0, 0, 0])), [-1.0, 0, 0],
                                atol=1e-15)
     assert length[0, 0] == 2.0
@@ -96,15 +96,15 @@ def test_a_damaged_arrow_message_is_detected(run_log, tmp_path):
     path, res = run_log
     bad = tmp_path / "bad.mcap"
     # rewrite the log with one arrow missing from the first SceneUpdate
-    real = logs._scene_bytes
+    real = logs.runs._scene_bytes
 
     def short(pos, quat, length, ns):
         return real(pos[:-1], quat[:-1], length[:-1], ns) if ns == 0 else real(pos, quat, length, ns)
-    logs._scene_bytes = short
+    logs.runs._scene_bytes = short
     try:
         logs.write_run(str(bad), res)
     finally:
-        logs._scene_bytes = real
+        logs.runs._scene_bytes = real
     with pytest.raises(logs.LogError, match="arrows"):
         logs.load_run(str(bad))
 

@@ -417,13 +417,11 @@ def _written_by_twin(spec: SweepSpec, out, meta) -> Optional[pd.DataFrame]:
     """The sweep an identical run wrote to ``out`` while we waited, or None: reused only
     if its metadata equal ours and carry this spec's config hash (which fixes the rows)."""
     from . import logs
-    merged = logs._merge_meta({}, meta)[0]
-    if merged.get("config_hash") != spec.config_hash():
+    if (meta or {}).get("config_hash") != spec.config_hash():
         return None
     try:
         info = logs.read_index(out)
-        if info.metadata["provenance"].get("config_sha256") != hashlib.sha256(
-                logs._canon(merged).encode()).hexdigest():
+        if info.metadata["provenance"].get("config_sha256") != logs.config_sha256(meta):
             return None
         frame = logs.load_sweep(out)
     except (logs.LogError, OSError, KeyError):

@@ -108,9 +108,9 @@ def run_inspect(args) -> int:
               f"{info.library or '(none)'!r}, layout format {fmt!r})", file=out)
     if args.validate:
         if fmt == logs.RUN_FORMAT:
-            logs._load_run(info)
+            logs.load_run_from(info)
         elif fmt == logs.SWEEP_FORMAT:
-            logs._load_sweep(info)
+            logs.load_sweep_from(info)
         notes = list(info.notes)
         if not ours:
             notes.insert(0, "valid MCAP, but not a replication log: only the MCAP "
