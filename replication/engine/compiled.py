@@ -15,12 +15,14 @@ Override the cache folder with ``REPLICATION_CACHE_DIR``.
 """
 from __future__ import annotations
 
+import dis
 import hashlib
 import math
 import importlib.util
 import os
 import sys
 import tempfile
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -91,16 +93,67 @@ def _no_hook(*args):  # placeholder for an absent hook; its call is compiled out
     return 0.0
 
 
-def integrator(pair, weight, apply, fastmath=None, cost=False):
-    """The compiled ``rk4_batch`` for these hooks (``weight``/``apply`` may be None).
+def scalar_hook(fn) -> bool:
+    """Whether a pair hook calls anything or raises to a power (``pow``, ``exp``: libm
+    calls that keep the pair loop scalar), read from its bytecode."""
+    code = getattr(getattr(fn, "py_func", fn), "__code__", None)
+    if code is None:
+        return True
+    for ins in dis.get_instructions(code):
+        if ins.opname.startswith("CALL") or ins.opname == "BINARY_POWER" or (
+                ins.opname == "BINARY_OP" and ins.argrepr.startswith("**")):
+            return True
+    return False
+
+
+def halved_pays(pair, weight) -> bool:
+    """The pair layout measured faster for these hooks (``make bench``, item "layout"):
+    half the pair evaluations when one of them is a scalar call; otherwise the
+    vectorised loop over all ordered pairs (1.5x faster than half the pairs in a
+    serial reduction, at every N from 20 to 4000)."""
+    return scalar_hook(pair) or (weight is not None and scalar_hook(weight))
+
+
+class Integrator:
+    """The compiled RK4 of one (kernel, control) specialisation.
+
+    ``batch``: the ``rk4_batch`` that integrates runs one per thread; ``split``:
+    the same integrator with each run's agents spread over threads (numba
+    ``parallel``), compiled on first use.  Both give the same bits.
+    """
+
+    def __init__(self, build):
+        self._build = build
+        self.batch = build(False)
+        self._split = None
+
+    @property
+    def split(self):
+        if self._split is None:
+            self._split = self._build(True)
+        return self._split
+
+
+def integrator(pair, weight, apply, fastmath=None, cost=False, halved=None) -> Integrator:
+    """The compiled :class:`Integrator` for these hooks (``weight``/``apply`` may be None).
 
     ``fastmath`` overrides the template's flags (``make bench`` measures their cost);
     ``cost=True`` compiles the accumulation of the running costs in (a separate
-    specialisation, so runs without it pay nothing).
+    specialisation, so runs without it pay nothing); ``halved`` forces the pair
+    layout (default :func:`halved_pays`; both layouts give the same bits).
     """
-    key = (pair, weight, apply, None if fastmath is None else repr(fastmath), bool(cost))
-    if key in _built:
-        return _built[key]
+    halved = halved_pays(pair, weight) if halved is None else bool(halved)
+    key = (pair, weight, apply, None if fastmath is None else repr(fastmath), bool(cost),
+           halved)
+    if key not in _built:
+        _built[key] = Integrator(lambda split: _build(pair, weight, apply, fastmath, cost,
+                                                      halved, split))
+    return _built[key]
+
+
+def _build(pair, weight, apply, fastmath, cost, halved, split):
+    """The module source for these hooks and flags, written to the cache and imported
+    (or, for hooks not importable by name, executed uncached); its ``rk4_batch``."""
     template = _TEMPLATE.read_text()
     head, rest = template.split(_START)
     _, tail = rest.split(_END)
@@ -111,7 +164,7 @@ def integrator(pair, weight, apply, fastmath=None, cost=False):
     places = {name: _where(fn) for name, fn in present.items()}
     absent = "".join(f"{name} = _no_hook\n" for name in hooks if name not in present)
     flags = (f"HAS_WEIGHT = {weight is not None}\nHAS_APPLY = {apply is not None}\n"
-             f"COST = {bool(cost)}\n")
+             f"COST = {bool(cost)}\nHALVED = {halved and not split}\nSPLIT = {split}\n")
     if all(p is not None for p in places.values()):
         lines = []
         digest = hashlib.sha256(numba.__version__.encode() + Path(__file__).read_bytes())
@@ -139,7 +192,6 @@ def integrator(pair, weight, apply, fastmath=None, cost=False):
         exec(compile(src, str(_TEMPLATE), "exec"), namespace)
         module = type(sys)("replication_rk4_uncached")
         module.__dict__.update(namespace)
-    _built[key] = module.rk4_batch
     return module.rk4_batch
 
 
@@ -244,22 +296,40 @@ def finish(xb, vb, vs, a, ax, av, h):
     return math.isfinite(total)
 
 
-def run_batch(rk4_batch, x, v, dt, nsteps, save_every, kp, wp, cp, outs, status, cost=None):
-    """Call a compiled ``rk4_batch`` over the batch, split in contiguous slices over
-    ``numba.get_num_threads()`` threads (it releases the GIL).  Runs are
-    independent, so the split does not change any number.  ``cost`` (B, 3)
-    accumulates the running costs (an integrator compiled with ``cost=True``)."""
-    B = x.shape[0]
-    dim = (0,) * x.shape[-1]
-    n = max(1, min(numba.get_num_threads(), B))
-    cuts = [B * k // n for k in range(n + 1)]
+#: one run's agents are spread over threads from this many agents on (below it the
+#: per-stage fork and join of the threads costs more than the pairs, ``make bench``)
+SPLIT_MIN_AGENTS = 256
+_split_lock = threading.Lock()
+
+
+def run_batch(integ, x, v, dt, nsteps, save_every, kernel_params, weight_params,
+              control_params, outs, status, cost=None):
+    """Run a compiled :class:`Integrator` over the batch with
+    ``numba.get_num_threads()`` threads: runs in contiguous slices, one slice per
+    thread (``rk4_batch`` releases the GIL), or, with fewer runs than threads and at
+    least :data:`SPLIT_MIN_AGENTS` agents, each run's agents in blocks over all
+    threads.  Every agent's pair sum keeps its order, so neither choice changes any
+    number.  ``cost`` (B, 3) accumulates the running costs (an integrator compiled
+    with ``cost=True``)."""
+    B, N = x.shape[:2]
+    threads = numba.get_num_threads()
     cost = np.zeros((B, 3)) if cost is None else cost
-    args = (x, v, dt, nsteps, save_every, kp, wp, cp, *outs, cost, status, dim)
-    if n == 1:
-        rk4_batch(*args, 0, B)
+    dim = (0,) * x.shape[-1]  # its length d, a compile-time constant, resolves the branches
+    args = (x, v, dt, nsteps, save_every, kernel_params, weight_params, control_params,
+            *outs, cost, status, dim)
+    if B < threads and N >= SPLIT_MIN_AGENTS:
+        # numba's default thread pool takes one parallel launch at a time
+        with _split_lock:
+            integ.split(*args, 0, B, threads)
         return
+    n = max(1, min(threads, B))
+    if n == 1:
+        integ.batch(*args, 0, B, 1)
+        return
+    cuts = [B * k // n for k in range(n + 1)]
     with ThreadPoolExecutor(n) as pool:
-        for f in [pool.submit(rk4_batch, *args, lo, hi) for lo, hi in zip(cuts[:-1], cuts[1:])]:
+        for f in [pool.submit(integ.batch, *args, lo, hi, 1)
+                  for lo, hi in zip(cuts[:-1], cuts[1:])]:
             f.result()
 
 

@@ -70,7 +70,7 @@ class Result:
 
 
 def _compiled(kernel, control, cost=False):
-    """(rk4_batch, kernel params, weight params, control params) of the compiled
+    """(Integrator, kernel params, weight params, control params) of the compiled
     integrator specialised for this kernel and control, or None (numpy only)."""
     from .compiled import hook, integrator
     pair = hook(kernel, "pair")

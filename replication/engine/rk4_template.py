@@ -24,7 +24,8 @@ are the exception: their last bit may differ between libm builds.
 """
 import math
 
-from numba import njit
+import numpy as np
+from numba import njit, prange
 
 from replication.engine.compiled import fresh as _fresh, save as _save, stage as _stage, \
     start as _start, finish as _finish, store as _store, spread as _spread
@@ -35,6 +36,8 @@ from replication.engine.controls import _no_weight as control_weight, _no_apply 
 HAS_WEIGHT = False
 HAS_APPLY = False
 COST = False
+HALVED = False
+SPLIT = False
 CACHE = True
 # hooks:end
 
@@ -43,18 +46,73 @@ _FLAGS = dict(cache=CACHE, boundscheck=False, error_model="numpy")
 
 
 @njit(fastmath=FASTMATH, **_FLAGS)
-def _accel(x, v, acc, W, U, kp, wp, cp, dim):
-    """dv/dt of all agents into ``acc``; ``x, v, acc, W, U`` are ``(d, N)``.
+def _pairs_by_partner(x, v, xa, va, acc, W, kernel_params, weight_params, dim):
+    """Pair sums of the agents ``xa, va`` (``(d, n)``, all N agents or a block of them)
+    with the partners ``x, v`` (``(d, N)``) into ``acc`` (and ``W``), both ``(d, n)``:
+    ``acc_i = sum_j a(r_ij^2) (v_j - v_i)`` (eq. cuckersmale before the 1/N),
+    ``W_i = sum_j w_ij (v_j - v_i)``, ``W[d, i] = sum_j w_ij`` (self included).
 
-    ``acc_i = (1/N) sum_j a(r_ij^2) (v_j - v_i)`` (eq. cuckersmale), then the
-    control adds ``u_i``.  A control with a ``weight`` gets
-    ``W_i = sum_j w_ij (v_j - v_i)`` and ``cnt_i = sum_j w_ij`` (self included),
-    rows ``0..d-1`` and ``d`` of one array ``W``: with fewer arrays written, LLVM's
-    runtime overlap checks stay within budget and the loop is vectorised.
+    Partners ``j`` outside, agents ``i`` inside: the inner loop is elementwise over
+    ``i`` (no reduction), so it vectorises without reassociation and each agent's
+    sum runs j = 0, 1, ..., N-1 whichever block it is in.  The agents' arrays start
+    at index 0 (a block is a copy, not an offset range: with a runtime start LLVM
+    keeps the loop scalar, 3x slower).  ``W`` is one array of d + 1 rows: with
+    fewer arrays written, LLVM's runtime overlap checks stay within budget.
+    """
+    D = len(dim)
+    N, n = x.shape[1], xa.shape[1]
+    for i in range(n):
+        for k in range(D):
+            acc[k, i] = 0.0
+        if HAS_WEIGHT:
+            for k in range(D + 1):
+                W[k, i] = 0.0
+    xj1 = xj2 = vj1 = vj2 = 0.0
+    for j in range(N):
+        # partner j's state in locals: the loop over i then only reads xa, va at i
+        xj0, vj0 = x[0, j], v[0, j]
+        if D > 1:
+            xj1, vj1 = x[1, j], v[1, j]
+        if D > 2:
+            xj2, vj2 = x[2, j], v[2, j]
+        for i in range(n):
+            d0 = xj0 - xa[0, i]
+            r2 = d0 * d0
+            if D > 1:
+                d1 = xj1 - xa[1, i]
+                r2 += d1 * d1
+            if D > 2:
+                d2 = xj2 - xa[2, i]
+                r2 += d2 * d2
+            a = kernel_pair(r2, kernel_params)
+            e0 = vj0 - va[0, i]
+            acc[0, i] += a * e0
+            if D > 1:
+                e1 = vj1 - va[1, i]
+                acc[1, i] += a * e1
+            if D > 2:
+                e2 = vj2 - va[2, i]
+                acc[2, i] += a * e2
+            if HAS_WEIGHT:
+                w = control_weight(r2, weight_params)
+                W[D, i] += w
+                W[0, i] += w * e0
+                if D > 1:
+                    W[1, i] += w * e1
+                if D > 2:
+                    W[2, i] += w * e2
 
-    Returns the running costs of this state, ``(V, (1/N) sum_i |u_i|^2,
-    (1/N) sum_i |u_i|)``, with ``u_i`` the control's part of ``acc`` (kept in ``U``
-    before ``apply``), when ``COST``; zeros otherwise (compiled out).
+
+@njit(fastmath=FASTMATH, **_FLAGS)
+def _pairs_halved(x, v, acc, W, kernel_params, weight_params, dim):
+    """The sums of :func:`_pairs_by_partner` for all agents with each unordered pair's
+    kernel and weight evaluated once (``a_ij = a_ji``: both are functions of r_ij^2).
+
+    Row i adds pair (i, j), j > i, to agent i's running sum and its negation (exact
+    in IEEE arithmetic) to agent j's.  Agent i so receives j < i from the earlier
+    rows, in order, then itself, then j > i: the order of :func:`_pairs_by_partner`,
+    bit for bit.  The row sum is a serial reduction, so this pays only when the pair
+    hooks are scalar calls (``pow``, ``exp``) that cost more than the lost vectors.
     """
     D = len(dim)
     N = x.shape[1]
@@ -64,40 +122,113 @@ def _accel(x, v, acc, W, U, kp, wp, cp, dim):
         if HAS_WEIGHT:
             for k in range(D + 1):
                 W[k, i] = 0.0
-    xj1 = xj2 = vj1 = vj2 = 0.0
-    for j in range(N):
-        # partner j's state in locals: the loop over i then only reads x, v at i
-        xj0, vj0 = x[0, j], v[0, j]
+    xi1 = xi2 = vi1 = vi2 = s1 = s2 = q1 = q2 = 0.0
+    for i in range(N):
+        xi0, vi0 = x[0, i], v[0, i]
         if D > 1:
-            xj1, vj1 = x[1, j], v[1, j]
+            xi1, vi1 = x[1, i], v[1, i]
         if D > 2:
-            xj2, vj2 = x[2, j], v[2, j]
-        for i in range(N):
-            d0 = xj0 - x[0, i]
+            xi2, vi2 = x[2, i], v[2, i]
+        # the self pair, as the other layout adds it (a NaN of a singular kernel included)
+        a = kernel_pair(0.0, kernel_params)
+        s0 = acc[0, i] + a * (vi0 - vi0)
+        if D > 1:
+            s1 = acc[1, i] + a * (vi1 - vi1)
+        if D > 2:
+            s2 = acc[2, i] + a * (vi2 - vi2)
+        if HAS_WEIGHT:
+            w = control_weight(0.0, weight_params)
+            cnt = W[D, i] + w
+            q0 = W[0, i] + w * (vi0 - vi0)
+            if D > 1:
+                q1 = W[1, i] + w * (vi1 - vi1)
+            if D > 2:
+                q2 = W[2, i] + w * (vi2 - vi2)
+        for j in range(i + 1, N):
+            d0 = x[0, j] - xi0
             r2 = d0 * d0
             if D > 1:
-                d1 = xj1 - x[1, i]
+                d1 = x[1, j] - xi1
                 r2 += d1 * d1
             if D > 2:
-                d2 = xj2 - x[2, i]
+                d2 = x[2, j] - xi2
                 r2 += d2 * d2
-            a = kernel_pair(r2, kp)
-            e0 = vj0 - v[0, i]
-            acc[0, i] += a * e0
+            a = kernel_pair(r2, kernel_params)
+            t0 = a * (v[0, j] - vi0)
+            s0 += t0
+            acc[0, j] -= t0
             if D > 1:
-                e1 = vj1 - v[1, i]
-                acc[1, i] += a * e1
+                t1 = a * (v[1, j] - vi1)
+                s1 += t1
+                acc[1, j] -= t1
             if D > 2:
-                e2 = vj2 - v[2, i]
-                acc[2, i] += a * e2
+                t2 = a * (v[2, j] - vi2)
+                s2 += t2
+                acc[2, j] -= t2
             if HAS_WEIGHT:
-                w = control_weight(r2, wp)
-                W[D, i] += w
-                W[0, i] += w * e0
+                w = control_weight(r2, weight_params)
+                cnt += w
+                W[D, j] += w
+                t0 = w * (v[0, j] - vi0)
+                q0 += t0
+                W[0, j] -= t0
                 if D > 1:
-                    W[1, i] += w * e1
+                    t1 = w * (v[1, j] - vi1)
+                    q1 += t1
+                    W[1, j] -= t1
                 if D > 2:
-                    W[2, i] += w * e2
+                    t2 = w * (v[2, j] - vi2)
+                    q2 += t2
+                    W[2, j] -= t2
+        acc[0, i] = s0
+        if D > 1:
+            acc[1, i] = s1
+        if D > 2:
+            acc[2, i] = s2
+        if HAS_WEIGHT:
+            W[D, i] = cnt
+            W[0, i] = q0
+            if D > 1:
+                W[1, i] = q1
+            if D > 2:
+                W[2, i] = q2
+
+
+@njit(parallel=SPLIT, **_FLAGS)
+def _pairs_split(x, v, acc, W, kernel_params, weight_params, dim, blocks):
+    """:func:`_pairs_by_partner` over ``blocks`` contiguous blocks of agents, one per
+    thread: the same sums in the same order, so the bits do not depend on ``blocks``."""
+    D = len(dim)
+    N = x.shape[1]
+    for blk in prange(blocks):
+        lo, hi = N * blk // blocks, N * (blk + 1) // blocks
+        acc_b, W_b = np.empty((D, hi - lo)), np.empty((D + 1, hi - lo))
+        _pairs_by_partner(x, v, np.ascontiguousarray(x[:, lo:hi]),
+                          np.ascontiguousarray(v[:, lo:hi]), acc_b, W_b,
+                          kernel_params, weight_params, dim)
+        acc[:, lo:hi] = acc_b
+        if HAS_WEIGHT:
+            W[:, lo:hi] = W_b
+
+
+@njit(**_FLAGS)
+def _accel(x, v, acc, W, U, kernel_params, weight_params, control_params, dim, blocks):
+    """dv/dt of all agents into ``acc``, eq. (cuckersmale): the pair sums (over
+    ``blocks`` threads in the split integrator), times 1/N, then the control adds
+    ``u_i`` through ``apply``.
+
+    Returns the running costs of this state, ``(V, (1/N) sum_i |u_i|^2,
+    (1/N) sum_i |u_i|)``, with ``u_i`` the control's part of ``acc`` (kept in ``U``
+    before ``apply``), when ``COST``; zeros otherwise (compiled out).
+    """
+    D = len(dim)
+    N = x.shape[1]
+    if SPLIT:
+        _pairs_split(x, v, acc, W, kernel_params, weight_params, dim, blocks)
+    elif HALVED:
+        _pairs_halved(x, v, acc, W, kernel_params, weight_params, dim)
+    else:
+        _pairs_by_partner(x, v, x, v, acc, W, kernel_params, weight_params, dim)
     inv_n = 1.0 / N
     for k in range(D):
         for i in range(N):
@@ -107,7 +238,7 @@ def _accel(x, v, acc, W, U, kp, wp, cp, dim):
             for i in range(N):
                 U[k, i] = acc[k, i]
     if HAS_APPLY:
-        control_apply(x, v, W[:D], W[D], acc, cp)
+        control_apply(x, v, W[:D], W[D], acc, control_params)
     u2 = u1 = 0.0
     if COST:
         for i in range(N):
@@ -121,25 +252,27 @@ def _accel(x, v, acc, W, U, kp, wp, cp, dim):
 
 
 @njit(nogil=True, **_FLAGS)
-def rk4_batch(x, v, h, nsteps, save_every, kp, wp, cp,
-              out_x, out_v, out_X, out_V, out_M, out_C, status, dim, lo, hi):
+def rk4_batch(x, v, h, nsteps, save_every, kernel_params, weight_params, control_params,
+              out_x, out_v, out_X, out_V, out_M, out_C, status, dim, lo, hi, blocks):
     """All steps of runs ``lo <= b < hi``, one run after the other (each run's state
-    stays in cache); ``_fast.run_batch`` spreads the batch over threads.
+    stays in cache); ``compiled.run_batch`` spreads the batch over threads, or, in
+    the ``SPLIT`` integrator, each run's agents over ``blocks`` threads.
 
     With ``COST``, ``out_C[b]`` accumulates the integrals over the steps of the three
     running costs of ``_accel``, as three more ODE states with the RK4 weights."""
+    params = (kernel_params, weight_params, control_params, dim, blocks)
     for b in range(lo, hi):
         xb, vb, xs, vs, a, ax, av, W, U = _fresh(x, v, b)
         _save(xb, vb, b, 0, out_x, out_v, out_X, out_V, out_M)
         for n in range(1, nsteps + 1):
             _start(xb, vb, vs, ax, av)
-            c1 = _accel(xb, vb, a, W, U, kp, wp, cp, dim)
+            c1 = _accel(xb, vb, a, W, U, *params)
             _stage(xb, vb, xs, vs, a, ax, av, 1.0, 0.5 * h)
-            c2 = _accel(xs, vs, a, W, U, kp, wp, cp, dim)
+            c2 = _accel(xs, vs, a, W, U, *params)
             _stage(xb, vb, xs, vs, a, ax, av, 2.0, 0.5 * h)
-            c3 = _accel(xs, vs, a, W, U, kp, wp, cp, dim)
+            c3 = _accel(xs, vs, a, W, U, *params)
             _stage(xb, vb, xs, vs, a, ax, av, 2.0, h)
-            c4 = _accel(xs, vs, a, W, U, kp, wp, cp, dim)
+            c4 = _accel(xs, vs, a, W, U, *params)
             if COST:
                 for m in range(3):
                     out_C[b, m] += h / 6.0 * (c1[m] + 2.0 * c2[m] + 2.0 * c3[m] + c4[m])
