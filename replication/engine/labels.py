@@ -45,7 +45,7 @@ import math
 import numpy as np
 
 from .controls import Guarantees
-from .observables import X as _X, V as _V, diameter
+from .observables import CHUNK_ELEMENTS, X as _X, V as _V, diameter
 from .kernels import cs_tail as _cs_tail
 
 UNDECIDED, CONSENSUS, NO_CONSENSUS = 0, 1, 2
@@ -191,10 +191,27 @@ def _separated(control, kernel, x, v, threshold, t_left=math.inf):
     vc = v - v.mean(axis=1, keepdims=True)
     dirs = np.concatenate([vc, xc], axis=1)  # candidate directions e, (B, 2N, d)
     norms = np.linalg.norm(dirs, axis=-1, keepdims=True)
-    dirs = np.where(norms > 0, dirs / np.where(norms > 0, norms, 1), 0.0)
-    # projections as explicit products and sums (fixed order, no BLAS): the same bits on every CPU
-    px = sum(dirs[:, :, None, k] * x[:, None, :, k] for k in range(d)).reshape(-1, N)
-    pv = sum(dirs[:, :, None, k] * v[:, None, :, k] for k in range(d)).reshape(-1, N)
+    dirs = np.where(norms > 0, dirs / np.where(norms > 0, norms, 1), 0.0).reshape(-1, d)
+    run = np.repeat(np.arange(B), 2 * N)     # the run of each direction
+    hit = np.zeros(B, bool)
+    # the directions are independent: in blocks of CHUNK_ELEMENTS / 8 projections (about
+    # ten arrays of that size are alive at once), memory stays O(B N d) plus a block,
+    # and the result does not depend on the block size
+    step = max(1, CHUNK_ELEMENTS // (8 * N))
+    for lo in range(0, dirs.shape[0], step):
+        e, b = dirs[lo:lo + step], run[lo:lo + step]
+        # projections as explicit products and sums (fixed order, no BLAS): the same bits
+        # on every CPU
+        px = sum(e[:, None, k] * x[b, :, k] for k in range(d))
+        pv = sum(e[:, None, k] * v[b, :, k] for k in range(d))
+        hit[b[_separated_rows(control, kernel, px, pv, R, delta, threshold, t_left)]] = True
+    return hit
+
+
+def _separated_rows(control, kernel, px, pv, R, delta, threshold, t_left):
+    """Indices of the rows (one direction e each) of the projections ``px, pv``
+    (rows, N) along which :func:`_separated` proves no consensus."""
+    N = px.shape[1]
     order = np.argsort(px, axis=-1)
     # agents on the leading axis: the scans below then run over contiguous rows
     px = np.take_along_axis(px, order, -1).T
@@ -204,7 +221,7 @@ def _separated(control, kernel, x, v, threshold, t_left=math.inf):
     ok = (gap > R) & (c > 0)                   # c > 0 implies P >= c > 0
     s, row = np.nonzero(ok)                    # only these splits need the bounds
     if not s.size:
-        return np.zeros(B, bool)
+        return row
     c, g = c[s, row], gap[s, row]
     spread_e = pv.max(axis=0)[row] - pv.min(axis=0)[row]
     size = s + 1.0                             # |A|
@@ -230,9 +247,7 @@ def _separated(control, kernel, x, v, threshold, t_left=math.inf):
                            np.where(linear, pull, np.inf))
             low = np.maximum(low, np.where(energy | linear, P * np.exp(-J), 0.0))
     lower = size * (N - size) / N**2 * low**2
-    hit = np.zeros(B, bool)
-    hit[row[lower > threshold] // (2 * N)] = True
-    return hit
+    return row[lower > threshold]
 
 
 def decide(control, kernel, x, v, t_left, threshold):

@@ -39,9 +39,26 @@ def mean_velocity(v: np.ndarray) -> np.ndarray:
     return mean(v)
 
 
+#: elements of the largest temporary array of the pairwise functions (64 MB of
+#: float64): they work in blocks of agents, so their memory is O(B N d) plus this
+CHUNK_ELEMENTS = 2**23
+
+
 def diameter(a: np.ndarray) -> np.ndarray:
     """``max_{i,j} |a_i - a_j|``; for velocities it never grows under any control
-    whose velocity update is a non-negative combination of ``v_j - v_i``."""
+    whose velocity update is a non-negative combination of ``v_j - v_i``.
+
+    Works on blocks of agents i (at most :data:`CHUNK_ELEMENTS` pair components at
+    a time), takes the largest squared distance and one square root at the end
+    (``sqrt`` is correctly rounded and monotone, so this is the max of the
+    distances, bit for bit)."""
     a = np.asarray(a, dtype=float)
-    diff = a[..., :, None, :] - a[..., None, :, :]
-    return np.sqrt(np.einsum("...ijk,...ijk->...ij", diff, diff).max(axis=(-2, -1)))
+    lead, (N, d) = a.shape[:-2], a.shape[-2:]
+    flat = a.reshape((-1, N, d))
+    best = np.zeros(flat.shape[0])
+    step = max(1, CHUNK_ELEMENTS // max(1, flat.shape[0] * N * d))
+    for lo in range(0, N, step):
+        diff = flat[:, lo:lo + step, None, :] - flat[:, None, :, :]
+        r2 = np.einsum("bijk,bijk->bij", diff, diff)
+        np.maximum(best, r2.max(axis=(-2, -1)), out=best)
+    return np.sqrt(best).reshape(lead)
