@@ -10,6 +10,8 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'
+	@echo "compiling the built-in integrators into the cache (once, a few minutes) ..."
+	$(PY) -c "from replication.engine.compiled import warm; warm()"
 	touch $(STAMP)
 
 setup: $(STAMP)

@@ -12,17 +12,34 @@ compare across machines (and survive a busy machine better than absolutes):
    same integrator with ``fastmath=True`` (reassociation and FMA contraction,
    results that depend on the CPU).
 
+4. scale (issue 16): one run of N = 1000, 4000, 10000 agents in pair interactions
+   per second per core (4 RK4 stages x N^2 pairs per step), next to a fused numba
+   RK4 parallel over agents (the reference) and to as many runs as threads
+   (target: one run >= 0.85 of that); a log-log plot of time per step against N,
+   ``benchmarks/scale.png``;
+5. the two pair layouts of ``rk4_template.py`` (all ordered pairs vectorised,
+   or each unordered pair once) at N = 20, 100, 1000, 4000, for a rational and a
+   ``pow`` kernel: ``compiled.halved_pays`` keeps the faster one;
+6. peak memory of a sweep at N = 1000 with 100 runs per point (target < 2 GB), in a
+   subprocess (``resource.getrusage`` max RSS).
+
 Target (issue 2): >= 4e5 steps/s for N = 20, d = 2, delta = 1, B = 1000.
+
+    python benchmarks/bench.py [--only scale layouts memory ...]
 """
 from __future__ import annotations
 
+import argparse
 import os
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
+from numba import njit, prange
 
 import replication as rp
 from replication import controls as C, kernels as K
@@ -134,13 +151,153 @@ def log_read():
               f"({os.path.getsize(path) / 1e6:.1f} MB)")
 
 
+@njit(parallel=True, boundscheck=False, error_model="numpy", cache=True)
+def _reference_accel(x, v, acc):
+    """The reference: agent-major ``(N, 2)`` state, a parallel loop over agents each
+    summing over partners (delta = 1, uncontrolled), the way one writes it first."""
+    N = x.shape[0]
+    for i in prange(N):
+        s0 = 0.0
+        s1 = 0.0
+        for j in range(N):
+            d0 = x[j, 0] - x[i, 0]
+            d1 = x[j, 1] - x[i, 1]
+            a = 1.0 / (1.0 + (d0 * d0 + d1 * d1))
+            s0 += a * (v[j, 0] - v[i, 0])
+            s1 += a * (v[j, 1] - v[i, 1])
+        acc[i, 0] = s0 / N
+        acc[i, 1] = s1 / N
+
+
+@njit(cache=True)
+def _reference_rk4(x, v, h, nsteps):
+    """Fused RK4 of one run with :func:`_reference_accel`; returns (x, v)."""
+    a = np.empty_like(v)
+    for _ in range(nsteps):
+        _reference_accel(x, v, a)
+        k1x, k1v = v.copy(), a.copy()
+        _reference_accel(x + 0.5 * h * k1x, v + 0.5 * h * k1v, a)
+        k2x, k2v = v + 0.5 * h * k1v, a.copy()
+        _reference_accel(x + 0.5 * h * k2x, v + 0.5 * h * k2v, a)
+        k3x, k3v = v + 0.5 * h * k2v, a.copy()
+        _reference_accel(x + h * k3x, v + h * k3v, a)
+        k4x, k4v = v + h * k3v, a
+        x = x + h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+        v = v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+    return x, v
+
+
+def _seconds_per_step(fn, steps, repeats):
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn(steps)
+        best = min(best, (time.perf_counter() - t0) / steps)
+    return best
+
+
+def _project_step(x, v):
+    return lambda steps: rp.simulate(x, v, C.Uncontrolled(), dt=0.05, t_end=0.05 * steps,
+                                     save_every=steps, store="observables", progress=False)
+
+
+def _reference_step(x, v):
+    return lambda steps: _reference_rk4(x.copy(), v.copy(), 0.05, steps)
+
+
+def scale(plot=True):
+    threads = numba.get_num_threads()
+    print(f"\n{threads} threads; pair interactions per second per core (4 N^2 per step)")
+    print(f"{'N':>6} {'one run':>10} {'reference':>10} {'one/ref':>8} "
+          f"{threads:>2} runs/thread {'one/many':>9}")
+    steps = {1000: 6, 4000: 1, 10000: 1}
+    for n, k in steps.items():
+        x, v = rp.initial_conditions(4, threads, n, 2, 1.0, 0.5)
+        _project_step(x[0], v[0])(1), _project_step(x, v)(1), _reference_step(x[0], v[0])(1)
+        pairs = 4.0 * n * n
+        one = pairs / _seconds_per_step(_project_step(x[0], v[0]), k, 2) / threads
+        ref = pairs / _seconds_per_step(_reference_step(x[0], v[0]), k, 2) / threads
+        many = threads * pairs / _seconds_per_step(_project_step(x, v), k, 2) / threads
+        print(f"{n:>6} {one:>10.3g} {ref:>10.3g} {one / ref:>8.2f} {many:>16.3g} "
+              f"{one / many:>9.2f}")
+    if not plot:
+        return
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    sizes = np.array([100, 200, 500, 1000, 2000, 5000, 10000])
+    ours, refs = [], []
+    for n in sizes:
+        x, v = rp.initial_conditions(5, None, int(n), 2, 1.0, 0.5)
+        k = max(1, int(2e7 // (4 * n * n)))
+        ours.append(_seconds_per_step(_project_step(x, v), k, 2))
+        refs.append(_seconds_per_step(_reference_step(x, v), k, 2))
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.loglog(sizes, ours, "o-", label="replication (one run)")
+    ax.loglog(sizes, refs, "s--", label="fused reference")
+    ax.loglog(sizes, ours[3] * (sizes / sizes[3]) ** 2.0, ":", color="gray", label="slope 2")
+    ax.set_xlabel("agents N")
+    ax.set_ylabel("seconds per RK4 step")
+    ax.set_title(f"one run, d = 2, delta = 1, {threads} threads")
+    ax.legend()
+    out = Path(__file__).with_name("scale.png")
+    fig.savefig(out, dpi=100, bbox_inches="tight")
+    slope = np.polyfit(np.log(sizes[3:]), np.log(ours[3:]), 1)[0]
+    print(f"time per step vs N: slope {slope:.2f} for N >= 1000 (plot {out.name})")
+
+
+def layouts():
+    from replication.engine.compiled import halved_pays, hook, integrator
+    print(f"\n{'N':>5} {'kernel':<10} {'all pairs':>10} {'halved':>10} {'halved/all':>11} "
+          f"{'kept':>8}  (steps/s, Local(1) mean, runs one per thread)")
+    control = C.Local(1.0)
+    for kernel in (K.CuckerSmale(1.0), K.CuckerSmale(0.4)):
+        pair = hook(kernel, "pair")
+        hooks = pair, hook(control, "weight"), hook(control, "apply")
+        params = (kernel.params(), control.weight_params(), control.params())
+        kept = "halved" if halved_pays(*hooks[:2]) else "all"
+        for n, (batch, steps) in {20: (400, 100), 100: (40, 40), 1000: (2, 4),
+                                  4000: (2, 1)}.items():
+            x, v = rp.initial_conditions(6, batch, n, 2, 1.0, 0.5)
+            full = rate_raw(integrator(*hooks, halved=False), x, v, steps, params, repeats=2)
+            half = rate_raw(integrator(*hooks, halved=True), x, v, steps, params, repeats=2)
+            print(f"{n:>5} delta={kernel.delta:<4} {full:>10.3g} {half:>10.3g} "
+                  f"{half / full:>11.2f} {kept:>8}")
+
+
+_MEMORY_CHILD = """
+import resource, numpy as np
+from replication import controls as C, sweep
+spec = sweep.SweepSpec(control=C.Local(1.0), N=1000, X0=[40.0], V0=[0.3], per_point=100,
+                       dt=0.05, t_end=0.1)
+rows = sweep.run_points(spec, spec.points)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, len(rows))
+"""
+
+
+def memory():
+    out = subprocess.run([sys.executable, "-c", _MEMORY_CHILD], capture_output=True,
+                         text=True, check=True).stdout.split()
+    peak_gb = int(out[0]) * 1024 / 1e9
+    print(f"\nsweep N = 1000, {out[1]} runs at one point (early labels at t = 0): "
+          f"peak RSS {peak_gb:.2f} GB (target < 2 GB)")
+
+
+def target():
+    got = rate(*rp.initial_conditions(1, 1000, 20, 2, 1.0, 0.5), C.Local(1.0), 200)
+    print(f"\ntarget case N=20 d=2 B=1000 local-mean: {got:.3g} steps/s (target 4e5)")
+
+
+SECTIONS = {"builtins": builtins_vs_numpy, "user": user_vs_builtin, "fastmath": fastmath_cost,
+            "target": target, "logs": log_read, "scale": scale, "layouts": layouts,
+            "memory": memory}
+
+
 def main():
-    builtins_vs_numpy()
-    user_vs_builtin()
-    fastmath_cost()
-    target = rate(*rp.initial_conditions(1, 1000, 20, 2, 1.0, 0.5), C.Local(1.0), 200)
-    print(f"\ntarget case N=20 d=2 B=1000 local-mean: {target:.3g} steps/s (target 4e5)")
-    log_read()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="+", choices=sorted(SECTIONS), default=list(SECTIONS))
+    for name in parser.parse_args().only:
+        SECTIONS[name]()
 
 
 if __name__ == "__main__":

@@ -63,9 +63,10 @@ def test_cost_integrals_converge_at_fourth_order():
     assert np.all((ratios > 12) & (ratios < 20)), ratios  # 2^4 = 16
 
 
-CONTROLS = [C.Total(0.8), C.Leader(0.5, gamma=1.2, leader=1), C.Local(0.7, gamma=1.1),
-            C.Local(0.7, form="symmetric"), C.Farthest(1.0), C.Perturbed(1.0, 10.0, 1e-3),
-            MyTotal(0.9), Nearest(2, 0.8)]
+# a weight-and-apply control, an apply-only one, the halved pair layout, user controls
+# (each costed integrator is one more compilation: kept to these)
+CONTROLS = [C.Local(0.7, gamma=1.1), C.Leader(0.5, gamma=1.2, leader=1),
+            C.Perturbed(1.0, 10.0, 1e-3), MyTotal(0.9), Nearest(2, 0.8)]
 
 
 @pytest.mark.parametrize("control", CONTROLS, ids=lambda c: type(c).__name__)

@@ -1,17 +1,18 @@
-"""One compiled integrator per (kernel, control): the template ``_rk4.py`` with the
-kernel's ``pair`` and the control's ``weight`` / ``apply`` inlined.
+"""One compiled integrator per (kernel, control): the template ``rk4_template.py`` with
+the kernel's ``pair`` and the control's ``weight`` / ``apply`` inlined.
 
 numba cannot cache a function that receives other compiled functions as
 arguments or closes over them (it recompiles in every process, seconds per
 combination), so the specialisation is done in source: the hook imports of
-``_rk4.py`` are rewritten and the module is written to a cache folder under a
+``rk4_template.py`` are rewritten and the module is written to a cache folder under a
 name that hashes the template, the sources of the modules that define the
 hooks, and the numba version.  Editing a control's module therefore compiles
 afresh instead of reusing a stale integrator.  Hooks that cannot be imported
 by name (defined in a notebook, an ``exec`` or a function body) are bound
 directly into an uncached module: same code, compiled once per process.
 
-Override the cache folder with ``REPLICATION_CACHE_DIR``.
+Override the cache folder with ``REPLICATION_CACHE_DIR``.  :func:`warm` (run by
+``make setup``) fills it, and numba's cache, with the built-ins for d = 1, 2, 3.
 """
 from __future__ import annotations
 
@@ -93,15 +94,27 @@ def _no_hook(*args):  # placeholder for an absent hook; its call is compiled out
     return 0.0
 
 
+#: functions a pair hook may call and still vectorise (LLVM has vector forms of them)
+VECTOR_CALLS = frozenset({"sqrt", "fabs", "abs", "min", "max", "isinf", "isnan", "isfinite",
+                          "float", "int"})
+_MODULES = frozenset({"math", "np", "numpy"})
+
+
 def scalar_hook(fn) -> bool:
-    """Whether a pair hook calls anything or raises to a power (``pow``, ``exp``: libm
-    calls that keep the pair loop scalar), read from its bytecode."""
+    """Whether a pair hook raises to a power or calls a function outside
+    :data:`VECTOR_CALLS` (``pow``, ``exp``: libm calls that keep the pair loop
+    scalar), read from its bytecode; unknown code counts as scalar."""
     code = getattr(getattr(fn, "py_func", fn), "__code__", None)
     if code is None:
         return True
+    names = set()
     for ins in dis.get_instructions(code):
-        if ins.opname.startswith("CALL") or ins.opname == "BINARY_POWER" or (
-                ins.opname == "BINARY_OP" and ins.argrepr.startswith("**")):
+        if ins.opname == "BINARY_POWER" or (ins.opname == "BINARY_OP"
+                                           and ins.argrepr.startswith("**")):
+            return True
+        if ins.opname in ("LOAD_GLOBAL", "LOAD_ATTR", "LOAD_METHOD"):
+            names.add(ins.argval)
+        if ins.opname.startswith("CALL") and not names - _MODULES <= VECTOR_CALLS:
             return True
     return False
 
@@ -240,24 +253,35 @@ def observe(x, v, b, s, out_X, out_V, out_M):
 def fresh(x, v, b):
     """Run b's state as component-major copies, plus the RK4 work arrays."""
     _, N, D = x.shape
-    xb = np.ascontiguousarray(x[b].T)
-    vb = np.ascontiguousarray(v[b].T)
+    xb, vb = np.empty((D, N)), np.empty((D, N))
+    _transpose_into(x[b], xb)
+    _transpose_into(v[b], vb)
     return (xb, vb, np.empty((D, N)), np.empty((D, N)), np.empty((D, N)), np.empty((D, N)),
             np.empty((D, N)), np.empty((D + 1, N)), np.empty((D, N)))
+
+
+# Copies are explicit loops: an array assignment compiles numba's shape-mismatch error
+# message (string formatting), 20 s of a cold first run for nothing.
+@njit(**_FLAGS)
+def _transpose_into(a, out):
+    """``out[k, i] = a[i, k]``."""
+    for i in range(a.shape[0]):
+        for k in range(a.shape[1]):
+            out[k, i] = a[i, k]
 
 
 @njit(**_FLAGS)
 def save(xb, vb, b, s, out_x, out_v, out_X, out_V, out_M):
     observe(xb, vb, b, s, out_X, out_V, out_M)
     if out_x.shape[1] > 0:
-        out_x[b, s] = xb.T
-        out_v[b, s] = vb.T
+        _transpose_into(xb, out_x[b, s])
+        _transpose_into(vb, out_v[b, s])
 
 
 @njit(**_FLAGS)
 def store(x, v, b, xb, vb):
-    x[b] = xb.T
-    v[b] = vb.T
+    _transpose_into(xb, x[b])
+    _transpose_into(vb, v[b])
 
 
 @njit(**_FLAGS)
@@ -331,6 +355,46 @@ def run_batch(integ, x, v, dt, nsteps, save_every, kernel_params, weight_params,
         for f in [pool.submit(integ.batch, *args, lo, hi, 1)
                   for lo, hi in zip(cuts[:-1], cuts[1:])]:
             f.result()
+
+
+def builtins():
+    """(kernel, control) pairs covering every built-in pair of compiled hooks: the
+    built-in controls (each form) with each built-in Cucker-Smale kernel form."""
+    from . import controls as C, kernels as K
+    kernels = [K.CuckerSmale(1.0), K.CuckerSmale(0.5), K.CuckerSmale(0.0), K.CuckerSmale(2.0)]
+    controls = [C.Uncontrolled(), C.Total(1.0), C.Leader(0.5), C.Perturbed(1.0, 10.0, 1e-5),
+                C.Local(1.0), C.Local(1.0, form="symmetric"), C.Farthest(1.0),
+                C.Weighted(C.PsiEps(1.0)), C.Weighted(C.PsiRTheta(1.0, 2.0))]
+    return [(k, c) for k in kernels for c in controls]
+
+
+def _warm_one(index, dims):
+    from .integrate import simulate
+    kernel, control = builtins()[index]
+    for d in dims:
+        x = np.linspace(0.0, 1.0, 4 * d).reshape(2, 2, d)
+        simulate(x, -x, control, kernel=kernel, dt=0.1, t_end=0.1, store="observables",
+                 progress=False)
+
+
+def warm(dims=(1, 2, 3), workers=None) -> int:
+    """Compile the integrators of :func:`builtins` for every d in ``dims`` into the
+    on-disk caches (``make setup`` runs this), ``workers`` processes at a time
+    (default: the CPU count); returns how many (kernel, control) pairs were warmed.
+
+    numba compiles one specialisation per (kernel, control, d), seconds each; done
+    once here, the first ``simulate`` of a built-in and the tests load them.  The
+    integrator with agents split over threads (one large run) is left to compile on
+    first use.
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    n = len(builtins())
+    workers = workers or os.cpu_count() or 1
+    # spawn: numba's threads do not survive a fork
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        list(pool.map(_warm_one, range(n), [tuple(dims)] * n))
+    return n
 
 
 _NO_HOOK = "from replication.engine.compiled import inlined as _inlined, no_hook as _no_hook\n"

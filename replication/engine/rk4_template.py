@@ -1,26 +1,28 @@
-"""Template of the compiled batch RK4: ``_fast.py`` specialises it per (kernel, control).
+"""Template of the compiled batch RK4: ``compiled.py`` specialises it per (kernel, control).
 
-This file is never imported as is.  ``_fast.integrator`` replaces the block
+This file is never imported as is.  ``compiled.integrator`` replaces the block
 between the ``hooks`` markers by imports of one kernel's ``pair`` and one
 control's ``weight`` / ``apply`` functions (see ``kernels.Kernel`` and
-``controls.Control``), writes the result to a cache folder under a name that
-hashes every source it depends on, and imports it, so numba compiles (and
-caches on disk) one integrator per (kernel, control, d) with the hooks
-inlined into the pair loop.
+``controls.Control``) and by the compile-time flags (``COST``: accumulate the
+running costs; ``HALVED``: the pair layout; ``SPLIT``: agents over threads),
+writes the result to a cache folder under a name that hashes every source it
+depends on, and imports it, so numba compiles (and caches on disk) one
+integrator per (kernel, control, flags, d) with the hooks inlined into the pair loop.
 
-Numerics.  One run per ``prange`` iteration, so results do not depend on the
-thread count.  The state is component-major, ``(d, N)``; ``dim`` is a tuple
-of length d, a compile-time constant that resolves the component branches.
-The pair loop runs over partners ``j`` outside and agents ``i`` inside, so the
-inner loop is elementwise over ``i`` (no reduction): it vectorises without
-reassociation and every sum is accumulated in the order j = 0, 1, ..., N-1 on
-every CPU.  No fastmath flag is set: reassociation and FMA contraction (chosen
-per host CPU) and ``arcp`` (``x / y`` as ``x * (1/y)``, two roundings) change
-results, and ``nnan``/``ninf``/``nsz`` measured no faster in this loop (``make
-bench`` compares with ``fastmath=True``).  So the bits are those of IEEE double
-arithmetic in source order (tests/test_bitwise.py replays them in numpy).  Calls into libm (``pow``,
-``exp``: the general-delta kernel, ``Perturbed``, ``PsiEps``, ``PsiRTheta``)
-are the exception: their last bit may differ between libm builds.
+Numerics.  The state is component-major, ``(d, N)``; ``dim`` is a tuple of
+length d, a compile-time constant that resolves the component branches.  Every
+agent's pair sum is accumulated in the order j = 0, 1, ..., N-1 in each layout
+(:func:`_pairs_by_partner`, :func:`_pairs_halved`) and whichever threads own
+which agents (:func:`_pairs_split`), so results depend neither on the thread
+count nor on whether a run is alone or in a batch.  No fastmath flag is set:
+reassociation and FMA contraction (chosen per host CPU) and ``arcp`` (``x / y``
+as ``x * (1/y)``, two roundings) change results, and ``nnan``/``ninf``/``nsz``
+measured no faster in this loop (``make bench`` compares with ``fastmath=True``).
+So the bits are those of IEEE double arithmetic in source order
+(tests/test_bitwise.py replays them in numpy, tests/test_threads.py compares the
+layouts and thread counts).  Calls into libm (``pow``, ``exp``: the general-delta
+kernel, ``Perturbed``, ``PsiEps``, ``PsiRTheta``) are the exception: their last
+bit may differ between libm builds.
 """
 import math
 
@@ -202,13 +204,21 @@ def _pairs_split(x, v, acc, W, kernel_params, weight_params, dim, blocks):
     N = x.shape[1]
     for blk in prange(blocks):
         lo, hi = N * blk // blocks, N * (blk + 1) // blocks
-        acc_b, W_b = np.empty((D, hi - lo)), np.empty((D + 1, hi - lo))
-        _pairs_by_partner(x, v, np.ascontiguousarray(x[:, lo:hi]),
-                          np.ascontiguousarray(v[:, lo:hi]), acc_b, W_b,
-                          kernel_params, weight_params, dim)
-        acc[:, lo:hi] = acc_b
-        if HAS_WEIGHT:
-            W[:, lo:hi] = W_b
+        n = hi - lo
+        xa, va = np.empty((D, n)), np.empty((D, n))
+        acc_b, W_b = np.empty((D, n)), np.empty((D + 1, n))
+        for k in range(D):
+            for i in range(n):
+                xa[k, i] = x[k, lo + i]
+                va[k, i] = v[k, lo + i]
+        _pairs_by_partner(x, v, xa, va, acc_b, W_b, kernel_params, weight_params, dim)
+        # explicit loops: slice assignment would compile numba's shape-error formatting
+        for i in range(n):
+            for k in range(D):
+                acc[k, lo + i] = acc_b[k, i]
+            if HAS_WEIGHT:
+                for k in range(D + 1):
+                    W[k, lo + i] = W_b[k, i]
 
 
 @njit(**_FLAGS)
