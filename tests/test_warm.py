@@ -15,5 +15,5 @@ def test_warm_covers_every_builtin_control_and_kernel_form():
     control_hooks = {(hook(c, "weight"), hook(c, "apply")) for _, c in pairs}
     # every compiled form of a built-in (Local's two forms, Weighted's two psi)
     for c in (C.Local(0.5, form="mean"), C.Local(0.5, form="symmetric"),
-              C.Weighted(C.PsiEps(0.2)), C.Weighted(C.PsiRTheta(0.5, 1.0))):
+              C.Weighted(C.PsiEps(0.2)), C.Weighted(C.PsiRTheta(0.5, 2.0))):
         assert (hook(c, "weight"), hook(c, "apply")) in control_hooks

@@ -37,7 +37,8 @@ SWEEP_ROOTS = ("replication.engine.sweep", ("run_points", "point_initial_conditi
 #: refuse input, store, read, check or report); every module of the package outside
 #: ``experiments/`` and ``figures/`` is in exactly one of these lists (a test checks it)
 NOT_NUMERICS = ("replication", "replication.__main__", "replication.engine",
-                "replication.engine.validate", "replication.paper", "replication.paper.checks",
+                "replication.engine.validate", "replication.engine.cost",
+                "replication.paper", "replication.paper.checks",
                 "replication.paper.cli", "replication.engine.keys", "replication.engine.logs",
                 "replication.paper.paths", "replication.paper.report")
 
