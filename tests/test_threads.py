@@ -12,7 +12,7 @@ from replication.engine.compiled import hook, integrator, run_batch, scalar_hook
 from replication.initial import initial_conditions
 
 # N >= SPLIT_MIN_AGENTS, so a lone run takes the split path when there are 2 threads
-N_SPLIT = 300
+N_SPLIT = 1000
 CASES = [
     (K.CuckerSmale(1.0), C.Local(R=0.6, gamma=1.3, form="symmetric"), 2),
     (K.CuckerSmale(0.4), C.Total(0.8), 3),  # pow kernel: the halved layout per run
@@ -34,7 +34,7 @@ def test_one_run_has_the_same_bits_on_one_or_two_threads_and_inside_a_batch(
         threads, kernel, control, d):
     assert N_SPLIT >= compiled.SPLIT_MIN_AGENTS
     x, v = initial_conditions(11, 3, N_SPLIT, d, 2.0, 0.7)
-    kw = dict(kernel=kernel, dt=0.05, t_end=0.25, store="observables", backend="numba")
+    kw = dict(kernel=kernel, dt=0.05, t_end=0.1, store="observables", backend="numba")
     runs = {}
     for n in (1, 2):
         threads(n)

@@ -320,9 +320,11 @@ def finish(xb, vb, vs, a, ax, av, h):
     return math.isfinite(total)
 
 
-#: one run's agents are spread over threads from this many agents on (below it the
-#: per-stage fork and join of the threads costs more than the pairs, ``make bench``)
-SPLIT_MIN_AGENTS = 256
+#: one run's agents are spread over threads from this many agents on: a stage is then
+#: 1e6 pairs (about 1 ms), far more than a fork and join of the threads (on a shared
+#: 2-core machine ``make bench`` measured the split at N = 256 ten times slower, at
+#: N = 500 to 4000 the same speed as one thread: the second core was busy)
+SPLIT_MIN_AGENTS = 1000
 _split_lock = threading.Lock()
 
 
