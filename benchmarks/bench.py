@@ -248,13 +248,14 @@ def scale(plot=True):
 
 def layouts():
     from replication.engine.compiled import halved_pays, hook, integrator
+    from replication.integrate import _compiled
     print(f"\n{'N':>5} {'kernel':<10} {'all pairs':>10} {'halved':>10} {'halved/all':>11} "
           f"{'kept':>8}  (steps/s, Local(1) mean, runs one per thread)")
     control = C.Local(1.0)
     for kernel in (K.CuckerSmale(1.0), K.CuckerSmale(0.4)):
         pair = hook(kernel, "pair")
         hooks = pair, hook(control, "weight"), hook(control, "apply")
-        params = (kernel.params(), control.weight_params(), control.params())
+        params = _compiled(kernel, control)[1:]
         kept = "halved" if halved_pays(*hooks[:2]) else "all"
         for n, (batch, steps) in {20: (400, 100), 100: (40, 40), 1000: (2, 4),
                                   4000: (2, 1)}.items():

@@ -10,6 +10,7 @@ from replication import controls as C, kernels as K, simulate
 from replication.engine import compiled
 from replication.engine.compiled import hook, integrator, run_batch, scalar_hook
 from replication.initial import initial_conditions
+from replication.integrate import _compiled
 
 # N >= SPLIT_MIN_AGENTS, so a lone run takes the split path when there are 2 threads
 N_SPLIT = 1000
@@ -70,7 +71,7 @@ def test_both_pair_layouts_and_any_agent_split_give_the_same_bits(kernel, d):
     the agents in 3 uneven blocks (N = 11, blocks of 3, 4, 4)."""
     control = C.Local(R=0.8, gamma=1.1, form="mean")
     hooks = hook(kernel, "pair"), hook(control, "weight"), hook(control, "apply")
-    params = (tuple(kernel.params()), tuple(control.weight_params()), tuple(control.params()))
+    params = _compiled(kernel, control)[1:]  # the hooks' parameters as simulate passes them
     x, v = initial_conditions(12, 2, 11, d, 1.0, 0.7)
     rows = _run(integrator(*hooks, halved=False), x, v, params, 6, 1, False)
     halved = _run(integrator(*hooks, halved=True), x, v, params, 6, 1, False)
