@@ -1,6 +1,6 @@
 """The compiled integrator is IEEE double arithmetic in source order, bit for bit.
 
-``_rk4.py`` allows no reassociation, no FMA contraction and no reciprocal
+``rk4_template.py`` allows no reassociation, no FMA contraction and no reciprocal
 approximation, so its results cannot depend on the CPU it was compiled for
 (vector width, FMA units).  This test replays the exact same operations, in the
 same order, with numpy elementwise arithmetic (each operation correctly
@@ -19,7 +19,8 @@ from replication.initial import initial_conditions
 
 
 def _accel(x, v, kernel, control):
-    """dv/dt in the operation order of ``_rk4._accel`` (x, v component-major (d, N))."""
+    """dv/dt in the operation order of ``rk4_template._pairs_by_partner`` and ``_accel``
+    (x, v component-major (d, N))."""
     D, N = x.shape
     acc = np.zeros((D, N))
     W = np.zeros((D + 1, N))
@@ -64,7 +65,7 @@ def _accel(x, v, kernel, control):
 
 
 def _rk4(x, v, kernel, control, h, nsteps):
-    """The RK4 step of ``_rk4.rk4_batch`` / ``_fast.stage`` / ``_fast.finish``."""
+    """The RK4 step of ``rk4_template.rk4_batch`` / ``compiled.stage`` / ``compiled.finish``."""
     xb, vb = x.T.copy(), v.T.copy()
     for _ in range(nsteps):
         ax, av, vs = np.zeros_like(xb), np.zeros_like(xb), vb.copy()
