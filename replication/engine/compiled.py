@@ -1,5 +1,5 @@
-"""One compiled integrator per (kernel, control): the template ``rk4_template.py``
-with the kernel's ``pair`` and the control's ``weight`` / ``apply`` inlined.
+"""One compiled integrator per (kernel, control): the template ``rk4_template.py`` with
+the kernel's ``pair`` and the control's ``weight`` / ``apply`` inlined.
 
 numba cannot cache a function that receives other compiled functions as
 arguments or closes over them (it recompiles in every process, seconds per
@@ -13,15 +13,18 @@ Hooks that cannot be imported by name (defined in a notebook, an ``exec`` or
 a function body) are bound directly into an uncached module: same code,
 compiled once per process.
 
-Override the cache folder with ``REPLICATION_CACHE_DIR``.
+Override the cache folder with ``REPLICATION_CACHE_DIR``.  :func:`warm` (run by
+``make setup``) fills it, and numba's cache, with the built-ins for d = 1, 2, 3.
 """
 from __future__ import annotations
 
+import dis
 import math
 import importlib.util
 import os
 import sys
 import tempfile
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -93,17 +96,81 @@ def _no_hook(*args):  # placeholder for an absent hook; its call is compiled out
     return 0.0
 
 
-def integrator(pair, weight, apply, fastmath=None, cost=False, what=""):
-    """The compiled ``rk4_batch`` for these hooks (``weight``/``apply`` may be None);
+#: functions a pair hook may call and still vectorise (LLVM has vector forms of them)
+VECTOR_CALLS = frozenset({"sqrt", "fabs", "abs", "min", "max", "isinf", "isnan", "isfinite",
+                          "float", "int"})
+_MODULES = frozenset({"math", "np", "numpy"})
+
+
+def scalar_hook(fn) -> bool:
+    """Whether a pair hook raises to a power or calls a function outside
+    :data:`VECTOR_CALLS` (``pow``, ``exp``: libm calls that keep the pair loop
+    scalar), read from its bytecode; unknown code counts as scalar."""
+    code = getattr(getattr(fn, "py_func", fn), "__code__", None)
+    if code is None:
+        return True
+    names = set()
+    for ins in dis.get_instructions(code):
+        if ins.opname == "BINARY_POWER" or (ins.opname == "BINARY_OP"
+                                           and ins.argrepr.startswith("**")):
+            return True
+        if ins.opname in ("LOAD_GLOBAL", "LOAD_ATTR", "LOAD_METHOD"):
+            names.add(ins.argval)
+        if ins.opname.startswith("CALL") and not names - _MODULES <= VECTOR_CALLS:
+            return True
+    return False
+
+
+def halved_pays(pair, weight) -> bool:
+    """The pair layout measured faster for these hooks (``make bench``, item "layout"):
+    half the pair evaluations when one of them is a scalar call; otherwise the
+    vectorised loop over all ordered pairs (1.5x faster than half the pairs in a
+    serial reduction, at every N from 20 to 4000)."""
+    return scalar_hook(pair) or (weight is not None and scalar_hook(weight))
+
+
+class Integrator:
+    """The compiled RK4 of one (kernel, control) specialisation.
+
+    ``batch``: the ``rk4_batch`` that integrates runs one per thread; ``split``:
+    the same integrator with each run's agents spread over threads (numba
+    ``parallel``), compiled on first use.  Both give the same bits.
+    """
+
+    def __init__(self, build):
+        self._build = build
+        self.batch = build(False)
+        self._split = None
+
+    @property
+    def split(self):
+        if self._split is None:
+            self._split = self._build(True)
+        return self._split
+
+
+def integrator(pair, weight, apply, fastmath=None, cost=False, halved=None,
+               what="") -> Integrator:
+    """The compiled :class:`Integrator` for these hooks (``weight``/``apply`` may be None);
     ``what`` names them in the message printed when a new one is compiled.
 
     ``fastmath`` overrides the template's flags (``make bench`` measures their cost);
     ``cost=True`` compiles the accumulation of the running costs in (a separate
-    specialisation, so runs without it pay nothing).
+    specialisation, so runs without it pay nothing); ``halved`` forces the pair
+    layout (default :func:`halved_pays`; both layouts give the same bits).
     """
-    key = (pair, weight, apply, None if fastmath is None else repr(fastmath), bool(cost))
-    if key in _built:
-        return _built[key]
+    halved = halved_pays(pair, weight) if halved is None else bool(halved)
+    key = (pair, weight, apply, None if fastmath is None else repr(fastmath), bool(cost),
+           halved)
+    if key not in _built:
+        _built[key] = Integrator(lambda split: _build(pair, weight, apply, fastmath, cost,
+                                                      halved, split, what))
+    return _built[key]
+
+
+def _build(pair, weight, apply, fastmath, cost, halved, split, what):
+    """The module source for these hooks and flags, written to the cache and imported
+    (or, for hooks not importable by name, executed uncached); its ``rk4_batch``."""
     from . import rk4_template  # not run: its source is the template
     template = Path(rk4_template.__file__).read_text()
     head, rest = template.split(_START)
@@ -115,7 +182,7 @@ def integrator(pair, weight, apply, fastmath=None, cost=False, what=""):
     places = {name: _where(fn) for name, fn in present.items()}
     absent = "".join(f"{name} = _no_hook\n" for name in hooks if name not in present)
     flags = (f"HAS_WEIGHT = {weight is not None}\nHAS_APPLY = {apply is not None}\n"
-             f"COST = {bool(cost)}\n")
+             f"COST = {bool(cost)}\nHALVED = {halved and not split}\nSPLIT = {split}\n")
     if all(p is not None for p in places.values()):
         lines = []
         for name, (module, qualname) in sorted(places.items()):
@@ -145,7 +212,6 @@ def integrator(pair, weight, apply, fastmath=None, cost=False, what=""):
         exec(compile(src, rk4_template.__file__, "exec"), namespace)
         module = type(sys)("replication_rk4_uncached")
         module.__dict__.update(namespace)
-    _built[key] = module.rk4_batch
     return module.rk4_batch
 
 
@@ -194,24 +260,35 @@ def observe(x, v, b, s, out_X, out_V, out_M):
 def fresh(x, v, b):
     """Run b's state as component-major copies, plus the RK4 work arrays."""
     _, N, D = x.shape
-    xb = np.ascontiguousarray(x[b].T)
-    vb = np.ascontiguousarray(v[b].T)
+    xb, vb = np.empty((D, N)), np.empty((D, N))
+    _transpose_into(x[b], xb)
+    _transpose_into(v[b], vb)
     return (xb, vb, np.empty((D, N)), np.empty((D, N)), np.empty((D, N)), np.empty((D, N)),
             np.empty((D, N)), np.empty((D + 1, N)), np.empty((D, N)))
+
+
+# Copies are explicit loops: an array assignment compiles numba's shape-mismatch error
+# message (string formatting), 20 s of a cold first run for nothing.
+@njit(**_FLAGS)
+def _transpose_into(a, out):
+    """``out[k, i] = a[i, k]``."""
+    for i in range(a.shape[0]):
+        for k in range(a.shape[1]):
+            out[k, i] = a[i, k]
 
 
 @njit(**_FLAGS)
 def save(xb, vb, b, s, out_x, out_v, out_X, out_V, out_M):
     observe(xb, vb, b, s, out_X, out_V, out_M)
     if out_x.shape[1] > 0:
-        out_x[b, s] = xb.T
-        out_v[b, s] = vb.T
+        _transpose_into(xb, out_x[b, s])
+        _transpose_into(vb, out_v[b, s])
 
 
 @njit(**_FLAGS)
 def store(x, v, b, xb, vb):
-    x[b] = xb.T
-    v[b] = vb.T
+    _transpose_into(xb, x[b])
+    _transpose_into(vb, v[b])
 
 
 @njit(**_FLAGS)
@@ -250,23 +327,83 @@ def finish(xb, vb, vs, a, ax, av, h):
     return math.isfinite(total)
 
 
-def run_batch(rk4_batch, x, v, dt, nsteps, save_every, kp, wp, cp, outs, status, cost=None):
-    """Call a compiled ``rk4_batch`` over the batch, split in contiguous slices over
-    ``numba.get_num_threads()`` threads (it releases the GIL).  Runs are
-    independent, so the split does not change any number.  ``cost`` (B, 3)
-    accumulates the running costs (an integrator compiled with ``cost=True``)."""
-    B = x.shape[0]
-    dim = (0,) * x.shape[-1]
-    n = max(1, min(numba.get_num_threads(), B))
-    cuts = [B * k // n for k in range(n + 1)]
+#: one run's agents are spread over threads from this many agents on: a stage is then
+#: 1e6 pairs (about 1 ms), far more than a fork and join of the threads (on a shared
+#: 2-core machine ``make bench`` measured the split at N = 256 ten times slower, at
+#: N = 500 to 4000 the same speed as one thread: the second core was busy)
+SPLIT_MIN_AGENTS = 1000
+_split_lock = threading.Lock()
+
+
+def run_batch(integ, x, v, dt, nsteps, save_every, kernel_params, weight_params,
+              control_params, outs, status, cost=None):
+    """Run a compiled :class:`Integrator` over the batch with
+    ``numba.get_num_threads()`` threads: runs in contiguous slices, one slice per
+    thread (``rk4_batch`` releases the GIL), or, with fewer runs than threads and at
+    least :data:`SPLIT_MIN_AGENTS` agents, each run's agents in blocks over all
+    threads.  Every agent's pair sum keeps its order, so neither choice changes any
+    number.  ``cost`` (B, 3) accumulates the running costs (an integrator compiled
+    with ``cost=True``)."""
+    B, N = x.shape[:2]
+    threads = numba.get_num_threads()
     cost = np.zeros((B, 3)) if cost is None else cost
-    args = (x, v, dt, nsteps, save_every, kp, wp, cp, *outs, cost, status, dim)
-    if n == 1:
-        rk4_batch(*args, 0, B)
+    dim = (0,) * x.shape[-1]  # its length d, a compile-time constant, resolves the branches
+    args = (x, v, dt, nsteps, save_every, kernel_params, weight_params, control_params,
+            *outs, cost, status, dim)
+    if B < threads and N >= SPLIT_MIN_AGENTS:
+        # numba's default thread pool takes one parallel launch at a time
+        with _split_lock:
+            integ.split(*args, 0, B, threads)
         return
+    n = max(1, min(threads, B))
+    if n == 1:
+        integ.batch(*args, 0, B, 1)
+        return
+    cuts = [B * k // n for k in range(n + 1)]
     with ThreadPoolExecutor(n) as pool:
-        for f in [pool.submit(rk4_batch, *args, lo, hi) for lo, hi in zip(cuts[:-1], cuts[1:])]:
+        for f in [pool.submit(integ.batch, *args, lo, hi, 1)
+                  for lo, hi in zip(cuts[:-1], cuts[1:])]:
             f.result()
+
+
+def builtins():
+    """(kernel, control) pairs covering every built-in pair of compiled hooks: the
+    built-in controls (each form) with each built-in Cucker-Smale kernel form."""
+    from . import controls as C, kernels as K
+    kernels = [K.CuckerSmale(1.0), K.CuckerSmale(0.5), K.CuckerSmale(0.0), K.CuckerSmale(2.0)]
+    controls = [C.Uncontrolled(), C.Total(1.0), C.Leader(0.5), C.Perturbed(1.0, 10.0, 1e-5),
+                C.Local(1.0), C.Local(1.0, form="symmetric"), C.Farthest(1.0),
+                C.Weighted(C.PsiEps(1.0)), C.Weighted(C.PsiRTheta(1.0, 2.0))]
+    return [(k, c) for k in kernels for c in controls]
+
+
+def _warm_one(index, dims):
+    from .integrate import simulate
+    kernel, control = builtins()[index]
+    for d in dims:
+        x = np.linspace(0.0, 1.0, 4 * d).reshape(2, 2, d)
+        simulate(x, -x, control, kernel=kernel, dt=0.1, t_end=0.1, store="observables",
+                 progress=False)
+
+
+def warm(dims=(1, 2, 3), workers=None) -> int:
+    """Compile the integrators of :func:`builtins` for every d in ``dims`` into the
+    on-disk caches (``make setup`` runs this), ``workers`` processes at a time
+    (default: the CPU count); returns how many (kernel, control) pairs were warmed.
+
+    numba compiles one specialisation per (kernel, control, d), seconds each; done
+    once here, the first ``simulate`` of a built-in and the tests load them.  The
+    integrator with agents split over threads (one large run) is left to compile on
+    first use.
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    n = len(builtins())
+    workers = workers or os.cpu_count() or 1
+    # spawn: numba's threads do not survive a fork
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        list(pool.map(_warm_one, range(n), [tuple(dims)] * n))
+    return n
 
 
 _NO_HOOK = "from replication.engine.compiled import inlined as _inlined, no_hook as _no_hook\n"
