@@ -31,6 +31,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .compiled import spread  # V of a component-major state, shared with the integrator
+
 _JIT = dict(cache=True, boundscheck=False, error_model="numpy")
 _A = (0.0, 0.5, 0.5, 1.0)
 _B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
@@ -74,21 +76,6 @@ def accel(x, v, delta, inv_n, out, dim):
     for k in range(D):
         for i in range(N):
             out[k, i] *= inv_n
-
-
-@njit(**_JIT)
-def spread(v):
-    """``V = (1/N) sum_i |v_i - vbar|^2``."""
-    D, N = v.shape
-    s = 0.0
-    for k in range(D):
-        m = 0.0
-        for i in range(N):
-            m += v[k, i]
-        m /= N
-        for i in range(N):
-            s += (v[k, i] - m) ** 2
-    return s / N
 
 
 @njit(**_JIT)

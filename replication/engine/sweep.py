@@ -41,7 +41,7 @@ from typing import Optional, Sequence
 import numpy as np
 import pandas as pd
 
-from . import validate as _validate, labels, kernels as K
+from . import kernels, labels, validate as _validate
 from . import keys
 from .audit import audit_once
 from .files import write_json
@@ -81,7 +81,7 @@ class SweepSpec:
     N: int
     X0: Sequence[float]
     V0: Sequence[float]
-    kernel: object = field(default_factory=lambda: K.CuckerSmale(1.0))
+    kernel: object = field(default_factory=lambda: kernels.CuckerSmale(1.0))
     d: int = 2
     per_point: int = 20
     seed: int = 0
