@@ -336,6 +336,9 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
              progress: Optional[bool] = None, cost: bool = False) -> Result:
     """Integrate eq. (cuckersmale) with RK4 at fixed step ``dt`` up to ``t_end``.
 
+    (Longer than 80 lines because every argument is checked, naming it, before any
+    array is allocated or code compiled; the integration itself is :func:`_slices`.)
+
     Parameters
     ----------
     x0, v0 : array (N, d) or (B, N, d)

@@ -115,6 +115,10 @@ def _pairs_halved(x, v, acc, W, kernel_params, weight_params, dim):
     rows, in order, then itself, then j > i: the order of :func:`_pairs_by_partner`,
     bit for bit.  The row sum is a serial reduction, so this pays only when the pair
     hooks are scalar calls (``pow``, ``exp``) that cost more than the lost vectors.
+
+    One function of 88 lines on purpose: the d = 1, 2, 3 branches are resolved at
+    compile time, and the pair's values must stay in registers within one loop body
+    (split into calls, numba no longer keeps them there).
     """
     D = len(dim)
     N = x.shape[1]
