@@ -104,7 +104,7 @@ def test_a_new_figure_is_one_declaration_file(tmp_path, monkeypatch):
     try:
         assert 99 in claims.figures() and "demo_check" in claims.checks()
         assert claims.figures_of(experiments.LEADER)[-1] == 99
-        assert claims.figures()[99].script == "replication.figures.figure99"
+        assert claims.figures()[99].script == "replication.paper.figures.figure99"
         from replication import figures
         assert 99 in figures.NUMBERS
         assert [c.key for c in claims.claims()][-1] == "demo"

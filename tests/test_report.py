@@ -25,7 +25,7 @@ def test_report_is_deterministic_and_complete(in_root):
     md = text.decode()
     for n, fig in claims.figures().items():
         assert f"### Figure {n} (`{fig.label}`)" in md
-        assert f"replication/figures/figure{n}.py" in md
+        assert f"replication/paper/figures/figure{n}.py" in md
     for claim in claims.claims():
         assert claim.title in md
     for name in claims.checks():

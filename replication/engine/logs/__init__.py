@@ -4,7 +4,7 @@
 ``load_run(path)`` gives back the same arrays bit for bit.  ``write_sweep`` /
 ``load_sweep`` do the same for a table of runs (one row per run).
 
-File layout (see ``docs/reading_logs.md`` for reading the files elsewhere)
+File layout (the README's "Reading the logs" reads them with other tools)
 --------------------------------------------------------------------------
 Run log, one channel pair per run (``/agents`` + ``/observables`` for a single
 run, ``/run/0000/agents`` + ``/run/0000/observables``, ... for a batch), plus the

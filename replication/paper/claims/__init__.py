@@ -103,7 +103,7 @@ class Figure:
     order); ``shown`` are reported in its section without deciding it.
     ``prose`` (str or ``(results) -> str``) precedes the verdicts;
     ``key_number(results) -> str`` is its summary line.  Its plotting script is
-    the module ``replication.figures.figure<number>`` (:attr:`script`)."""
+    the module ``replication.paper.figures.figure<number>`` (:attr:`script`)."""
 
     number: int
     label: str
@@ -131,7 +131,7 @@ class Figure:
 
     @property
     def script(self) -> str:
-        return f"replication.figures.figure{self.number}"
+        return f"replication.paper.figures.figure{self.number}"
 
 
 @dataclass(frozen=True)

@@ -243,14 +243,14 @@ def _say_stale(experiments, name, quick, seed=None):
     old = experiments.stale(name, quick=quick, seed=seed)
     if not old:
         print(f"[{name}] reusing the recorded logs in {experiments.data_dir(quick, seed)} "
-              f"(same config, numerics version and runner code; --force recomputes)",
+              f"(same config, code and library versions; --force recomputes)",
               file=sys.stderr)
         return
     missing = sum(not p.exists() for p in old)
     corrupt = sum(p.exists() and recorded_hash(p) is None for p in old)
     why = [f"{missing} missing"] + ([f"{corrupt} unreadable or corrupt"] if corrupt else [])
-    why.append(f"{len(old) - missing - corrupt} recorded with other inputs (config, "
-               f"numerics version or runner code)")
+    why.append(f"{len(old) - missing - corrupt} recorded with other inputs (config, code "
+               f"or library versions)")
     print(f"[{name}] recomputing {len(old)} log(s): {', '.join(why)}", file=sys.stderr)
 
 
