@@ -28,8 +28,8 @@ def sparse_few(runs: pd.DataFrame) -> checks.Verdict:
     acts = share.opt_sparse > 0
     m["members where the sparse optimum acts"] = int(acts.sum())
     good = (share.opt_sparse <= SPARSE_SHARE) & (share.opt_sparse < 0.5 * share.opt_quadratic)
-    m["members with a sparse control"] = int((good | ~acts).sum())
     ok = int((good | ~acts).sum())
+    m["members with a sparse control"] = ok
     status = (checks.REPRODUCED if ok == len(share) else checks.NOT_REPRODUCED if ok == 0
               else checks.PARTIAL)
     return checks.Verdict(status, m,
