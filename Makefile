@@ -17,10 +17,10 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest -n auto
 
 test-thorough: $(STAMP)
-	HYPOTHESIS_PROFILE=thorough $(PY) -m pytest
+	HYPOTHESIS_PROFILE=thorough $(PY) -m pytest -n auto
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench.py

@@ -18,6 +18,14 @@ import shutil
 import pytest
 
 
+def pytest_collection_modifyitems(items):
+    """Under ``pytest -n`` (``make test``), every test that reads the quick data runs on
+    one worker, so the data are recorded once per session, not once per worker."""
+    for item in items:
+        if "quick_data" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("quick_data"))
+
+
 @pytest.fixture(scope="session")
 def quick_data(tmp_path_factory):
     """Every experiment's ``--quick`` logs, recorded once per test session.  Treat it

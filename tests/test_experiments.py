@@ -25,10 +25,11 @@ def _digests(folder):
 
 @pytest.fixture(scope="module")
 def quick_root(tmp_path_factory):
+    """Every experiment's quick logs, written by the command line in its own process
+    (the session's ``quick_data`` is written inside this one)."""
     root = tmp_path_factory.mktemp("quick")
-    for name in experiments.EXPERIMENTS:
-        done = _run_cli(root, "run", name, "--quick")
-        assert done.returncode == 0, done.stderr
+    done = _run_cli(root, "data", "--quick")
+    assert done.returncode == 0, done.stderr
     return root
 
 
@@ -40,10 +41,8 @@ def test_every_experiment_writes_valid_logs(quick_root):
             logs.validate(str(path))
 
 
-def test_rerun_in_another_process_is_byte_identical(quick_root, tmp_path):
-    for name in experiments.EXPERIMENTS:
-        assert _run_cli(tmp_path, "run", name, "--quick").returncode == 0
-    assert _digests(quick_root / "data" / "quick") == _digests(tmp_path / "data" / "quick")
+def test_rerun_in_another_process_is_byte_identical(quick_root, quick_data):
+    assert _digests(quick_root / "data" / "quick") == _digests(quick_data / "data" / "quick")
 
 
 def test_current_logs_are_reused_and_changed_configs_recomputed(quick_root, monkeypatch):
