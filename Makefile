@@ -11,7 +11,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'
 	@echo "compiling the built-in integrators into the cache (once, a few minutes) ..."
-	$(PY) -c "from replication.engine.compiled import warm; warm()"
+	$(PY) -c "from replication.engine.warm import warm; warm()"
 	touch $(STAMP)
 
 setup: $(STAMP)

@@ -63,3 +63,24 @@ def test_label_memory_is_linear_in_the_number_of_agents(monkeypatch):
         tracemalloc.stop()
     assert status[0] == labels.NO_CONSENSUS
     assert peak < 20e6, f"peak {peak / 1e6:.0f} MB"
+
+
+@pytest.mark.parametrize("control", [C.Local(0.3), C.Total(0.5)], ids=["local", "total"])
+def test_the_sweep_memory_estimate_bounds_a_chunk_and_is_linear(control):
+    """``check_memory`` lets a sweep through on ``chunk_bytes``: it must not under-count
+    what labelling a chunk allocates (traced: the numpy arrays), and it must grow like N,
+    not N^2, or it refuses large flocks the blocked labels handle."""
+    from replication.engine import sweep
+    spec = sweep.SweepSpec(control, N=600, d=2, X0=[0.5], V0=[0.3, 2.0], per_point=15,
+                           t_end=1.0, dt=0.05)
+    sweep.run_points(spec, spec.points[:1])  # compile first: numba's own allocations
+    tracemalloc.start()
+    try:
+        sweep.run_points(spec, spec.points)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak <= sweep.chunk_bytes(spec, spec.runs)
+    at = {N: sweep.chunk_bytes(sweep.SweepSpec(control, N=N, X0=[1.0], V0=[1.0]), 1)
+          for N in (10_000, 20_000, 40_000)}
+    assert at[40_000] - at[20_000] == pytest.approx(2 * (at[20_000] - at[10_000]))

@@ -116,10 +116,13 @@ def test_sweep_too_large_for_memory_is_refused_with_the_number(tmp_path, capsys,
     def boom(*a, **k):
         raise AssertionError("a run was computed before the memory estimate")
     monkeypatch.setattr(sweep, "run_points", boom)
+    monkeypatch.setattr(integrate, "available_memory", lambda: 16 * 2**30)
     err = _one_line(capsys, ["sweep", "--N", "1000000", "--out", str(tmp_path / "x.mcap")],
-                    "memory", "N = 1000000", "available")
-    # (2 d + 4) N^2 floats per run of the labels alone, 100 runs: 6.4e15 bytes
-    assert "PiB" in err
+                    "memory", "N = 1000000", "16.0 GiB available")
+    # linear in N: per run 10 N d (integrator) + 4 N d (states) + (6 d + 4) N (labels)
+    # floats, d = 2, 100 runs: 4.4e9 floats = 32.8 GiB, plus four label blocks of 2^23
+    # floats (0.25 GiB); the former (2 d + 4) N^2 per run was 5.7 PiB
+    assert "about 33.0 GiB" in err
 
 
 def test_simulate_too_large_for_memory_is_refused(monkeypatch):

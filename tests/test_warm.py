@@ -1,8 +1,9 @@
-"""``compiled.warm`` (run by ``make setup``) covers every built-in pair of hooks."""
+"""``warm.warm`` (run by ``make setup``) covers every built-in pair of hooks."""
 from __future__ import annotations
 
 from replication import controls as C, kernels as K
-from replication.engine.compiled import builtins, hook
+from replication.engine.compiled import hook
+from replication.engine.warm import builtins
 
 
 def test_warm_covers_every_builtin_control_and_kernel_form():

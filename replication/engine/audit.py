@@ -90,10 +90,6 @@ class Audit:
                                  f"its early labels would be wrong: {self.violations[0]}")
 
 
-def _declared(control) -> Guarantees:
-    return getattr(control, "guarantees", None) or Guarantees()
-
-
 def _state(rng, kind, N, d, ball_R):
     e = rng.normal(size=d)
     e /= np.linalg.norm(e)
@@ -199,7 +195,7 @@ def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120) 
         raise ValueError(f"control must be a control from replication.controls, got {control!r}")
     seed = _validate.integer("seed", seed, low=0)
     states = _validate.integer("states", states, low=1)
-    g = _declared(control)
+    g = Guarantees.of(control)
     checked = tuple(n for n in GUARANTEES if getattr(g, n) not in (None, False))
     name = control.describe().get("name", type(control).__name__)
     if not checked:

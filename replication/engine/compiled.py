@@ -360,50 +360,22 @@ def run_batch(integ, x, v, dt, nsteps, save_every, kernel_params, weight_params,
         integ.batch(*args, 0, B, 1)
         return
     cuts = [B * k // n for k in range(n + 1)]
-    with ThreadPoolExecutor(n) as pool:
-        for f in [pool.submit(integ.batch, *args, lo, hi, 1)
-                  for lo, hi in zip(cuts[:-1], cuts[1:])]:
-            f.result()
+    for f in [_pool(threads).submit(integ.batch, *args, lo, hi, 1)
+              for lo, hi in zip(cuts[:-1], cuts[1:])]:
+        f.result()
 
 
-def builtins():
-    """(kernel, control) pairs covering every built-in pair of compiled hooks: the
-    built-in controls (each form) with each built-in Cucker-Smale kernel form."""
-    from . import controls as C, kernels as K
-    kernels = [K.CuckerSmale(1.0), K.CuckerSmale(0.5), K.CuckerSmale(0.0), K.CuckerSmale(2.0)]
-    controls = [C.Uncontrolled(), C.Total(1.0), C.Leader(0.5), C.Perturbed(1.0, 10.0, 1e-5),
-                C.Local(1.0), C.Local(1.0, form="symmetric"), C.Farthest(1.0),
-                C.Weighted(C.PsiEps(1.0)), C.Weighted(C.PsiRTheta(1.0, 2.0))]
-    return [(k, c) for k in kernels for c in controls]
+_pools: dict = {}
 
 
-def _warm_one(index, dims):
-    from .integrate import simulate
-    kernel, control = builtins()[index]
-    for d in dims:
-        x = np.linspace(0.0, 1.0, 4 * d).reshape(2, 2, d)
-        simulate(x, -x, control, kernel=kernel, dt=0.1, t_end=0.1, store="observables",
-                 progress=False)
-
-
-def warm(dims=(1, 2, 3), workers=None) -> int:
-    """Compile the integrators of :func:`builtins` for every d in ``dims`` into the
-    on-disk caches (``make setup`` runs this), ``workers`` processes at a time
-    (default: the CPU count); returns how many (kernel, control) pairs were warmed.
-
-    numba compiles one specialisation per (kernel, control, d), seconds each; done
-    once here, the first ``simulate`` of a built-in and the tests load them.  The
-    integrator with agents split over threads (one large run) is left to compile on
-    first use.
-    """
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-    n = len(builtins())
-    workers = workers or os.cpu_count() or 1
-    # spawn: numba's threads do not survive a fork
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        list(pool.map(_warm_one, range(n), [tuple(dims)] * n))
-    return n
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """One pool per process and thread count: ``simulate`` calls :func:`run_batch` every
+    0.2 s slice, and starting threads each time cost a sweep about 20 %.  Keyed by the
+    process id too, since a forked child inherits the pool but not its threads."""
+    where = (os.getpid(), threads)
+    if where not in _pools:
+        _pools[where] = ThreadPoolExecutor(threads, thread_name_prefix="rk4")
+    return _pools[where]
 
 
 _NO_HOOK = "from replication.engine.compiled import inlined as _inlined, no_hook as _no_hook\n"

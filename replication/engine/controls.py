@@ -75,6 +75,11 @@ class Guarantees:
         """Whether anything at all is declared."""
         return self != Guarantees()
 
+    @staticmethod
+    def of(control) -> "Guarantees":
+        """What ``control`` declares; nothing for a control without ``guarantees``."""
+        return getattr(control, "guarantees", None) or Guarantees()
+
 
 def _describe(obj) -> dict:
     out = {"name": type(obj).__name__}

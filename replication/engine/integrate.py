@@ -3,8 +3,8 @@
 The paper integrates with "a Runge-Kutta 4th-order scheme" (section 6) and a
 fixed step; so do we.  Every kernel and control with compiled hooks (the
 built-ins and any user subclass of ``kernels.Kernel`` / ``controls.Control``)
-runs on one compiled batch integrator specialised for it (``_fast.py``,
-``_rk4.py``); numpy callables (``Custom(fn)``, ``delta_fn``, a numpy ``psi``)
+runs on one compiled batch integrator specialised for it (``compiled.py``,
+``rk4_template.py``); numpy callables (``Custom(fn)``, ``delta_fn``, a numpy ``psi``)
 and ``backend="numpy"`` run the numpy reference (``model.py``), the oracle
 the compiled path is tested against.  Both give the same numbers to round-off.
 """

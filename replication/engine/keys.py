@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import functools
 import hashlib
 import importlib
 import importlib.util
@@ -108,6 +109,7 @@ def _module_info(path: str):
 
 # --------------------------------------------------------------------------- the closure
 
+@functools.cache  # fixed for the interpreter's life; uncached it was 95 % of a quick sweep
 def _third_party_roots() -> tuple:
     paths = sysconfig.get_paths()
     roots = {paths[k] for k in ("stdlib", "platstdlib", "purelib", "platlib") if k in paths}
@@ -211,16 +213,40 @@ def code_key(*roots) -> str:
     ``roots`` (module names, modules, classes, functions, numba functions, or instances:
     their class and the code their fields hold), plus :func:`versions`.  Raises
     :class:`NoKeyError` if one of them has no readable source file."""
-    names = sorted({_module_of(r) for root in roots for r in _roots(root)})
-    closure = module_closure(names)
-    missing = [n for n in names if n not in closure and _canonical(n, _spec(n)) not in closure
-               and _spec_is_ours_or_unknown(n)]
+    names = tuple(sorted({_module_of(r) for root in roots for r in _roots(root)}))
+    closure, missing = _closure_of(names)
     if missing:
         raise NoKeyError(f"no source file for module(s) {missing}: code defined in a notebook "
                          f"or an exec has no reuse key")
     parts = {name: _module_info(path)[0] for name, path in sorted(closure.items())}
     text = json.dumps({"modules": parts, "versions": versions()}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+_closures: dict = {}
+
+
+def _stamp(path):
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_size, st.st_mtime_ns
+
+
+def _closure_of(names: tuple):
+    """(:func:`module_closure` of ``names``, the names with no source file), cached while
+    ``sys.path`` and the size and modification time of every file in the closure are
+    unchanged: walking some 500 imports costs 20 ms, which a sweep paid per chunk."""
+    where = (names, tuple(sys.path))
+    hit = _closures.get(where)
+    if hit is not None and all(_stamp(p) == s for p, s in hit[2].items()):
+        return hit[0], hit[1]
+    closure = module_closure(names)
+    missing = [n for n in names if n not in closure and _canonical(n, _spec(n)) not in closure
+               and _spec_is_ours_or_unknown(n)]
+    _closures[where] = (closure, missing, {p: _stamp(p) for p in closure.values()})
+    return closure, missing
 
 
 def _spec_is_ours_or_unknown(name: str) -> bool:

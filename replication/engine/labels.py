@@ -51,16 +51,12 @@ from .kernels import cs_tail as _cs_tail
 UNDECIDED, CONSENSUS, NO_CONSENSUS = 0, 1, 2
 
 
-def _declared(control) -> Guarantees:
-    return getattr(control, "guarantees", None) or Guarantees()
-
-
 def _convex(control) -> bool:
-    return _declared(control).convex
+    return Guarantees.of(control).convex
 
 
 def _monotone(control) -> bool:
-    return _declared(control).v_nonincreasing
+    return Guarantees.of(control).v_nonincreasing
 
 
 def _cs_delta(kernel):
@@ -69,14 +65,14 @@ def _cs_delta(kernel):
 
 def _local_params(control):
     """(gamma, R, needs flock inside R) of the chi-family controls, or None."""
-    ball = _declared(control).chi_ball
+    ball = Guarantees.of(control).chi_ball
     return None if ball is None else (ball.gamma, ball.R, ball.needs_inside)
 
 
 def early_rules(control, kernel) -> tuple:
     """Names of the early rules of :func:`decide` that can fire for this control and
     kernel, from their declarations; empty means every run goes to the horizon."""
-    g, delta, params = _declared(control), _cs_delta(kernel), _local_params(control)
+    g, delta, params = Guarantees.of(control), _cs_delta(kernel), _local_params(control)
     rules = []
     if g.convex:
         rules.append("diameter")
@@ -92,7 +88,7 @@ def early_rules(control, kernel) -> tuple:
 def certified(control, kernel, N, X, V, t_left, threshold):
     """Boolean array: Theorem HaHaKimExtended (or a decay rate) certifies ``V(T) <= threshold``."""
     X, V = np.asarray(X, float), np.asarray(V, float)
-    rate = _declared(control).rate(N)
+    rate = Guarantees.of(control).rate(N)
     if rate is not None:
         return V * np.exp(-2.0 * rate * t_left) <= threshold
     delta = _cs_delta(kernel)
@@ -129,7 +125,7 @@ def certified(control, kernel, N, X, V, t_left, threshold):
 def _symmetric_pairs(control) -> bool:
     """Pair forces are antisymmetric (``w_ij = w_ji``), so a group's mean velocity moves only
     through forces from outside the group (``Guarantees.symmetric_pairs``)."""
-    return _declared(control).symmetric_pairs
+    return Guarantees.of(control).symmetric_pairs
 
 
 def _flock_certified(control, kernel, Dx, Dv, t_left, threshold):

@@ -49,7 +49,7 @@ def named(**values):
     return _class(tuple(values))(**values)
 
 
-def _declared(obj, f):
+def _declared(f):
     """The kind a field is annotated with (``int``, ``float``, ``bool``) or None."""
     ann = f.type
     if isinstance(ann, str):
@@ -68,7 +68,7 @@ def of(obj):
     """
     values = {}
     for f in dataclasses.fields(obj):
-        value, kind = getattr(obj, f.name), _declared(obj, f)
+        value, kind = getattr(obj, f.name), _declared(f)
         where = f"{type(obj).__name__}.{f.name}"
         if kind is None:
             if isinstance(value, numbers.Real):

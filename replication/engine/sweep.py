@@ -47,7 +47,7 @@ from .audit import audit_once
 from .files import write_json
 from .initial import initial_conditions
 from .integrate import check_memory, result_bytes, simulate
-from .observables import V, X
+from .observables import CHUNK_ELEMENTS, V, X
 
 CHECK_FIRST = 20.0  # time units before the first early-decision check
 
@@ -240,12 +240,13 @@ def label_states(spec: SweepSpec, x, v) -> list[dict]:
 def chunk_bytes(spec: SweepSpec, runs: int) -> float:
     """Peak bytes of labelling ``runs`` runs together: the integrator's
     (:func:`~replication.engine.integrate.result_bytes`, two saves, observables only),
-    the states held by :func:`label_states`, and the pairwise arrays of the early
-    labels (``labels.decide``: velocity diameters and the split scan, about
-    ``(2 d + 4) N^2`` floats per run)."""
-    pairs = (2 * spec.d + 4) * spec.N ** 2 if spec.early_stop else 0
-    return result_bytes(runs, spec.N, spec.d, 0, 2) + 8.0 * runs * (
-        4 * spec.N * spec.d + pairs)
+    the states held by :func:`label_states` (``4 N d`` floats per run), and the early
+    labels (``labels.decide``): per run, the ``2 N`` candidate directions of the
+    separated label with their norms and copies (about ``(6 d + 4) N`` floats), plus the
+    blocks of the pairwise scans, some ten arrays of ``observables.CHUNK_ELEMENTS / 8``
+    floats or three of ``CHUNK_ELEMENTS`` at a time (taken as four).  Linear in N."""
+    early = ((6 * spec.d + 4) * spec.N * runs + 4 * CHUNK_ELEMENTS) if spec.early_stop else 0
+    return result_bytes(runs, spec.N, spec.d, 0, 2) + 8.0 * (4 * runs * spec.N * spec.d + early)
 
 
 def _chunks(spec: SweepSpec, runs_per_chunk: int):
