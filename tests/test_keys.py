@@ -190,3 +190,30 @@ def test_stale_log_is_recomputed(tmp_path, monkeypatch, capsys):
         assert json.loads(meta["experiment_code"]) != old
         assert json.loads(meta["config_hash"]) == _common.config_hash(
             experiments.EXPERIMENTS["local"].quick)
+
+
+def test_the_cached_closure_follows_edits_in_the_same_process(tmp_path, monkeypatch):
+    """``code_key`` reuses a module closure while its files are unchanged; an edit of any
+    file in it, or a new import of a new module, is seen by the next call."""
+    monkeypatch.syspath_prepend(str(tmp_path))
+    top, helper = tmp_path / "keytop.py", tmp_path / "keyhelper.py"
+    helper.write_text("GAIN = 1\n")
+    top.write_text("import keyhelper\n")
+    first = keys.code_key("keytop")
+    assert keys.code_key("keytop") == first
+    stamp = helper.stat().st_mtime_ns
+
+    def edit(path, text, ns):
+        path.write_text(text)
+        os.utime(path, ns=(ns, ns))  # a later modification time, whatever the clock's grain
+
+    edit(helper, "GAIN = 5\n", stamp + 10**9)
+    second = keys.code_key("keytop")
+    assert second != first
+    (tmp_path / "keynew.py").write_text("TABLE = (1, 2)\n")
+    edit(top, "import keyhelper\nimport keynew\n", stamp + 2 * 10**9)
+    third = keys.code_key("keytop")
+    assert third not in (first, second)
+    assert "keynew" in keys.module_closure(["keytop"])
+    edit(tmp_path / "keynew.py", "TABLE = (1, 3)\n", stamp + 3 * 10**9)
+    assert keys.code_key("keytop") not in (first, second, third)
