@@ -2,6 +2,10 @@
 run's agents over threads, either pair layout, and any batch a run sits in."""
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numba
 import numpy as np
 import pytest
@@ -103,3 +107,40 @@ def test_scalar_hooks_are_recognised():
     assert not scalar_hook(hook(C.Local(1.0), "weight"))
     assert scalar_hook(hook(K.CuckerSmale(0.4), "pair"))  # pow
     assert scalar_hook(hook(C.Perturbed(1.0, 10.0, 1e-3), "weight"))  # exp
+
+
+FORKED = """
+import multiprocessing, sys
+import numpy as np
+from replication import controls, simulate
+
+x = np.linspace(0.0, 1.0, 4 * 10 * 2).reshape(4, 10, 2)
+parent = simulate(x, -x, controls.Total(1.0), dt=0.1, t_end=1.0).V
+
+
+def child(queue):
+    queue.put(simulate(x, -x, controls.Total(1.0), dt=0.1, t_end=1.0).V)
+
+
+queue = multiprocessing.get_context("fork").Queue()
+proc = multiprocessing.get_context("fork").Process(target=child, args=(queue,))
+proc.start()
+try:
+    got = queue.get(timeout=60)
+except Exception:  # queue.Empty: the child waits on threads it does not have
+    proc.kill()
+    sys.exit("the forked child's simulate did not finish in 60 s")
+proc.join(60)
+sys.exit(0 if proc.exitcode == 0 and np.array_equal(got, parent) else "child differs")
+"""
+
+
+def test_a_forked_child_runs_batches_on_its_own_threads(tmp_path):
+    """The batch thread pool lives for the process; a child forked after the parent used it
+    inherits the pool but not its threads, and must start its own (not wait forever)."""
+    script = tmp_path / "forked.py"
+    script.write_text(FORKED)
+    env = {**os.environ, "NUMBA_NUM_THREADS": "2"}
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=300, env=env)
+    assert done.returncode == 0, done.stderr[-2000:]
