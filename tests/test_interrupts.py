@@ -64,7 +64,9 @@ def test_non_finite_time_is_right_across_slices(monkeypatch):
 
 
 SCRIPT = textwrap.dedent('''
-    import sys, time
+    import signal, sys, time
+    # a runner started in the background by a shell ignores SIGINT, and so would we
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     import numpy as np
     from replication import simulate, controls as C
     from replication.initial import initial_conditions
