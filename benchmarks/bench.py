@@ -13,17 +13,16 @@ compare across machines (and survive a busy machine better than absolutes):
    results that depend on the CPU);
 4. one exact adjoint gradient of the optimal-control cost (``engine/optimal.py``:
    forward with stored stages plus the backward sweep) against a compiled forward
-   run of the same size (``simulate``, one run, same steps): target <= 3x (issue 17).
-
-4. scale (issue 16): one run of N = 1000, 4000, 10000 agents in pair interactions
+   run of the same size (``simulate``, one run, same steps): target <= 3x (issue 17);
+5. scale (issue 16): one run of N = 1000, 4000, 10000 agents in pair interactions
    per second per core (4 RK4 stages x N^2 pairs per step), next to a fused numba
    RK4 parallel over agents (the reference) and to as many runs as threads
    (target: one run >= 0.85 of that); a log-log plot of time per step against N,
    ``benchmarks/scale.png``;
-5. the two pair layouts of ``rk4_template.py`` (all ordered pairs vectorised,
+6. the two pair layouts of ``rk4_template.py`` (all ordered pairs vectorised,
    or each unordered pair once) at N = 20, 100, 1000, 4000, for a rational and a
    ``pow`` kernel: ``compiled.halved_pays`` keeps the faster one;
-6. peak memory of a sweep at N = 1000 with 100 runs per point (target < 2 GB), in a
+7. peak memory of a sweep at N = 1000 with 100 runs per point (target < 2 GB), in a
    subprocess (``resource.getrusage`` max RSS).
 
 Target (issue 2): >= 4e5 steps/s for N = 20, d = 2, delta = 1, B = 1000.
@@ -218,12 +217,7 @@ def _reference_rk4(x, v, h, nsteps):
 
 
 def _seconds_per_step(fn, steps, repeats):
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn(steps)
-        best = min(best, (time.perf_counter() - t0) / steps)
-    return best
+    return _best(lambda: fn(steps), repeats) / steps
 
 
 def _project_step(x, v):
@@ -235,7 +229,7 @@ def _reference_step(x, v):
     return lambda steps: _reference_rk4(x.copy(), v.copy(), 0.05, steps)
 
 
-def scale(plot=True):
+def scale():
     threads = numba.get_num_threads()
     print(f"\n{threads} threads; pair interactions per second per core (4 N^2 per step)")
     print(f"{'N':>6} {'one run':>10} {'reference':>10} {'one/ref':>8} "
@@ -243,15 +237,12 @@ def scale(plot=True):
     steps = {1000: 6, 4000: 1, 10000: 1}
     for n, k in steps.items():
         x, v = rp.initial_conditions(4, threads, n, 2, 1.0, 0.5)
-        _project_step(x[0], v[0])(1), _project_step(x, v)(1), _reference_step(x[0], v[0])(1)
         pairs = 4.0 * n * n
         one = pairs / _seconds_per_step(_project_step(x[0], v[0]), k, 2) / threads
         ref = pairs / _seconds_per_step(_reference_step(x[0], v[0]), k, 2) / threads
-        many = threads * pairs / _seconds_per_step(_project_step(x, v), k, 2) / threads
+        many = pairs / _seconds_per_step(_project_step(x, v), k, 2)  # threads runs, per core
         print(f"{n:>6} {one:>10.3g} {ref:>10.3g} {one / ref:>8.2f} {many:>16.3g} "
               f"{one / many:>9.2f}")
-    if not plot:
-        return
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -80,11 +80,16 @@ def test_compiled_and_numpy_costs_agree_to_round_off(control):
     assert np.all(a.u2 > 0) and np.all(a.u1 > 0)
 
 
-def test_cost_changes_no_bit_of_the_trajectory_and_is_kept_across_chunks():
+def test_cost_changes_no_bit_of_the_trajectory_and_is_kept_across_chunks(monkeypatch):
+    from replication.engine import integrate
     x, v = initial_conditions(6, 3, 12, 2, 1.0, 0.6)
+    monkeypatch.setattr(integrate, "FIRST_SLICE_WORK", 1e30)  # one compiled call
+    monkeypatch.setattr(integrate, "SLICE_SECONDS", 1e30)
     plain = simulate(x, v, C.Local(0.8), dt=0.05, t_end=2.0)
     costed = simulate(x, v, C.Local(0.8), dt=0.05, t_end=2.0, cost=True)
-    chunked = simulate(x, v, C.Local(0.8), dt=0.05, t_end=2.0, cost=True, progress=True)
+    monkeypatch.setattr(integrate, "FIRST_SLICE_WORK", 1.0)   # one step per call
+    monkeypatch.setattr(integrate, "SLICE_SECONDS", 1e-12)
+    chunked = simulate(x, v, C.Local(0.8), dt=0.05, t_end=2.0, cost=True)
     assert plain.cost is None
     np.testing.assert_array_equal(plain.x, costed.x)
     np.testing.assert_array_equal(plain.v, costed.v)

@@ -108,9 +108,12 @@ def test_make_clean_cache_removes_the_cache_folder(tmp_path):
     (cache / "audit").mkdir(parents=True)
     (cache / "rk4_abc.py").write_text("x = 1\n")
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    # every fallback of the Makefile's CACHE_DIR points into this test's folder too
+    env = {k: v for k, v in os.environ.items() if k != "CACHE_DIR"}
+    env.update(REPLICATION_CACHE_DIR=str(cache), HOME=str(tmp_path / "home"),
+               XDG_CACHE_HOME=str(tmp_path / "xdg"))
     done = subprocess.run(["make", "-s", "-C", root, "clean-cache"], capture_output=True,
-                          text=True, env=dict(os.environ, REPLICATION_CACHE_DIR=str(cache)),
-                          timeout=60)
+                          text=True, env=env, timeout=60)
     assert done.returncode == 0, done.stderr
     assert not cache.exists() and tmp_path.exists()
     assert str(cache) in done.stdout          # its size, printed by du before removal

@@ -182,7 +182,9 @@ def test_stale_log_is_recomputed(tmp_path, monkeypatch, capsys):
     assert experiments.stale("local", quick=True) == paths
     capsys.readouterr()
     assert cli.main(["run", "local", "--quick"]) == 0
-    assert "recomputing" in capsys.readouterr().err
+    # every log is stale for the same reason: the library versions
+    assert (f"[local] recomputing {len(paths)} log(s): 0 missing, {len(paths)} recorded with "
+            f"other inputs") in capsys.readouterr().err
     assert experiments.stale("local", quick=True) == []
     for p in paths:
         assert os.stat(p).st_mtime_ns != before[p], p

@@ -80,8 +80,10 @@ def test_the_static_check_sees_every_spelling():
 
 
 def test_importing_the_engine_loads_nothing_of_the_paper():
-    code = ("import sys, replication.engine as e\n"
+    code = ("import importlib, pkgutil, sys, replication.engine as e\n"
             "e.simulate, e.controls.Total, e.logs.load_run\n"
+            "for m in pkgutil.walk_packages(e.__path__, 'replication.engine.'):\n"
+            "    importlib.import_module(m.name)\n"
             "print(sorted(m for m in sys.modules if m.startswith('replication.paper')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=ROOT, check=True)

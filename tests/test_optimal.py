@@ -203,9 +203,6 @@ def test_feedback_cost_equals_simulates_own_cost_accumulation(control):
     """The engine's cost accumulated inside the RK4 stages (simulate(cost=True), branch
     `scale`) and the optimiser's forward of the feedback's realised stage control are
     two implementations of the same discrete J."""
-    import inspect
-    if "cost" not in inspect.signature(simulate).parameters:
-        pytest.skip("simulate(cost=True) is not merged into this branch yet")
     x, v = _state(N=6, seed=13)
     p = O.Problem(nu=0.25, t_end=2.0, dt=0.05, grid="stage")
     tr = O.evaluate(p, x, v, O.realised(p, x, v, control))

@@ -1,6 +1,4 @@
 """The ``optimal`` experiment (quick preset) and the checks of figures 11 and 12."""
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
@@ -106,10 +104,3 @@ def test_sparsity_check_fails_for_a_dense_sparse_optimum():
 def test_quartiles_order_never_reached_last():
     q = fig11.quartiles([1.0, 2.0, np.inf, np.inf])
     assert q[0] == pytest.approx(1.75) and np.isinf(q[1]) and np.isinf(q[2])
-
-
-def test_new_engine_modules_do_not_import_the_paper_layer():
-    code = ("import sys, replication.engine.optimal, replication.engine.mpc, "
-            "replication.engine.adjoint_kernels; "
-            "assert not [m for m in sys.modules if m.startswith('replication.paper')]")
-    subprocess.run([sys.executable, "-c", code], check=True)

@@ -12,20 +12,28 @@ from replication import cli, experiments as E
 def _stderr_on_a_terminal(code, env):
     """Run ``python -c code`` with stderr on a pseudo-terminal; (exit code, stderr)."""
     import pty
+    import select
+    import time
     master, slave = pty.openpty()
     p = subprocess.Popen([sys.executable, "-c", code], env=env, stderr=slave,
                          stdout=subprocess.DEVNULL)
     os.close(slave)
-    chunks = []
-    while True:
-        try:
-            data = os.read(master, 4096)
-        except OSError:          # EIO: the child closed the terminal
-            break
-        if not data:
-            break
-        chunks.append(data)
-    os.close(master)
+    chunks, deadline = [], time.monotonic() + 300
+    try:
+        while True:
+            ready, _, _ = select.select([master], [], [], max(0.0, deadline - time.monotonic()))
+            if not ready:        # a hung child fails the test instead of blocking the run
+                p.kill()
+                pytest.fail(f"no end of output within 300 s: {b''.join(chunks)[-500:]!r}")
+            try:
+                data = os.read(master, 4096)
+            except OSError:      # EIO: the child closed the terminal
+                break
+            if not data:
+                break
+            chunks.append(data)
+    finally:
+        os.close(master)
     return p.wait(timeout=300), b"".join(chunks).decode(errors="replace")
 
 

@@ -47,9 +47,10 @@ def test_one_run_has_the_same_bits_on_one_or_two_threads_and_inside_a_batch(
         runs[f"alone, {n} threads"] = res.x_final, res.v_final, res.V
         res = simulate(x, v, control, **kw)
         runs[f"batch of 3, {n} threads"] = res.x_final[1], res.v_final[1], res.V[1]
-    if numba.config.NUMBA_NUM_THREADS > 1:  # the lone run did go through the split path
-        assert integrator(*(hook(kernel, "pair"), hook(control, "weight"),
-                            hook(control, "apply")))._split is not None
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 numba threads (NUMBA_NUM_THREADS)")
+    assert integrator(*(hook(kernel, "pair"), hook(control, "weight"),
+                        hook(control, "apply")))._split is not None  # the split path ran
     ref = runs.pop("alone, 1 threads")
     for name, got in runs.items():
         for a, b in zip(got, ref):

@@ -164,7 +164,7 @@ def all_reach_consensus(runs: Mapping, thresholds: Mapping | None = None) -> Ver
     VT = {k: float(np.asarray(r.V, float)[-1]) for k, r in runs.items()}
     ok = {k: v <= thr for k, v in VT.items()}
     n_ok = sum(ok.values())
-    status = REPRODUCED if n_ok == len(ok) else (NOT_REPRODUCED if n_ok == 0 else PARTIAL)
+    status = status_of(n_ok, len(ok))
     measured = Measured(("V_T", k, VT[k]) for k in sorted(VT))
     measured["runs"] = len(VT)
     measured["runs_in_consensus"] = n_ok

@@ -113,8 +113,8 @@ CHECKS = (CONVERGENCE,)
 SECTIONS = (
     Section("Convergence of the region maps", (CONVERGENCE,),
             prose="A seeded sample of mixed grid points (0 < p < 1) of every panel of the "
-                  "region experiments is re-run at dt/2 and at 2T (`replication/experiments/"
-                  "convergence.py`). `flip_rate_*` is the share of re-runs whose label changes, "
+                  "region experiments is re-run at dt/2 and at 2T (`replication/paper/"
+                  "experiments/convergence.py`). `flip_rate_*` is the share of re-runs whose label changes, "
                   "`flips_to_consensus_*` those that reach consensus only in the variant, and "
                   "`expected_flips_*` the flip rate times the runs at all mixed points of the "
                   "panel (a coarse extrapolation from 20 - 60 re-runs per panel). Every "

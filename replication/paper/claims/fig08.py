@@ -115,7 +115,7 @@ def contour_outward(frames: Mapping, form: str, thresholds: Mapping | None = Non
     too (lower bounds where columns are censored).
     """
     lev = threshold_value("level_contour", thresholds)
-    keys = sorted((k for k in panel_keys(frames) if k[0] == form), key=lambda k: float(k[1]))
+    keys = [k for k in panel_keys(frames) if k[0] == form]  # by R
     grids = {k: grid(frames[k]) for k in keys}
     xc = min(g.X0_max for g in grids.values()) if grids else 0.0
     measured = Measured([("X0_common", "", xc)])

@@ -12,7 +12,7 @@ CLUSTER_REDUCTION = Check(
     "cluster_reduction", "N-agent cluster runs follow the two-agent criterion",
     run=lambda ctx: worst.verification(ctx.data(experiments.WORSTCASE)["verify"],
                                        ctx.cfg(experiments.WORSTCASE).rel_threshold),
-    why="two rigid clusters evolve exactly like two agents (replication/clusters.py), so "
+    why="two rigid clusters evolve exactly like two agents (replication/paper/clusters.py), so "
         "their consensus boundary is the two-agent one; recorded N-agent runs 3 % on "
         "each side of it test the algebra")
 

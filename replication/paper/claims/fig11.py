@@ -22,10 +22,6 @@ ROUNDOFF = 1e-12
 COSTS = ("quadratic", "sparse")
 
 
-def _status(ok: int, total: int) -> str:
-    return checks.REPRODUCED if ok == total else checks.NOT_REPRODUCED if ok == 0 else checks.PARTIAL
-
-
 def _wide(runs: pd.DataFrame, column: str) -> pd.DataFrame:
     """member x strategy table of one column (strategies in recorded order)."""
     order = list(dict.fromkeys(runs.strategy))
@@ -58,7 +54,7 @@ def optimum_below(runs: pd.DataFrame, M) -> checks.Verdict:
     fb = runs[runs.kind == "feedback"]
     m["feedback runs above M (not admissible sparse starts)"] = (
         0 if M is None else int((fb.max_u > M).sum()))
-    return checks.Verdict(_status(ok, total), m,
+    return checks.Verdict(checks.status_of(ok, total), m,
                       "on every member, J of the optimum (each cost) <= the smallest J of "
                       f"the feedbacks admissible for it, up to {ROUNDOFF:g} relative round-off")
 
@@ -78,7 +74,7 @@ def mpc_between(runs: pd.DataFrame) -> checks.Verdict:
         m["members above the best feedback", label] = int(above.sum())
         m["median (J - J_opt) / (J_best - J_opt)", label] = float(
             ((J - opt) / (best - opt)).median())
-    return checks.Verdict(_status(ok, total), m,
+    return checks.Verdict(checks.status_of(ok, total), m,
                       "on every member, J_opt <= J_mpc <= min over feedbacks of J (quadratic "
                       "cost), for the centralised and the decentralised receding horizon")
 

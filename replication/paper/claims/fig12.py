@@ -30,9 +30,7 @@ def sparse_few(runs: pd.DataFrame) -> checks.Verdict:
     good = (share.opt_sparse <= SPARSE_SHARE) & (share.opt_sparse < 0.5 * share.opt_quadratic)
     ok = int((good | ~acts).sum())
     m["members with a sparse control"] = ok
-    status = (checks.REPRODUCED if ok == len(share) else checks.NOT_REPRODUCED if ok == 0
-              else checks.PARTIAL)
-    return checks.Verdict(status, m,
+    return checks.Verdict(checks.status_of(ok, len(share)), m,
                       f"on every member the sparse optimum controls at most {SPARSE_SHARE:g} "
                       "of the agent-time and less than half the quadratic optimum's share "
                       "(agent i controlled when |u_i| > 1e-8)")

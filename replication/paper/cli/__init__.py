@@ -132,10 +132,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv:
-        print(f"{PROG}: error: missing command; choose from {', '.join(sorted(COMMANDS))}",
-              file=sys.stderr)
-        return 2
     try:
         args = parser.parse_args(argv)
     except SystemExit as e:
