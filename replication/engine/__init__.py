@@ -13,17 +13,12 @@ Reusable on its own; it knows nothing of the paper built on it
   atomic write (regular files only);
 - ``initial``: seeded initial conditions, ``validate``: input checks.
 """
-from importlib.metadata import PackageNotFoundError, version as _version
-
+from . import keys  # noqa: F401 (first: it records the source of every module imported after)
 from . import controls, kernels, logs, observables, sweep  # noqa: F401
 from .audit import check_guarantees
 from .initial import initial_conditions
 from .integrate import NonFiniteStateError, Result, simulate
-
-try:
-    __version__ = _version("replication")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0"
+from .version import __version__
 
 __all__ = ["simulate", "check_guarantees", "initial_conditions", "Result", "NonFiniteStateError", "controls",
            "kernels", "logs", "observables", "sweep", "__version__"]

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .compiled import spread  # V of a component-major state, shared with the integrator
+from .rk4_steps import spread  # V of a component-major state, shared with the integrator
 
 _JIT = dict(cache=True, boundscheck=False, error_model="numpy")
 _A = (0.0, 0.5, 0.5, 1.0)

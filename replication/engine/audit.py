@@ -219,15 +219,16 @@ _memo: dict = {}
 
 
 def _key(control, kernel, seed, states) -> Optional[str]:
-    """The cache key of a verdict (:func:`keys.reuse_key`): the control and kernel, the
+    """The cache key of a verdict (:func:`keys.numbers_key`): the control and kernel, the
     audit's settings, and the code of all that runs (their modules and this audit,
-    transitively); None for code without a source file (a notebook, an ``exec``)."""
+    transitively, as loaded); None for code without a source file (a notebook, an
+    ``exec``) or changed on disk since it was imported."""
     from . import keys
     params = {"control": control.describe(), "kernel": kernel.describe(),
               "classes": [type(control).__qualname__, type(kernel).__qualname__],
               "seed": seed, "states": states}
     try:
-        return keys.reuse_key(params, __name__, control, kernel)
+        return keys.numbers_key(params, __name__, control, kernel, vouch=True)
     except keys.NoKeyError:
         return None
 

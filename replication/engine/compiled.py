@@ -5,13 +5,14 @@ numba cannot cache a function that receives other compiled functions as
 arguments or closes over them (it recompiles in every process, seconds per
 combination), so the specialisation is done in source: the hook imports of
 the template are rewritten and the module is written to a cache folder under
-its reuse key (:func:`keys.reuse_key`): the generated source, and the content
-of every module that the hooks' modules and this one import, transitively,
-with the numba version.  Editing a control's module, or a helper module its
-hook calls, therefore compiles afresh instead of reusing a stale integrator.
-Hooks that cannot be imported by name (defined in a notebook, an ``exec`` or
-a function body) are bound directly into an uncached module: same code,
-compiled once per process.
+its numbers key (:func:`keys.numbers_key`): the generated source, and the
+code, as loaded in this process, of every module that the hooks' modules and
+this one take code from, transitively, with the numba version.  Editing a
+control's module, or a helper module its hook calls, therefore compiles afresh
+instead of reusing a stale integrator.  Hooks that cannot be imported by name
+(defined in a notebook, an ``exec`` or a function body), or whose module changed
+on disk after it was imported (:class:`keys.StaleModuleWarning`), are bound
+directly into an uncached module: same code, compiled once per process.
 
 Override the cache folder with ``REPLICATION_CACHE_DIR``.  :func:`warm` (run by
 ``make setup``) fills it, and numba's cache, with the built-ins for d = 1, 2, 3.
@@ -19,7 +20,6 @@ Override the cache folder with ``REPLICATION_CACHE_DIR``.  :func:`warm` (run by
 from __future__ import annotations
 
 import dis
-import math
 import importlib.util
 import os
 import sys
@@ -34,27 +34,10 @@ import numba
 from numba import njit
 
 from . import keys
+from .hooks import hook  # noqa: F401 (the compiler's public name for it)
 
 _START, _END = "# hooks:start\n", "# hooks:end\n"
 _built: dict = {}
-
-
-def hook(obj, name):
-    """The compiled function ``name`` declared by a kernel or control class (or None).
-
-    Looked up on the class, so a plain function, a ``staticmethod`` or a
-    ``property`` returning the function (hooks that depend on parameters, as
-    ``CuckerSmale.pair`` on delta) all work.
-    """
-    for cls in type(obj).__mro__:
-        if name in cls.__dict__:
-            raw = cls.__dict__[name]
-            if isinstance(raw, property):
-                raw = raw.fget(obj)
-            if isinstance(raw, staticmethod):
-                raw = raw.__func__
-            return raw
-    return None
 
 
 def _where(fn):
@@ -172,7 +155,7 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
     """The module source for these hooks and flags, written to the cache and imported
     (or, for hooks not importable by name, executed uncached); its ``rk4_batch``."""
     from . import rk4_template  # not run: its source is the template
-    template = Path(rk4_template.__file__).read_text()
+    template = keys.loaded_source(rk4_template)  # the text this process runs
     head, rest = template.split(_START)
     _, tail = rest.split(_END)
     if fastmath is not None:
@@ -183,6 +166,7 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
     absent = "".join(f"{name} = _no_hook\n" for name in hooks if name not in present)
     flags = (f"HAS_WEIGHT = {weight is not None}\nHAS_APPLY = {apply is not None}\n"
              f"COST = {bool(cost)}\nHALVED = {halved and not split}\nSPLIT = {split}\n")
+    digest = None
     if all(p is not None for p in places.values()):
         lines = []
         for name, (module, qualname) in sorted(places.items()):
@@ -191,8 +175,12 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
             lines += [f"{name} = {name}.{attr}\n" for attr in attrs]
             lines.append(f"{name} = _inlined({name})\n")
         src = head + _NO_HOOK + "".join(lines) + absent + flags + "CACHE = True\n" + tail
-        # the generated source, and every module the hooks and this one import
-        digest = keys.reuse_key({"source": src}, __name__, *present.values())
+        try:  # the generated source, and every module the hooks and this one import
+            digest = keys.numbers_key({"source": src}, __name__, *present.values(),
+                                      vouch=True)
+        except keys.NoKeyError:  # a hook's module changed since import: compile uncached
+            pass
+    if digest is not None:
         path = _cache_dir() / f"rk4_{digest}.py"
         if not path.exists() or path.read_text() != src:
             if sys.stderr.isatty():  # like the progress bars: for a person watching
@@ -213,118 +201,6 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
         module = type(sys)("replication_rk4_uncached")
         module.__dict__.update(namespace)
     return module.rk4_batch
-
-
-_FLAGS = dict(cache=True, boundscheck=False, error_model="numpy")
-
-
-@njit(**_FLAGS)
-def spread(v):
-    """``V`` of a component-major ``(d, N)`` velocity array (observables.V)."""
-    D, N = v.shape
-    s = 0.0
-    for k in range(D):
-        m = 0.0
-        for i in range(N):
-            m += v[k, i]
-        m /= N
-        for i in range(N):
-            s += (v[k, i] - m) ** 2
-    return s / N
-
-
-@njit(**_FLAGS)
-def observe(x, v, b, s, out_X, out_V, out_M):
-    D, N = x.shape
-    sx = 0.0
-    sv = 0.0
-    for k in range(D):
-        mx = 0.0
-        mv = 0.0
-        for i in range(N):
-            mx += x[k, i]
-            mv += v[k, i]
-        mx /= N
-        mv /= N
-        out_M[b, s, k] = mv
-        for i in range(N):
-            sx += (x[k, i] - mx) ** 2
-            sv += (v[k, i] - mv) ** 2
-    out_X[b, s] = sx / N
-    out_V[b, s] = sv / N
-
-
-# The hook-independent pieces of the RK4 step of ``_rk4.py``, compiled (and cached) once.
-
-@njit(**_FLAGS)
-def fresh(x, v, b):
-    """Run b's state as component-major copies, plus the RK4 work arrays."""
-    _, N, D = x.shape
-    xb, vb = np.empty((D, N)), np.empty((D, N))
-    _transpose_into(x[b], xb)
-    _transpose_into(v[b], vb)
-    return (xb, vb, np.empty((D, N)), np.empty((D, N)), np.empty((D, N)), np.empty((D, N)),
-            np.empty((D, N)), np.empty((D + 1, N)), np.empty((D, N)))
-
-
-# Copies are explicit loops: an array assignment compiles numba's shape-mismatch error
-# message (string formatting), 20 s of a cold first run for nothing.
-@njit(**_FLAGS)
-def _transpose_into(a, out):
-    """``out[k, i] = a[i, k]``."""
-    for i in range(a.shape[0]):
-        for k in range(a.shape[1]):
-            out[k, i] = a[i, k]
-
-
-@njit(**_FLAGS)
-def save(xb, vb, b, s, out_x, out_v, out_X, out_V, out_M):
-    observe(xb, vb, b, s, out_X, out_V, out_M)
-    if out_x.shape[1] > 0:
-        _transpose_into(xb, out_x[b, s])
-        _transpose_into(vb, out_v[b, s])
-
-
-@njit(**_FLAGS)
-def store(x, v, b, xb, vb):
-    _transpose_into(xb, x[b])
-    _transpose_into(vb, v[b])
-
-
-@njit(**_FLAGS)
-def start(xb, vb, vs, ax, av):
-    D, N = xb.shape
-    for k in range(D):
-        for i in range(N):
-            ax[k, i] = 0.0
-            av[k, i] = 0.0
-            vs[k, i] = vb[k, i]
-
-
-@njit(**_FLAGS)
-def stage(xb, vb, xs, vs, a, ax, av, weight, c):
-    """One RK4 stage: add ``weight`` times the stage slopes (vs, a) to (ax, av), then
-    form the next stage state ``(xb + c vs, vb + c a)``."""
-    D, N = xb.shape
-    for k in range(D):
-        for i in range(N):
-            ax[k, i] += weight * vs[k, i]
-            av[k, i] += weight * a[k, i]
-            xs[k, i] = xb[k, i] + c * vs[k, i]
-            vs[k, i] = vb[k, i] + c * a[k, i]
-
-
-@njit(**_FLAGS)
-def finish(xb, vb, vs, a, ax, av, h):
-    """Complete the RK4 step in place; False if the new state is not finite."""
-    D, N = xb.shape
-    total = 0.0
-    for k in range(D):
-        for i in range(N):
-            xb[k, i] += h / 6.0 * (ax[k, i] + vs[k, i])
-            vb[k, i] += h / 6.0 * (av[k, i] + a[k, i])
-            total += xb[k, i] + vb[k, i]
-    return math.isfinite(total)
 
 
 #: one run's agents are spread over threads from this many agents on: a stage is then

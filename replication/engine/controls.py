@@ -117,12 +117,12 @@ class Control:
     @property
     def compiled(self) -> bool:
         """True when the integrator can run this control compiled."""
-        from .compiled import hook
+        from .hooks import hook
         return hook(self, "apply") is not None or hook(self, "weight") is not None
 
     def u(self, x, v, r):
         """``u`` by running the hooks' Python source on numpy arrays, run by run."""
-        from .compiled import hook
+        from .hooks import hook
         weight, apply = hook(self, "weight"), hook(self, "apply")
         if apply is None and weight is None:
             raise NotImplementedError(f"{type(self).__name__} defines neither u nor the "
@@ -563,7 +563,7 @@ class Weighted(Control):
 
     @property
     def weight(self):
-        from .compiled import hook
+        from .hooks import hook
         return hook(self.psi, "pair")
 
     @property

@@ -75,7 +75,8 @@ class Result:
 def _compiled(kernel, control, cost=False):
     """(Integrator, kernel params, weight params, control params) of the compiled
     integrator specialised for this kernel and control, or None (numpy only)."""
-    from .compiled import hook, integrator
+    from .compiled import integrator
+    from .hooks import hook
     pair = hook(kernel, "pair")
     if pair is None or not getattr(control, "compiled", False):
         return None
@@ -182,7 +183,7 @@ class HookError(ValueError):
 def _hook_failure(kernel, control, x, v) -> Optional[str]:
     """Run each hook's Python source at the state ``(x, v)`` (B, N, d), kernel first: a
     phrase naming the first one that raises, with its exception, or None."""
-    from .compiled import hook
+    from .hooks import hook
     r = model.distances(x)
     checks = []
     pair = hook(kernel, "pair")

@@ -60,7 +60,7 @@ class Kernel:
 
     def __call__(self, r):
         """``a(r)`` on an array of distances, from the compiled ``pair``."""
-        from .compiled import hook
+        from .hooks import hook
         r = np.asarray(r, dtype=float)
         pair, p = hook(self, "pair"), self.params()
         return np.vectorize(lambda s: pair(s * s, p), otypes=[float])(r)

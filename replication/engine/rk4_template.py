@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from replication.engine.compiled import fresh as _fresh, save as _save, stage as _stage, \
+from replication.engine.rk4_steps import fresh as _fresh, save as _save, stage as _stage, \
     start as _start, finish as _finish, store as _store, spread as _spread
 
 # hooks:start

@@ -70,7 +70,7 @@ class CheckpointWarning(UserWarning):
 @dataclass(frozen=True)
 class SweepSpec:
     """Everything that determines a sweep's result (its config hash covers all of it,
-    and the content of all the code that runs, :func:`replication.engine.keys.reuse_key`).
+    and the content of all the code that runs, :func:`replication.engine.keys.numbers_key`).
 
     ``X0``, ``V0``: grid values (length^2, velocity^2); ``per_point`` initial
     conditions per point; ``dt``, ``t_end`` in time units; ``threshold`` on V(T);
@@ -138,9 +138,10 @@ class SweepSpec:
 
     def code_key(self):
         """:func:`keys.code_key` of what runs: this module (the integrate-and-label loop),
-        the control and the kernel; None for code without a source file (a notebook)."""
+        the control and the kernel; None for code without a source file (a notebook) or
+        changed on disk since it was imported (no checkpoint is kept under it)."""
         try:
-            return keys.code_key(__name__, self.control, self.kernel)
+            return keys.code_key(__name__, self.control, self.kernel, vouch=True)
         except keys.NoKeyError:
             return None
 
@@ -351,8 +352,8 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
     if checkpoint_dir is not None and spec.code_key() is None:
         warnings.warn(CheckpointWarning(
             f"{type(spec.control).__name__} or its kernel has no source file (defined in a "
-            f"notebook or an exec): its code cannot be keyed, so no checkpoint is kept or "
-            f"resumed"), stacklevel=2)
+            f"notebook or an exec) or changed on disk since it was imported: its code "
+            f"cannot be keyed, so no checkpoint is kept or resumed"), stacklevel=2)
         checkpoint_dir = None
     if checkpoint_dir is None:
         return _run_chunks(spec, chunks, None, out, meta, dask_address, dask_timeout, progress)

@@ -67,6 +67,7 @@ from .container import (FileIndex, LogError, OBSERVABLES_SCHEMA, POINTCLOUD_SCHE
                         read_index, validate)
 from .runs import RunLog, load_run, load_run_from, write_run  # noqa: F401
 from .sweeps import load_sweep, load_sweep_from, write_sweep  # noqa: F401
+from .reencode import reencode  # noqa: F401
 
-__all__ = ["LogError", "RunLog", "write_run", "load_run", "write_sweep", "load_sweep",
+__all__ = ["LogError", "RunLog", "write_run", "load_run", "write_sweep", "load_sweep", "reencode",
            "validate", "read_index", "config_sha256", "RUN_FORMAT", "SWEEP_FORMAT"]

@@ -132,7 +132,7 @@ def _dec_float(v) -> float:
 # --------------------------------------------------------------------------- writing
 
 def _version() -> str:
-    from .. import __version__
+    from ..version import __version__
     return __version__
 
 

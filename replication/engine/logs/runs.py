@@ -192,8 +192,16 @@ def write_run(path, result, *, meta: Optional[dict] = None) -> str:
     The write is atomic (temporary file, fsync, rename) and deterministic.
     Returns ``path``.  Raises ``ValueError`` for a malformed result or meta.
     """
-    arrays, batched, B, T, N, d = _check_result(result)
-    params = _jsonable(result.params(), "result.params()")
+    if not callable(getattr(result, "params", None)):
+        raise ValueError(f"write_run needs a replication Result, got {type(result).__name__}")
+    return write_arrays(path, result, result.params(), meta=meta)
+
+
+def write_arrays(path, source, params: dict, *, meta: Optional[dict] = None) -> str:
+    """:func:`write_run` of the arrays of ``source`` (a Result or a :class:`RunLog`)
+    with the run parameters ``params`` (``logs.reencode`` writes a loaded log again)."""
+    arrays, batched, B, T, N, d = _check_result(source)
+    params = _jsonable(params, "result.params()")
     merged, flat, meta_keys = _merge_meta(params, meta)
     states = "all" if "x" in arrays else "final"
     topics = _run_topics(batched, B)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Optional, Sequence
 
 from .base import (COMMANDS, PROG, UsageError, _DefaultsFormatter,  # noqa: F401
@@ -216,8 +217,13 @@ def _register_figures(sub) -> None:
 
 @command("data")
 def _register_data(sub) -> None:
-    p = sub.add_parser("data", help="recompute every recorded log at the paper's settings")
+    p = sub.add_parser("data", help="bring every recorded log up to date at the paper's "
+                                    "settings",
+                       description="Reuse the logs whose numbers key and file key are current, "
+                                   "re-encode those where only the log writer changed, "
+                                   "recompute the rest (--force: recompute every log).")
     p.add_argument("--quick", action="store_true", help="small presets (tests)")
+    p.add_argument("--force", action="store_true", help="recompute every log")
     p.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="run sweep chunks on this Dask scheduler")
     p.set_defaults(func=run_data)
@@ -227,15 +233,28 @@ def run_data(args) -> int:
     from .. import experiments
     for name in experiments.EXPERIMENTS:
         print(f"[data] {name}", file=sys.stderr)
-        experiments.ensure(name, quick=args.quick, force=True,
+        if not args.force:
+            _say_stale(experiments, name, args.quick)
+        experiments.ensure(name, quick=args.quick, force=args.force,
                            dask_address=getattr(args, "dask", None))
     return 0
 
 
+def _shown(path) -> str:
+    """``path`` relative to the working folder where it lies below it."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def _say_stale(experiments, name, quick, seed=None):
-    """One line on stderr: the recorded logs are reused (inputs unchanged), or why some
-    are recomputed (missing, unreadable or corrupt, or recorded with other inputs)."""
+    """One line on stderr per log re-encoded (only its writer changed), then one: the
+    recorded logs are reused (inputs unchanged), or why some are recomputed (missing,
+    unreadable or corrupt, or recorded with other inputs)."""
     from ..experiments._common import recorded_hash
+    for path in experiments.reencode(name, quick=quick, seed=seed):
+        print(f"re-encoded {_shown(path)} (writer changed, numbers current)", file=sys.stderr)
     old = experiments.stale(name, quick=quick, seed=seed)
     if not old:
         print(f"[{name}] reusing the recorded logs in {experiments.data_dir(quick, seed)} "

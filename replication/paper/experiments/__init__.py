@@ -4,8 +4,9 @@ Each experiment is one :class:`Experiment` object (``LEADER``, ``REGIONS2``, ...
 its module, paper config and ``--quick`` config (small N, grid and horizon, same
 code path); the claims and figures refer to these objects.  ``EXPERIMENTS`` maps
 their names to them (for the command line and the logs, which record names).
-:func:`ensure` runs an experiment unless its recorded logs are current (config
-hash unchanged).
+:func:`ensure` runs an experiment unless its recorded logs are current (numbers
+key and file key unchanged); a log whose numbers key is current but whose writer
+changed is re-encoded from its arrays instead (:func:`reencode`).
 
 An experiment module provides ``paths(config, data_dir)``, ``run(config,
 data_dir, *, force, ...)`` and ``load(config, data_dir)``; ``run`` may also take
@@ -93,19 +94,30 @@ def ensure(name: str, *, quick: bool = False, seed: int | None = None, force: bo
     wanted = {"checkpoint_dir": _paths.checkpoint_dir(quick), "dask_address": dask_address,
               "progress": progress}
     takes = _run_options(name)
+    if not force:
+        reencode(name, quick=quick, seed=seed)
     return exp.module.run(cfg, data, force=force,
                           **{k: v for k, v in wanted.items() if k in takes})
 
 
-def stale(name: str, *, quick: bool = False, seed: int | None = None) -> list[Path]:
-    """The logs of experiment ``name`` that :func:`ensure` would recompute: missing, or
-    recorded with other inputs (config, numerics version or runner code)."""
-    from ._common import config_hash, recorded_hash
+def reencode(name: str, *, quick: bool = False, seed: int | None = None) -> list[Path]:
+    """Rewrite from their recorded arrays, with no simulation, the logs of experiment
+    ``name`` whose numbers are current but whose writer changed; the logs rewritten."""
+    from ._common import reencode as _reencode
     exp = EXPERIMENTS[name]
     cfg = exp.pick(quick, seed)
-    want = config_hash(cfg)
+    return _reencode([Path(p) for p in exp.module.paths(cfg, data_dir(quick, seed))], cfg)
+
+
+def stale(name: str, *, quick: bool = False, seed: int | None = None) -> list[Path]:
+    """The logs of experiment ``name`` that are not current: missing, or recorded with
+    other inputs (config, numerics version, the code that computes or that writes
+    them); after :func:`reencode`, those that :func:`ensure` would recompute."""
+    from ._common import current
+    exp = EXPERIMENTS[name]
+    cfg = exp.pick(quick, seed)
     return [Path(p) for p in exp.module.paths(cfg, data_dir(quick, seed))
-            if recorded_hash(p) != want]
+            if not current(p, cfg)]
 
 
 def load(name: str, *, quick: bool = False, seed: int | None = None):
