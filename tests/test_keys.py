@@ -219,3 +219,95 @@ def test_the_cached_closure_follows_edits_in_the_same_process(tmp_path, monkeypa
     assert "keynew" in keys.module_closure(["keytop"])
     edit(tmp_path / "keynew.py", "TABLE = (1, 3)\n", stamp + 3 * 10**9)
     assert keys.code_key("keytop") not in (first, second, third)
+
+
+# --------------------------------------------------------------------------- issue 21.2
+
+def _guarded_package(folder, gain):
+    """A user control whose hook takes its gain from a helper module, declaring that V
+    never increases: true for gain > 0, false for gain < 0."""
+    (folder / "guardgain.py").write_text(f"from numba import njit\n\nGAIN = {gain!r}\n\n\n"
+                                         f"@njit(cache=True)\ndef gain():\n    return GAIN\n")
+    (folder / "guardcontrol.py").write_text(textwrap.dedent("""
+        from dataclasses import dataclass
+
+        from numba import njit
+
+        from replication import controls
+        from guardgain import gain
+
+
+        @njit(cache=True)
+        def push_apply(x, v, W, cnt, acc, p):
+            g = gain() * p.gamma
+            D, N = v.shape
+            for c in range(D):
+                m = 0.0
+                for j in range(N):
+                    m += v[c, j]
+                m /= N
+                for i in range(N):
+                    acc[c, i] += g * (m - v[c, i])
+
+
+        @dataclass(frozen=True)
+        class Guarded(controls.Control):
+            gamma: float = 2.0
+            apply = push_apply
+            guarantees = controls.Guarantees(v_nonincreasing=True, mean_conserved=True)
+        """))
+
+
+EDIT_AND_RUN = """
+import json, os, sys, warnings
+import replication as rp
+from replication import kernels
+from replication.engine.audit import audit_once
+from guardcontrol import Guarded
+if sys.argv[1] == "edit":  # the helper is edited on disk after it was imported
+    stamp = os.stat("guardgain.py").st_mtime_ns
+    with open("guardgain.py", "w") as f:
+        f.write(open("guardgain.py.next").read())
+    os.utime("guardgain.py", ns=(stamp + 10**9, stamp + 10**9))
+with warnings.catch_warnings(record=True) as seen:
+    warnings.simplefilter("always")
+    x0, v0 = rp.initial_conditions(seed=3, batch=2, N=6, d=2, X0=0.5, V0=0.5)
+    res = rp.simulate(x0, v0, Guarded(), dt=0.05, t_end=1.0, store="observables")
+    ok = audit_once(Guarded(), kernels.CuckerSmale(1.0)).ok
+print(json.dumps({"V": res.V[:, -1].tolist(), "ok": bool(ok),
+                  "warned": sorted({str(w.message).split()[1] for w in seen
+                                    if type(w.message).__name__ == "StaleModuleWarning"})}))
+"""
+
+
+def _edit_and_run(folder, cache, mode):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(folder), os.getcwd()]),
+               REPLICATION_CACHE_DIR=str(cache))
+    done = subprocess.run([sys.executable, "-c", EDIT_AND_RUN, mode], cwd=folder, env=env,
+                          capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def test_a_helper_edited_after_import_never_poisons_a_later_process(tmp_path):
+    """Issue 21 item 2: import a control, edit the helper module its hook calls, run in
+    the same process (the imported code runs, the package warns naming the module),
+    then a fresh process with the same cache gets what a clean cache gives: the edited
+    code's numbers and its failing audit.  Red when the key is read from the disk: the
+    first process stores the old code's integrator and passing audit under the edited
+    file's key, and the second reuses them."""
+    cache = tmp_path / "cache"
+    _guarded_package(tmp_path, -1.0)
+    (tmp_path / "guardgain.py").rename(tmp_path / "guardgain.py.next")
+    _guarded_package(tmp_path, 1.0)
+    (tmp_path / "guardgain.py.next").write_text(
+        (tmp_path / "guardgain.py").read_text().replace("GAIN = 1.0", "GAIN = -1.0"))
+    same = _edit_and_run(tmp_path, cache, "edit")
+    assert same["warned"] == ["guardgain"]
+    assert same["ok"] is True              # the code as imported: V does not increase
+    later = _edit_and_run(tmp_path, cache, "run")
+    clean = _edit_and_run(tmp_path, tmp_path / "clean-cache", "run")
+    assert later["warned"] == [] and clean["warned"] == []
+    assert clean["ok"] is False            # the edited helper breaks the declaration
+    assert later == clean
+    assert later["V"] != same["V"]
