@@ -115,3 +115,54 @@ def test_removed_private_modules_name_their_successor(old, new):
     sys.modules.pop(old, None)
     with pytest.raises(ImportError, match=new.replace(".", r"\.")):
         importlib.import_module(old)
+
+
+def engine_imports(root: Path) -> dict:
+    """``{engine module: engine modules it imports}`` read from the sources under
+    ``root`` (imports inside functions included, since they run): ``from pkg import
+    name`` is the submodule ``pkg.name`` where there is one, else ``pkg``."""
+    files = {_module_name_under(root, p): p for p in (root / "replication" / "engine").rglob("*.py")}
+    names = {m.removesuffix(".__init__") for m in files}
+    graph = {}
+    for module, path in files.items():
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text("utf-8"))):
+            if isinstance(node, ast.Import):
+                found |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                base = _absolute(module, node)
+                found |= {f"{base}.{a.name}" if f"{base}.{a.name}" in names else base
+                          for a in node.names}
+        graph[module.removesuffix(".__init__")] = {_layer(t) for t in found if _layer(t) in names}
+    return graph
+
+
+def _module_name_under(root: Path, path: Path) -> str:
+    return ".".join(path.relative_to(root).with_suffix("").parts)
+
+
+def circles(graph: dict) -> list:
+    """The modules that import, directly or through others, a module importing them back."""
+    def reach(start):
+        seen, todo = set(), list(graph[start])
+        while todo:
+            m = todo.pop()
+            if m not in seen:
+                seen.add(m)
+                todo += graph.get(m, ())
+        return seen
+    return sorted(m for m in graph if m in reach(m))
+
+
+def test_no_engine_module_imports_a_module_that_imports_it_back():
+    """Issue 22 item 3.  A package's ``__init__`` importing its submodules is not a
+    circle unless one of them imports the package itself (its names) back."""
+    graph = engine_imports(ROOT)
+    assert "replication.engine.rk4_template" in graph["replication.engine.compiled"]
+    assert not circles(graph)
+
+
+def test_the_circle_check_sees_a_circle_through_others():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": set()}
+    assert circles(graph) == ["a", "b", "c"]
+    assert circles({"a": {"b"}, "b": set()}) == []

@@ -151,9 +151,12 @@ def integrator(pair, weight, apply, fastmath=None, cost=False, halved=None,
     return _built[key]
 
 
-def _build(pair, weight, apply, fastmath, cost, halved, split, what):
-    """The module source for these hooks and flags, written to the cache and imported
-    (or, for hooks not importable by name, executed uncached); its ``rk4_batch``."""
+def cached_source(pair, weight, apply, fastmath=None, cost=False, halved=False,
+                  split=False):
+    """(the generated module's source, its numbers key) for these hooks and flags; the
+    key is None for hooks not importable by name or whose code changed on disk since
+    it was imported (they compile uncached).  The key covers the generated source and
+    every module the hooks and this one take code from, as loaded."""
     from . import rk4_template  # not run: its source is the template
     template = keys.loaded_source(rk4_template)  # the text this process runs
     head, rest = template.split(_START)
@@ -166,20 +169,26 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
     absent = "".join(f"{name} = _no_hook\n" for name in hooks if name not in present)
     flags = (f"HAS_WEIGHT = {weight is not None}\nHAS_APPLY = {apply is not None}\n"
              f"COST = {bool(cost)}\nHALVED = {halved and not split}\nSPLIT = {split}\n")
-    digest = None
-    if all(p is not None for p in places.values()):
-        lines = []
-        for name, (module, qualname) in sorted(places.items()):
-            root, *attrs = qualname.split(".")
-            lines.append(f"from {module} import {root} as {name}\n")
-            lines += [f"{name} = {name}.{attr}\n" for attr in attrs]
-            lines.append(f"{name} = _inlined({name})\n")
-        src = head + _NO_HOOK + "".join(lines) + absent + flags + "CACHE = True\n" + tail
-        try:  # the generated source, and every module the hooks and this one import
-            digest = keys.numbers_key({"source": src}, __name__, *present.values(),
-                                      vouch=True)
-        except keys.NoKeyError:  # a hook's module changed since import: compile uncached
-            pass
+    uncached = head + _NO_HOOK + absent + flags + "CACHE = False\n" + tail
+    if any(p is None for p in places.values()):
+        return uncached, None
+    lines = []
+    for name, (module, qualname) in sorted(places.items()):
+        root, *attrs = qualname.split(".")
+        lines.append(f"from {module} import {root} as {name}\n")
+        lines += [f"{name} = {name}.{attr}\n" for attr in attrs]
+        lines.append(f"{name} = _inlined({name})\n")
+    src = head + _NO_HOOK + "".join(lines) + absent + flags + "CACHE = True\n" + tail
+    try:
+        return src, keys.numbers_key({"source": src}, __name__, *present.values(), vouch=True)
+    except keys.NoKeyError:
+        return uncached, None
+
+
+def _build(pair, weight, apply, fastmath, cost, halved, split, what):
+    """The module for these hooks and flags (:func:`cached_source`), written to the
+    cache and imported, or executed uncached; its ``rk4_batch``."""
+    src, digest = cached_source(pair, weight, apply, fastmath, cost, halved, split)
     if digest is not None:
         path = _cache_dir() / f"rk4_{digest}.py"
         if not path.exists() or path.read_text() != src:
@@ -194,9 +203,10 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
         sys.modules[spec.name] = module
         spec.loader.exec_module(module)
     else:
-        src = head + _NO_HOOK + absent + flags + "CACHE = False\n" + tail
+        from . import rk4_template
         namespace = {"__name__": "replication_rk4_uncached"}
-        namespace.update({name: inlined(fn) for name, fn in present.items()})
+        hooks = {"kernel_pair": pair, "control_weight": weight, "control_apply": apply}
+        namespace.update({name: inlined(fn) for name, fn in hooks.items() if fn is not None})
         exec(compile(src, rk4_template.__file__, "exec"), namespace)
         module = type(sys)("replication_rk4_uncached")
         module.__dict__.update(namespace)
