@@ -14,7 +14,7 @@ import numpy as np
 from ..cost import Cost
 from . import container
 from .container import (
-    FileIndex, LogError, OBSERVABLES_SCHEMA, POINTCLOUD_SCHEMA, RUN_FORMAT,
+    FileIndex, OBSERVABLES_SCHEMA, POINTCLOUD_SCHEMA, RUN_FORMAT,
     SCENE_SCHEMA, _AXES, _MAX_T, _canon, _channel, _dec_float, _fail,
     _ints, _jsonable, _layout, _layout_record, _merge_meta, _provenance, _unflatten,
     validate)

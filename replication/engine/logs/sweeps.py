@@ -10,7 +10,7 @@ import numpy as np
 
 from . import container
 from .container import (
-    FileIndex, LogError, SWEEP_FORMAT, SWEEP_SCHEMA, _canon, _channel,
+    FileIndex, SWEEP_FORMAT, SWEEP_SCHEMA, _canon, _channel,
     _dec_float, _enc_float, _fail, _ints, _layout, _layout_record, _merge_meta,
     _provenance, _unflatten, validate)
 
