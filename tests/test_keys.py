@@ -311,3 +311,17 @@ def test_a_helper_edited_after_import_never_poisons_a_later_process(tmp_path):
     assert clean["ok"] is False            # the edited helper breaks the declaration
     assert later == clean
     assert later["V"] != same["V"]
+
+
+def _decay(r):
+    return 1.0 / (1.0 + r * r)
+
+
+def test_the_provenance_of_a_custom_kernel_records_its_fn():
+    """Issue 22 item 2: a log says which numpy ``fn`` a ``Custom`` kernel ran, and its
+    source key covers that function's module (the class's module alone does not)."""
+    custom = kernels.Custom(_decay)
+    record = keys.provenance(custom)
+    assert record["held"] == {"fn": f"{__name__}:_decay"}
+    assert record["source"] == keys.code_key(custom) != keys.code_key(kernels.Custom)
+    assert "held" not in keys.provenance(kernels.CuckerSmale(1.0))

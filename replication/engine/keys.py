@@ -523,11 +523,22 @@ def file_key(numbers: str) -> str:
 
 
 def provenance(obj) -> dict:
-    """Where the code of a control or kernel comes from, for the logs: its class's module,
-    qualified name and :func:`code_key` (None when it has no source file)."""
+    """Where the code of a control or kernel comes from, for the logs: its class's module
+    and qualified name, the ``module:qualname`` of the code its fields hold (a
+    ``Custom`` kernel's ``fn``, a ``delta_fn``), and :func:`code_key` of all of it
+    (None when some has no source file)."""
     cls = obj if inspect.isclass(obj) else type(obj)
     try:
-        source = code_key(cls)
+        source = code_key(obj)
     except NoKeyError:
         source = None
-    return {"module": cls.__module__, "qualname": cls.__qualname__, "source": source}
+    out = {"module": cls.__module__, "qualname": cls.__qualname__, "source": source}
+    if not inspect.isclass(obj) and dataclasses.is_dataclass(obj):
+        held = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+        held = {name: getattr(fn, "py_func", fn) for name, fn in held.items()
+                if callable(fn) and not dataclasses.is_dataclass(fn)}
+        if held:
+            out["held"] = {name: f"{getattr(fn, '__module__', '?')}:"
+                                 f"{getattr(fn, '__qualname__', type(fn).__qualname__)}"
+                           for name, fn in sorted(held.items())}
+    return out
