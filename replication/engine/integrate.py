@@ -20,6 +20,7 @@ import numpy as np
 
 from . import controls as _controls, keys, kernels as _kernels, model, validate as _validate
 from .cost import Cost
+from .trajectory import Trajectory
 from .observables import X as _X, V as _V, mean_velocity
 
 
@@ -29,33 +30,16 @@ class NonFiniteStateError(FloatingPointError):
 
 
 @dataclass(frozen=True)
-class Result:
-    """Output of :func:`simulate`.  Batch axis first for batched input.
+class Result(Trajectory):
+    """Output of :func:`simulate`: the arrays of the run
+    (:class:`~replication.engine.trajectory.Trajectory`; ``cost`` when
+    ``simulate(..., cost=True)``), and the control, kernel, step and saving stride
+    that made them."""
 
-    ``t`` (T,) in time units; ``x``, ``v`` (B, T, N, d) or (T, N, d), or None when
-    only observables were kept; ``X``, ``V`` (B, T) or (T,); ``vbar`` mean velocity
-    (B, T, d) or (T, d); ``x_final``, ``v_final`` the state at ``t[-1]``;
-    ``cost`` the running-cost integrals over [0, t_end] (:class:`Cost`) when
-    ``simulate(..., cost=True)``, else None.
-    """
-
-    t: np.ndarray
-    x: Optional[np.ndarray]
-    v: Optional[np.ndarray]
-    X: np.ndarray
-    V: np.ndarray
-    vbar: np.ndarray
-    x_final: np.ndarray
-    v_final: np.ndarray
     control: object = field(repr=False)
     kernel: object = field(repr=False)
     dt: float = 0.05
     save_every: int = 1
-    cost: Optional[Cost] = None
-
-    @property
-    def batched(self) -> bool:
-        return self.X.ndim == 2
 
     @property
     def t_end(self) -> float:

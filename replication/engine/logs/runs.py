@@ -7,11 +7,12 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
-from typing import Any, List, Optional
+from typing import List, Optional
 
 import numpy as np
 
 from ..cost import Cost
+from ..trajectory import Trajectory
 from . import container
 from .container import (
     FileIndex, OBSERVABLES_SCHEMA, POINTCLOUD_SCHEMA, RUN_FORMAT,
@@ -262,33 +263,18 @@ def write_arrays(path, source, params: dict, *, meta: Optional[dict] = None) -> 
 # --------------------------------------------------------------------------- loading runs
 
 @dataclass(frozen=True)
-class RunLog:
-    """A run log read back by :func:`load_run`: arrays shaped like the Result's.
+class RunLog(Trajectory):
+    """A run log read back by :func:`load_run`: the arrays of the Result written
+    (:class:`~replication.engine.trajectory.Trajectory`), bit for bit.
 
-    ``x``, ``v`` are None when the run kept only observables (``x_final``,
-    ``v_final`` are always there).  ``params`` holds the run parameters and the
-    writer's ``meta`` (decoded JSON), ``meta`` only the latter; ``cost`` the
-    :class:`~replication.engine.cost.Cost` integrals when the run had them, else None.
+    ``params`` holds the run parameters and the writer's ``meta`` (decoded JSON),
+    ``meta`` only the latter, ``provenance`` the provenance record, ``path`` the file.
     """
 
-    t: np.ndarray
-    x: Optional[np.ndarray]
-    v: Optional[np.ndarray]
-    X: np.ndarray
-    V: np.ndarray
-    vbar: np.ndarray
-    x_final: np.ndarray
-    v_final: np.ndarray
     params: dict
     meta: dict
     provenance: dict
     path: str
-    cost: Optional[Any] = None
-
-    @property
-    def batched(self) -> bool:
-        return self.X.ndim == 2
-
 
 
 def _decode_observables(path, topic, msgs, d):
