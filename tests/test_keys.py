@@ -62,8 +62,11 @@ def test_the_closure_is_found_not_listed():
     assert keys.code_key("replication.controls") == keys.code_key("replication.engine.controls")
 
 
-def _user_package(folder, gain):
-    (folder / "gainlib.py").write_text(textwrap.dedent(f"""
+def _user_package(folder, gain, helper="gainlib", module="usercontrol", cls="Pull",
+                  extra=""):
+    """A user control ``module.cls`` pulling every velocity to the mean with the gain
+    of module ``helper`` (``extra``: more lines of the class body)."""
+    (folder / f"{helper}.py").write_text(textwrap.dedent(f"""
         from numba import njit
 
         GAIN = {gain!r}
@@ -73,13 +76,13 @@ def _user_package(folder, gain):
         def gain():
             return GAIN
         """))
-    (folder / "usercontrol.py").write_text(textwrap.dedent("""
+    (folder / f"{module}.py").write_text(textwrap.dedent(f"""
         from dataclasses import dataclass
 
         from numba import njit
 
         from replication import controls
-        from gainlib import gain
+        from {helper} import gain
 
 
         @njit(cache=True)
@@ -96,10 +99,10 @@ def _user_package(folder, gain):
 
 
         @dataclass(frozen=True)
-        class Pull(controls.Control):
+        class {cls}(controls.Control):
             gamma: float = 0.1
             apply = pull_apply
-        """))
+        """) + extra)
 
 
 RUN = """
@@ -226,36 +229,9 @@ def test_the_cached_closure_follows_edits_in_the_same_process(tmp_path, monkeypa
 def _guarded_package(folder, gain):
     """A user control whose hook takes its gain from a helper module, declaring that V
     never increases: true for gain > 0, false for gain < 0."""
-    (folder / "guardgain.py").write_text(f"from numba import njit\n\nGAIN = {gain!r}\n\n\n"
-                                         f"@njit(cache=True)\ndef gain():\n    return GAIN\n")
-    (folder / "guardcontrol.py").write_text(textwrap.dedent("""
-        from dataclasses import dataclass
-
-        from numba import njit
-
-        from replication import controls
-        from guardgain import gain
-
-
-        @njit(cache=True)
-        def push_apply(x, v, W, cnt, acc, p):
-            g = gain() * p.gamma
-            D, N = v.shape
-            for c in range(D):
-                m = 0.0
-                for j in range(N):
-                    m += v[c, j]
-                m /= N
-                for i in range(N):
-                    acc[c, i] += g * (m - v[c, i])
-
-
-        @dataclass(frozen=True)
-        class Guarded(controls.Control):
-            gamma: float = 2.0
-            apply = push_apply
-            guarantees = controls.Guarantees(v_nonincreasing=True, mean_conserved=True)
-        """))
+    _user_package(folder, gain, "guardgain", "guardcontrol", "Guarded",
+                  "    guarantees = controls.Guarantees(v_nonincreasing=True, "
+                  "mean_conserved=True)\n")
 
 
 EDIT_AND_RUN = """
@@ -272,8 +248,8 @@ if sys.argv[1] == "edit":  # the helper is edited on disk after it was imported
 with warnings.catch_warnings(record=True) as seen:
     warnings.simplefilter("always")
     x0, v0 = rp.initial_conditions(seed=3, batch=2, N=6, d=2, X0=0.5, V0=0.5)
-    res = rp.simulate(x0, v0, Guarded(), dt=0.05, t_end=1.0, store="observables")
-    ok = audit_once(Guarded(), kernels.CuckerSmale(1.0)).ok
+    res = rp.simulate(x0, v0, Guarded(gamma=2.0), dt=0.05, t_end=1.0, store="observables")
+    ok = audit_once(Guarded(gamma=2.0), kernels.CuckerSmale(1.0)).ok
 print(json.dumps({"V": res.V[:, -1].tolist(), "ok": bool(ok),
                   "warned": sorted({str(w.message).split()[1] for w in seen
                                     if type(w.message).__name__ == "StaleModuleWarning"})}))
@@ -297,8 +273,6 @@ def test_a_helper_edited_after_import_never_poisons_a_later_process(tmp_path):
     first process stores the old code's integrator and passing audit under the edited
     file's key, and the second reuses them."""
     cache = tmp_path / "cache"
-    _guarded_package(tmp_path, -1.0)
-    (tmp_path / "guardgain.py").rename(tmp_path / "guardgain.py.next")
     _guarded_package(tmp_path, 1.0)
     (tmp_path / "guardgain.py.next").write_text(
         (tmp_path / "guardgain.py").read_text().replace("GAIN = 1.0", "GAIN = -1.0"))

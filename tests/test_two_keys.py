@@ -131,14 +131,20 @@ def _arrays(path):
     if logs.read_index(str(path)).metadata["provenance"]["format"] == logs.SWEEP_FORMAT:
         return logs.load_sweep(str(path))
     log = logs.load_run(str(path))
-    return {f: getattr(log, f) for f in ("t", "x", "v", "X", "V", "vbar", "x_final",
-                                         "v_final", "cost", "params")}
+    out = {f: getattr(log, f) for f in ("t", "x", "v", "X", "V", "vbar", "x_final",
+                                        "v_final", "cost")}
+    out["params"] = {k: v for k, v in log.params.items() if k != "file_key"}
+    return out
 
 
 def _same(a, b) -> bool:
+    """Equal bit for bit: arrays, frames, dicts and tuples of them."""
     if isinstance(a, dict):
-        return all(_same(a[k], b[k]) if not isinstance(a[k], np.ndarray) else
-                   np.array_equal(a[k], b[k]) for k in a)
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray):
+        return a.dtype == b.dtype and a.tobytes() == b.tobytes()
     return a.equals(b) if hasattr(a, "equals") else a == b
 
 
