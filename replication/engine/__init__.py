@@ -9,7 +9,7 @@ Reusable on its own; it knows nothing of the paper built on it
   specialised from ``rk4_template``);
 - ``labels``: proven early consensus labels (``audit.check_guarantees`` tests the
   declarations they read), ``sweep``: consensus-probability maps;
-- ``logs``: MCAP logs, ``keys``: the one content-addressed reuse key, ``files``: the one
+- ``logs``: MCAP logs, ``keys``: the numbers key and file key (content-addressed), ``files``: the one
   atomic write (regular files only);
 - ``initial``: seeded initial conditions, ``validate``: input checks.
 """
