@@ -47,3 +47,40 @@ def quick_copy(quick_data, tmp_path_factory):
         shutil.copytree(quick_data, root, dirs_exist_ok=True)
         return root
     return copy
+
+
+class _Fifo:
+    """A FIFO in the test's folder and a watchdog: every 50 ms it tries to open the write
+    end without blocking, which succeeds only while a reader waits on the FIFO.  It then
+    records that a reader blocked and closes the write end, so the reader sees the end of
+    the file and the test fails instead of hanging."""
+
+    def __init__(self, path):
+        import threading
+        os.mkfifo(path)
+        self.path, self.blocked = path, False
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._watch, daemon=True)
+        self._thread.start()
+
+    def _watch(self):
+        while not self._stop.wait(0.05):
+            try:
+                fd = os.open(self.path, os.O_WRONLY | os.O_NONBLOCK)
+            except OSError:  # ENXIO: no reader waits
+                continue
+            self.blocked = True
+            os.close(fd)
+
+    def close(self):
+        self._stop.set()
+        self._thread.join()
+
+
+@pytest.fixture
+def fifo(tmp_path):
+    """A FIFO named ``pipe.mcap`` under ``tmp_path`` (never a device of the system); its
+    ``blocked`` is True if anything opened it for reading."""
+    f = _Fifo(tmp_path / "pipe.mcap")
+    yield f
+    f.close()

@@ -179,3 +179,15 @@ def test_passing_verdict_is_cached(monkeypatch, tmp_path):
     monkeypatch.setattr(audit, "_memo", {})        # a new process: read from disk
     assert audit.audit_once(ctl, ker).ok and len(calls) == 1
     assert audit.audit_once(C.Total(0.8), ker).ok and len(calls) == 2   # another key
+
+
+def test_audit_refuses_a_class_or_a_control_as_kernel():
+    """Issue 21.5: these were raw AttributeError / TypeError tracebacks."""
+    with pytest.raises(ValueError, match="control must be an instance, got the class Total"):
+        check_guarantees(C.Total)
+    with pytest.raises(ValueError, match="kernel must be a kernel from replication.kernels.*"
+                                         "got Total"):
+        check_guarantees(C.Total(1.0), C.Total(1.0))
+    with pytest.raises(ValueError, match="kernel must be an instance, got the class "
+                                         "CuckerSmale"):
+        check_guarantees(C.Total(1.0), K.CuckerSmale)

@@ -163,3 +163,35 @@ def test_inspect_says_what_a_foreign_mcap_file_is(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "not a replication log" in out and "someone else" in out
     assert out.strip().splitlines()[-1] != "OK"
+
+
+def _interrupt(*a, **k):
+    raise KeyboardInterrupt
+
+
+@pytest.mark.parametrize("argv, where, resumes", [
+    (["inspect", "LOG"], "replication.engine.logs.read_index", False),
+    (["inspect", "--validate", "LOG"], "replication.engine.logs.validate", False),
+    (["verify", "leader"], "replication.paper.experiments.verify.verify", False),
+    (["animate", "LOG", "--out", "OUT"], "replication.paper.animate.animate", False),
+    (["sweep", *SMALL, "--out", "OUT"], "replication.engine.sweep.run_sweep", True),
+    (["figures"], "replication.paper.experiments.ensure", True),
+    (["run", "leader"], "replication.paper.experiments.ensure", True),
+])
+def test_ctrl_c_offers_to_resume_only_what_keeps_finished_work(tmp_path, capsys, monkeypatch,
+                                                              argv, where, resumes):
+    """Issue 21.5: inspect, verify and animate write nothing a rerun could pick up, so
+    their interrupt line does not say "rerun the same command to resume"."""
+    monkeypatch.setenv("REPLICATION_ROOT", str(tmp_path))
+    monkeypatch.setattr("replication.paper.cli._say_stale", lambda *a, **k: None)
+    monkeypatch.setattr(where, _interrupt)
+    subs = {"LOG": str(tmp_path / "run.mcap"), "OUT": str(tmp_path / "out.gif" if
+                                                          argv[0] == "animate" else
+                                                          tmp_path / "s.mcap")}
+    (tmp_path / "run.mcap").write_bytes(b"")
+    code = cli.main([subs.get(a, a) for a in argv])
+    err = capsys.readouterr().err
+    assert code == 130 and len(err.strip().splitlines()) == 1, err
+    assert f"{argv[0]}: interrupted" in err
+    assert ("rerun the same command to resume" in err) == resumes, err
+

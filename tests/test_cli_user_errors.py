@@ -1,6 +1,8 @@
 """Issue 15, items 4 and 8: every mistake on the user's path is one line on stderr and
 exit code 2 (bad field values, an exception inside a user hook, a module that fails to
-import, a sweep too large for memory), and a user kernel runs from the command line."""
+import, a sweep too large for memory), and a user kernel runs from the command line.
+Issue 21.5: a control or kernel class that is not a dataclass, and a hook that raises
+inside the guarantee audit, are one line too."""
 import textwrap
 
 import numpy as np
@@ -33,6 +35,17 @@ MODULE = textwrap.dedent('''
         weight = _w
         apply = _scaled_apply
 
+    @dataclass(frozen=True)
+    class Claimed(Scaled):
+        """Scaled, declaring what it guarantees: the audit runs its hooks before a sweep."""
+        guarantees = controls.Guarantees(convex=True, v_nonincreasing=True,
+                                         mean_conserved=True)
+
+    class Plain(controls.Control):
+        """Scaled's hooks on a class that is not a dataclass."""
+        weight = _w
+        apply = _scaled_apply
+
     @njit(cache=True)
     def _exp_pair(r2, p):
         return 1.0 / (1.0 + r2 / (p[0] * p[0]))
@@ -41,6 +54,9 @@ MODULE = textwrap.dedent('''
     class Wide(kernels.Kernel):
         """a(r) = 1 / (1 + (r / scale)^2): Cucker-Smale delta = 1 at length scale."""
         scale: float = 1.0
+        pair = _exp_pair
+
+    class PlainKernel(kernels.Kernel):
         pair = _exp_pair
 ''')
 
@@ -74,6 +90,10 @@ def _one_line(capsys, argv, *words):
     (["--kernel", "mine:Wide", "--delta", "2"], ("--delta", "--kernel-param")),
     (["--kernel-param", "scale=2"], ("--kernel-param", "MODULE:CLASS")),
     (["--kernel", "gaussian"], ("--kernel", "cucker-smale")),
+    (["--control", "mine:Plain"], ("--control mine:Plain", "not a dataclass",
+                                   "@dataclass(frozen=True)")),
+    (["--control", "mine:Plain", "--param", "k=1"], ("mine:Plain", "not a dataclass")),
+    (["--kernel", "mine:PlainKernel"], ("--kernel mine:PlainKernel", "not a dataclass")),
 ])
 def test_bad_user_input_is_one_line(user_module, capsys, argv, words, monkeypatch):
     def boom(*a, **k):
@@ -87,6 +107,32 @@ def test_exception_in_a_user_hook_names_control_and_hook(user_module, capsys):
                              "--no-early-stop", "--out", str(user_module / "x.mcap")],
                     "Scaled", "'apply'", "ZeroDivisionError")
     assert "'k': 0.0" in err
+
+
+def test_exception_in_a_hook_during_the_audit_is_one_line(user_module, capsys):
+    """With early labels the sweep audits the declared guarantees first, running the hooks'
+    Python source: k = 0 divides by zero there, reported as in simulate."""
+    err = _one_line(capsys, ["sweep", "--control", "mine:Claimed", "--param", "k=0", *SMALL,
+                             "--out", str(user_module / "x.mcap")],
+                    "Claimed", "'apply'", "ZeroDivisionError")
+    assert "'k': 0.0" in err
+
+
+def test_exception_in_a_hook_during_the_audit_from_python(user_module):
+    import mine
+    from replication import check_guarantees
+    with pytest.raises(integrate.HookError, match="Claimed.*ZeroDivisionError.*'apply'"):
+        check_guarantees(mine.Claimed(0.0))
+    assert check_guarantees(mine.Claimed(2.0)).ok     # the same class, a valid k
+
+
+def test_a_class_that_is_not_a_dataclass_is_refused_when_made(user_module):
+    import mine
+    with pytest.raises(TypeError, match="Plain derives from replication.controls.Control "
+                                        "but is not a dataclass"):
+        mine.Plain()
+    with pytest.raises(TypeError, match="PlainKernel derives from replication.kernels.Kernel"):
+        mine.PlainKernel()
 
 
 def test_exception_in_a_hook_from_python_is_a_hook_error(user_module):

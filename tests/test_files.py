@@ -1,5 +1,7 @@
 """Issue 15, items 3 and 6: outputs never replace what is not ours, and temporary files
-of killed writers are removed on the next write.  Special files are FIFOs and links in a
+of killed writers are removed on the next write.  Issue 21.5: an input that is a FIFO is
+refused before it is opened (opening it would wait forever for a writer), and a write
+into a missing folder names the folder.  Special files are FIFOs and links in a
 temporary folder, never real system files."""
 import os
 import subprocess
@@ -134,3 +136,47 @@ def test_a_device_is_refused(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="is a device; only regular files are written"):
         files.atomic_write(fake, lambda f: f.write(b"x"))
     assert os.listdir(tmp_path) == []          # nothing written beside it either
+
+
+# --------------------------------------------------------------------------- inputs
+
+def test_load_run_refuses_a_fifo_without_opening_it(fifo):
+    with pytest.raises(logs.LogError, match="is a FIFO, not a log file"):
+        logs.load_run(fifo.path)
+    assert not fifo.blocked
+
+
+@pytest.mark.parametrize("argv", [["inspect"], ["inspect", "--validate"],
+                                  ["animate", "--out", "OUT"]])
+def test_commands_refuse_a_fifo_input_in_one_line(fifo, tmp_path, capsys, argv):
+    argv = [str(tmp_path / "a.gif") if a == "OUT" else a for a in argv]
+    code = cli.main([argv[0], str(fifo.path), *argv[1:]])
+    err = capsys.readouterr().err
+    assert not fifo.blocked, "the command opened the FIFO and waited for a writer"
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert str(fifo.path) in err and "FIFO" in err, err
+    assert sorted(os.listdir(tmp_path)) == ["pipe.mcap"]
+
+
+def test_open_regular_follows_links_and_refuses_a_link_to_a_fifo(fifo, tmp_path):
+    real = tmp_path / "real.mcap"
+    real.write_bytes(b"abc")
+    (tmp_path / "to-real").symlink_to(real)
+    (tmp_path / "to-fifo").symlink_to(fifo.path)
+    with files.open_regular(tmp_path / "to-real") as f:
+        assert f.read() == b"abc"
+    with pytest.raises(files.NotRegularFile, match="is a FIFO") as e:
+        files.open_regular(tmp_path / "to-fifo")
+    assert e.value.kind == "a FIFO" and not fifo.blocked
+    with pytest.raises(files.NotRegularFile, match="is a folder"):
+        files.open_regular(tmp_path)
+
+
+def test_write_run_into_a_missing_folder_names_the_folder(tmp_path):
+    res = simulate(np.zeros((2, 1)) + [[0.0], [1.0]], np.zeros((2, 1)), t_end=0.1, dt=0.05)
+    target = tmp_path / "missing" / "run.mcap"
+    with pytest.raises(ValueError) as e:
+        logs.write_run(str(target), res)
+    assert f"folder {str(target.parent)!r} does not exist" in str(e.value)
+    assert "partial" not in str(e.value)      # not the temporary file's name
+    assert os.listdir(tmp_path) == []

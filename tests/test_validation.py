@@ -259,3 +259,19 @@ def test_seeds_that_are_valid_still_work():
 def test_integer_state_is_accepted_as_real():
     res = simulate(np.array([[0, 0], [1, 0]]), np.array([[0, 1], [1, 0]]), dt=0.1, t_end=0.2)
     assert res.x.dtype == np.float64
+
+
+def test_initial_conditions_too_large_for_memory_are_refused_before_allocating(monkeypatch):
+    """Issue 21.5: 10^9 runs was a raw MemoryError.  x, v and the deviations spread()
+    takes: 3 arrays of 10^9 x 20 x 2 float64 = 9.6e11 bytes = 894.1 GiB."""
+    from replication.engine import integrate
+    monkeypatch.setattr(integrate, "available_memory", lambda: 16 * 2**30)
+    with pytest.raises(ValueError, match=r"batch = 1,000,000,000 runs.*about 894\.1 GiB.*"
+                                         r"16\.0 GiB available"):
+        initial_conditions(seed=0, batch=10**9, N=20, d=2, X0=1.0, V0=1.0)
+    # the limit is the estimate: 3 x 8 x B x N x d bytes fit in exactly that much memory
+    monkeypatch.setattr(integrate, "available_memory", lambda: 3 * 8 * 1000 * 20 * 2)
+    assert initial_conditions(seed=0, batch=1000, N=20, d=2, X0=1.0, V0=1.0)[0].shape == \
+        (1000, 20, 2)
+    with pytest.raises(ValueError, match="batch = 1,001 runs"):
+        initial_conditions(seed=0, batch=1001, N=20, d=2, X0=1.0, V0=1.0)

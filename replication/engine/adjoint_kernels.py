@@ -31,9 +31,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .cache import NUMBA_CACHES
 from .compiled import spread  # V of a component-major state, shared with the integrator
 
-_JIT = dict(cache=True, boundscheck=False, error_model="numpy")
+_JIT = dict(cache=NUMBA_CACHES, boundscheck=False, error_model="numpy")
 _A = (0.0, 0.5, 0.5, 1.0)
 _B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 

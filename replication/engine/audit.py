@@ -35,7 +35,7 @@ from typing import Optional
 import numpy as np
 
 from . import model as _model, kernels as _kernels
-from .controls import Guarantees
+from .controls import Control, Guarantees
 
 __all__ = ["check_guarantees", "Audit", "Violation", "GuaranteeError", "audit_once"]
 
@@ -182,17 +182,34 @@ def _violations(control, kernel, g: Guarantees, x, v, kind):
     return out
 
 
+def _instance(name: str, value, base, where: str):
+    """``value`` if it is an instance of ``base``; a ``ValueError`` naming ``name``
+    otherwise: a class given without calling it, or the wrong kind of object (a
+    control given as the kernel)."""
+    if isinstance(value, base):
+        return value
+    if isinstance(value, type) and issubclass(value, base):
+        raise ValueError(f"{name} must be an instance, got the class {value.__name__} "
+                         f"itself: call it, e.g. {value.__name__}(...)")
+    raise ValueError(f"{name} must be a {base.__name__.lower()} from {where} (an instance "
+                     f"of a {base.__name__} subclass), got {type(value).__name__}: {value!r}")
+
+
 def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120) -> Audit:
     """Audit every guarantee ``control`` declares (module docstring) at ``states`` seeded
     states, N from 2 to 7 and d from 1 to 3, with ``kernel`` (default CuckerSmale(1)).
 
     Returns an :class:`Audit`; ``audit.raise_if_failed()`` raises
     :class:`GuaranteeError` naming the failed guarantee and the state that broke it.
+    A hook that raises (``--param k=0`` dividing by ``k``) is a
+    :class:`~replication.engine.integrate.HookError` naming the hook and the parameters,
+    as in :func:`~replication.engine.integrate.simulate`; a control or kernel that is
+    not an instance (a class, or a control given as the kernel) is a ``ValueError``.
     """
     from . import validate as _validate
-    kernel = _kernels.CuckerSmale(1.0) if kernel is None else kernel
-    if not hasattr(control, "u") or not hasattr(control, "describe"):
-        raise ValueError(f"control must be a control from replication.controls, got {control!r}")
+    control = _instance("control", control, Control, "replication.controls")
+    kernel = _kernels.CuckerSmale(1.0) if kernel is None else \
+        _instance("kernel", kernel, _kernels.Kernel, "replication.kernels")
     seed = _validate.integer("seed", seed, low=0)
     states = _validate.integer("states", states, low=1)
     g = Guarantees.of(control)
@@ -210,8 +227,14 @@ def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120) 
             N = int(rng.integers(n_min, n_min + 6))
             d = int(rng.integers(1, 4))
             x, v = _state(rng, kind, N, d, ball_R)
-            for bad in _violations(control, kernel, g, x, v, kind):
-                found.setdefault(bad.guarantee, bad)
+            try:
+                bad = _violations(control, kernel, g, x, v, kind)
+            except Exception as e:  # noqa: BLE001 - a user's hook may raise anything
+                # the HookError simulate raises, naming the hook, its exception, parameters
+                from .integrate import _raise_hook_error
+                _raise_hook_error(kernel, control, x[None], v[None], e)
+            for b in bad:
+                found.setdefault(b.guarantee, b)
     return Audit(name, checked, states, tuple(found[n] for n in GUARANTEES if n in found))
 
 
@@ -233,8 +256,10 @@ def _key(control, kernel, seed, states) -> Optional[str]:
 
 
 def _cache_file(key: str):
-    from .compiled import _cache_dir
-    return os.path.join(_cache_dir(), "audit", f"{key}.json")
+    """Where the verdict of ``key`` is kept, or None without a writable cache folder."""
+    from .cache import writable
+    folder = writable()
+    return None if folder is None else os.path.join(folder, "audit", f"{key}.json")
 
 
 def audit_once(control, kernel, *, seed: int = 0, states: int = 120) -> Audit:
@@ -243,9 +268,10 @@ def audit_once(control, kernel, *, seed: int = 0, states: int = 120) -> Audit:
     key = _key(control, kernel, seed, states)
     if key is not None and key in _memo:
         return _memo[key]
-    if key is not None:
+    path = None if key is None else _cache_file(key)
+    if path is not None:
         try:
-            with open(_cache_file(key)) as f:
+            with open(path) as f:
                 got = json.load(f)
             if got.get("ok") is True:
                 audit = Audit(got["control"], tuple(got["checked"]), got["states"], ())
@@ -256,12 +282,12 @@ def audit_once(control, kernel, *, seed: int = 0, states: int = 120) -> Audit:
     audit = check_guarantees(control, kernel, seed=seed, states=states)
     if key is not None and audit.ok:
         _memo[key] = audit
+    if path is not None and audit.ok:
         try:
             from .files import write_json
-            os.makedirs(os.path.dirname(_cache_file(key)), exist_ok=True)
-            write_json(_cache_file(key), {"ok": True, "control": audit.control,
-                                          "checked": list(audit.checked),
-                                          "states": audit.states})
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            write_json(path, {"ok": True, "control": audit.control,
+                              "checked": list(audit.checked), "states": audit.states})
         except (OSError, ValueError):
             pass  # a cache that cannot be written only costs the audit again
     return audit

@@ -13,8 +13,10 @@ Hooks that cannot be imported by name (defined in a notebook, an ``exec`` or
 a function body) are bound directly into an uncached module: same code,
 compiled once per process.
 
-Override the cache folder with ``REPLICATION_CACHE_DIR``.  :func:`warm` (run by
-``make setup``) fills it, and numba's cache, with the built-ins for d = 1, 2, 3.
+The cache folder is :func:`cache.folder` (``REPLICATION_CACHE_DIR`` moves it); where
+it cannot be written, every integrator is built the uncached way, with one warning
+(``cache.py``).  :func:`warm` (run by ``make setup``) fills it, and numba's cache, with
+the built-ins for d = 1, 2, 3.
 """
 from __future__ import annotations
 
@@ -23,7 +25,6 @@ import math
 import importlib.util
 import os
 import sys
-import tempfile
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -34,6 +35,7 @@ import numba
 from numba import njit
 
 from . import keys
+from .cache import NUMBA_CACHES, warn_uncached, writable
 
 _START, _END = "# hooks:start\n", "# hooks:end\n"
 _built: dict = {}
@@ -74,22 +76,6 @@ def _where(fn):
     if obj is not fn:
         return None
     return py.__module__, py.__qualname__
-
-
-def _cache_dir() -> Path:
-    root = os.environ.get("REPLICATION_CACHE_DIR")
-    if root is None:
-        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-        root = os.path.join(base, "replication", "rk4")
-    try:
-        os.makedirs(root, exist_ok=True)
-        probe = Path(root) / f".probe-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-    except OSError:
-        root = os.path.join(tempfile.gettempdir(), f"replication-rk4-{os.getuid()}")
-        os.makedirs(root, exist_ok=True)
-    return Path(root)
 
 
 def _no_hook(*args):  # placeholder for an absent hook; its call is compiled out
@@ -183,7 +169,8 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
     absent = "".join(f"{name} = _no_hook\n" for name in hooks if name not in present)
     flags = (f"HAS_WEIGHT = {weight is not None}\nHAS_APPLY = {apply is not None}\n"
              f"COST = {bool(cost)}\nHALVED = {halved and not split}\nSPLIT = {split}\n")
-    if all(p is not None for p in places.values()):
+    folder = writable()
+    if folder is not None and all(p is not None for p in places.values()):
         lines = []
         for name, (module, qualname) in sorted(places.items()):
             root, *attrs = qualname.split(".")
@@ -193,7 +180,7 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
         src = head + _NO_HOOK + "".join(lines) + absent + flags + "CACHE = True\n" + tail
         # the generated source, and every module the hooks and this one import
         digest = keys.reuse_key({"source": src}, __name__, *present.values())
-        path = _cache_dir() / f"rk4_{digest}.py"
+        path = folder / f"rk4_{digest}.py"
         if not path.exists() or path.read_text() != src:
             if sys.stderr.isatty():  # like the progress bars: for a person watching
                 print(f"compiling the integrator for {what or 'these hooks'} (once per "
@@ -206,6 +193,8 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
         sys.modules[spec.name] = module
         spec.loader.exec_module(module)
     else:
+        if folder is None:
+            warn_uncached()
         src = head + _NO_HOOK + absent + flags + "CACHE = False\n" + tail
         namespace = {"__name__": "replication_rk4_uncached"}
         namespace.update({name: inlined(fn) for name, fn in present.items()})
@@ -215,7 +204,7 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
     return module.rk4_batch
 
 
-_FLAGS = dict(cache=True, boundscheck=False, error_model="numpy")
+_FLAGS = dict(cache=NUMBA_CACHES, boundscheck=False, error_model="numpy")
 
 
 @njit(**_FLAGS)
@@ -390,4 +379,4 @@ def inlined(fn):
     makes the integrator's speed independent of that history.
     """
     return numba.njit(inline="always")(getattr(fn, "py_func", fn))
-no_hook = numba.njit(cache=True)(_no_hook)
+no_hook = numba.njit(cache=NUMBA_CACHES)(_no_hook)

@@ -28,8 +28,9 @@ import numpy as np
 from numba import njit
 
 from . import params as _params, validate as _validate
+from .cache import NUMBA_CACHES
 
-_JIT = dict(cache=True)
+_JIT = dict(cache=NUMBA_CACHES)
 
 
 class ChiBall(NamedTuple):
@@ -101,6 +102,11 @@ class Control:
     weight = None
     apply = None
     guarantees = Guarantees()
+
+    def __new__(cls, *args, **kwargs):
+        # checked when an instance is made: @dataclass decorates the class after it is made
+        _params.require_dataclass(cls, "replication.controls.Control")
+        return super().__new__(cls)
 
     def params(self) -> tuple:
         """The parameters ``p`` passed to ``apply``, read by name (``p.gamma``): the

@@ -6,10 +6,15 @@ the old file or the whole new one, never a part.  The target is the path with
 its symbolic links resolved: a link stays a link and the file it points to is
 replaced.  A target that exists and is not a regular file (a device such as
 ``/dev/null``, a FIFO, a socket, a folder) is refused with ``ValueError`` before
-anything is written: renaming over it would replace what is not ours.
+anything is written: renaming over it would replace what is not ours.  So is a
+target in a missing folder (the message names the folder, not the temporary file).
 
 Temporary files of writers that were killed (their process is gone) are removed
 the next time the same target is written (:func:`remove_orphans`).
+
+Inputs are read the same way round: :func:`open_regular` refuses a FIFO, device,
+socket or folder before opening it (opening a FIFO for reading blocks until a
+writer comes, so a reader that opened first would hang forever).
 """
 from __future__ import annotations
 
@@ -19,7 +24,45 @@ import stat
 import threading
 from typing import Any, Callable
 
-__all__ = ["atomic_write", "write_json", "check_regular", "remove_orphans"]
+__all__ = ["atomic_write", "write_json", "check_regular", "open_regular", "NotRegularFile",
+           "remove_orphans"]
+
+
+def _kind(mode: int) -> str:
+    """What a path that is not a regular file is, for a message."""
+    return ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
+            else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+            else "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
+
+
+class NotRegularFile(ValueError):
+    """An input path that is a FIFO, device, socket or folder; ``kind`` says which."""
+
+    def __init__(self, path: str, kind: str):
+        super().__init__(f"{path!r} is {kind}; only regular files are read (give a file path)")
+        self.path, self.kind = path, kind
+
+
+def open_regular(path):
+    """``path`` opened for binary reading, if it is a regular file (symbolic links
+    followed); :class:`NotRegularFile` otherwise, before it is opened.  A missing or
+    unreadable file raises the ``OSError`` of ``open``."""
+    text = os.fspath(path)
+    mode = os.stat(text).st_mode
+    if not stat.S_ISREG(mode):
+        raise NotRegularFile(text, _kind(mode))
+    # non-blocking, so that a FIFO swapped in after the check cannot hang the open
+    fd = os.open(text, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            raise NotRegularFile(text, _kind(mode))
+        if getattr(os, "O_NONBLOCK", 0):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
 
 
 def check_regular(path, what: str = "output") -> str:
@@ -34,9 +77,7 @@ def check_regular(path, what: str = "output") -> str:
     except OSError as e:
         raise ValueError(f"{what} {text!r}: cannot inspect it ({e.strerror or e})") from None
     if not stat.S_ISREG(mode):
-        kind = ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
-                else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
-                else "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
+        kind = _kind(mode)
         shown = text if target == os.path.abspath(text) else f"{text} -> {target}"
         raise ValueError(f"{what} {shown!r} is {kind}; only regular files are written "
                          f"(give a file path)")
@@ -84,6 +125,11 @@ def atomic_write(path, write: Callable[[Any], None], mode: str = "wb", *,
     temporary file on any failure, and those of killed writers of the same target."""
     path = os.fspath(path)
     target = check_regular(path, what)
+    folder = os.path.dirname(target)
+    if not os.path.isdir(folder):
+        # said here, or open() would name the temporary file, which the caller never gave
+        raise ValueError(f"{what} {path!r}: folder {folder!r} does not exist (create it "
+                         f"first, or give a path in an existing folder)")
     remove_orphans(target)
     tmp = f"{target}.partial-{os.getpid()}-{threading.get_ident()}"
     try:

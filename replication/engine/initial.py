@@ -18,7 +18,9 @@ def initial_conditions(seed, batch, N: int, d: int, X0, V0):
     ``seed`` is an int, a ``numpy.random.SeedSequence`` or a ``Generator``;
     ``batch`` >= 1, or None for a single run of shape ``(N, d)``.  ``X0``, ``V0``
     (squared length and squared speed units) are scalars or arrays of shape
-    ``(batch,)``, each >= 0.
+    ``(batch,)``, each >= 0.  A batch whose arrays would not fit in the available
+    memory is refused with ``ValueError`` giving both sizes, before anything is
+    allocated.
     """
     N = _validate.integer("N", N, low=2)
     d = _validate.integer("d", d, low=1)
@@ -37,6 +39,10 @@ def initial_conditions(seed, batch, N: int, d: int, X0, V0):
         if not np.all(np.isfinite(a)) or np.any(a < 0):
             raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
         targets.append(a)
+    from .integrate import check_memory
+    # x, v and the deviations spread() takes from one of them
+    check_memory(3 * 8.0 * B * N * d, f"initial_conditions of batch = {B:,} runs of N = {N}, "
+                                      f"d = {d}", "use a smaller batch (or fewer agents N)")
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     x = rng.uniform(-1.0, 1.0, size=(B, N, d))
     v = rng.uniform(-1.0, 1.0, size=(B, N, d))

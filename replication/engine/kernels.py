@@ -21,8 +21,9 @@ from numba import njit
 from scipy import special as _special
 
 from . import params as _params, validate as _validate
+from .cache import NUMBA_CACHES
 
-_JIT = dict(cache=True)
+_JIT = dict(cache=NUMBA_CACHES)
 
 
 def check_kernel(a, r, what="kernel"):
@@ -48,6 +49,11 @@ class Kernel:
 
     pair = None
     cucker_smale_delta: Optional[float] = None
+
+    def __new__(cls, *args, **kwargs):
+        # checked when an instance is made: @dataclass decorates the class after it is made
+        _params.require_dataclass(cls, "replication.kernels.Kernel")
+        return super().__new__(cls)
 
     def params(self) -> tuple:
         """The parameters ``p`` passed to ``pair``, read by name (``p.delta``): the

@@ -42,6 +42,16 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+def require_dataclass(cls, base: str) -> None:
+    """``TypeError`` unless ``cls`` (a subclass of ``base``, "Control" or "Kernel") is a
+    dataclass: its fields are the parameters its hooks read (:func:`of`), its key and
+    its log record, so a plain class has none of them."""
+    if not dataclasses.is_dataclass(cls):
+        raise TypeError(f"{cls.__name__} derives from {base} but is not a dataclass: "
+                        f"decorate it with @dataclass(frozen=True) and declare its "
+                        f"parameters as fields")
+
+
 def named(**values):
     """A parameter NamedTuple with these fields, in this order (``named(R2=4.0).R2``)."""
     if not values:

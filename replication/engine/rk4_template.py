@@ -29,6 +29,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from replication.engine.cache import NUMBA_CACHES
 from replication.engine.compiled import fresh as _fresh, save as _save, stage as _stage, \
     start as _start, finish as _finish, store as _store, spread as _spread
 
@@ -44,7 +45,7 @@ CACHE = True
 # hooks:end
 
 FASTMATH = False
-_FLAGS = dict(cache=CACHE, boundscheck=False, error_model="numpy")
+_FLAGS = dict(cache=CACHE and NUMBA_CACHES, boundscheck=False, error_model="numpy")
 
 
 @njit(fastmath=FASTMATH, **_FLAGS)

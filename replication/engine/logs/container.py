@@ -25,7 +25,7 @@ from typing import Any, Callable, Dict, List, Optional
 
 import numpy as np
 
-from ..files import atomic_write
+from ..files import NotRegularFile, atomic_write, open_regular
 
 RUN_FORMAT = "replication.run/1"
 SWEEP_FORMAT = "replication.sweep/1"
@@ -247,13 +247,14 @@ def _read_bytes(path) -> bytes:
 
 
 def _open(path):
-    """Open a log for binary reading; a missing or unreadable file is a LogError."""
+    """Open a log for binary reading; a missing or unreadable file, or one that is not a
+    regular file (a FIFO would block the read forever), is a LogError."""
     try:
-        return open(path, "rb")
+        return open_regular(path)
+    except NotRegularFile as e:
+        _fail(path, f"is {e.kind}, not a log file (only regular files are read)")
     except FileNotFoundError:
         _fail(path, "no such file")
-    except IsADirectoryError:
-        _fail(path, "is a directory, not a log file")
     except OSError as e:
         _fail(path, f"cannot read file ({e.strerror or e})")
 

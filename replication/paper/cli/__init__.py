@@ -158,13 +158,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 0
     except OSError as e:  # e.g. disk full or a folder that became read-only
         where = f"{e.filename}: " if getattr(e, "filename", None) else ""
-        print(f"{PROG} {args.command}: error: {where}{e.strerror or e}; finished work is "
-              f"kept, rerun the same command to resume", file=sys.stderr)
+        print(f"{PROG} {args.command}: error: {where}{e.strerror or e}{_kept(args)}",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"{PROG} {args.command}: interrupted; finished work is kept, rerun the same "
-              f"command to resume", file=sys.stderr)
+        print(f"{PROG} {args.command}: interrupted{_kept(args)}", file=sys.stderr)
         return 130
+
+
+def _kept(args) -> str:
+    """What an interrupted or failed command leaves: only the commands that record their
+    finished work (``set_defaults(resumes=True)``) can be resumed by running them again."""
+    if getattr(args, "resumes", False):
+        return "; finished work is kept, rerun the same command to resume"
+    return " (nothing was written)"
 
 
 # --------------------------------------------------------------------------- experiments
@@ -187,7 +194,7 @@ def _register_run(sub) -> None:
     p.add_argument("--force", action="store_true", help="recompute even if the logs are current")
     p.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="run sweep chunks on this Dask scheduler (region experiments)")
-    p.set_defaults(func=run_experiment)
+    p.set_defaults(func=run_experiment, resumes=True)
 
 
 def run_experiment(args) -> int:
@@ -211,7 +218,7 @@ def _register_figures(sub) -> None:
                                    "config hash matches (recompute otherwise), then render "
                                    "figures 1-10 and write the replication report.")
     p.add_argument("--quick", action="store_true", help="small presets (tests)")
-    p.set_defaults(func=run_figures, force=False)
+    p.set_defaults(func=run_figures, force=False, resumes=True)
 
 
 @command("data")
@@ -220,7 +227,7 @@ def _register_data(sub) -> None:
     p.add_argument("--quick", action="store_true", help="small presets (tests)")
     p.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="run sweep chunks on this Dask scheduler")
-    p.set_defaults(func=run_data)
+    p.set_defaults(func=run_data, resumes=True)
 
 
 def run_data(args) -> int:

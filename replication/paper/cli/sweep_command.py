@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ...engine.params import require_dataclass
 from .base import UsageError, _DefaultsFormatter, _nonneg_int, command
 
 
@@ -108,7 +109,7 @@ def _register_sweep(sub) -> None:
     p.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="run chunks on this Dask scheduler (needs the dask extra)")
     p.add_argument("--out", required=True, help="sweep log to write (.mcap); required")
-    p.set_defaults(func=run_sweep_command)
+    p.set_defaults(func=run_sweep_command, resumes=True)
 
 
 def _field_value(cls, field, option: str, text: str):
@@ -165,11 +166,14 @@ def _user_class(option: str, text: str, base, items, param_option: str):
     except Exception as e:  # noqa: BLE001 - the user's module raised while importing
         raise UsageError(f"{option} {text}: importing {module!r} failed: "
                          f"{type(e).__name__}: {' '.join(str(e).split())}") from None
+    kind = f"{base.__module__.replace('.engine', '')}.{base.__name__}"
     if not (isinstance(cls, type) and issubclass(cls, base)):
-        raise UsageError(f"{option} {text} is not a {base.__module__.replace('.engine', '')}."
-                         f"{base.__name__} class")
-    fields = {f.name: f for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) \
-        else {}
+        raise UsageError(f"{option} {text} is not a {kind} class")
+    try:
+        require_dataclass(cls, kind)
+    except TypeError as e:
+        raise UsageError(f"{option} {text}: {e}") from None
+    fields = {f.name: f for f in dataclasses.fields(cls)}
     given = {}
     for item in items:
         key, eq, value = item.partition("=")
