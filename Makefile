@@ -38,8 +38,8 @@ verify: $(STAMP)
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis
 
-# the compiled integrators and guarantee audits (rebuilt on demand); REPLICATION_CACHE_DIR moves it
-CACHE_DIR ?= $(or $(REPLICATION_CACHE_DIR),$(or $(XDG_CACHE_HOME),$(HOME)/.cache)/replication/rk4)
-clean-cache:
-	@du -sh $(CACHE_DIR) 2>/dev/null || true
-	rm -rf $(CACHE_DIR)
+# the compiled integrators and guarantee audits (rebuilt on demand), in the folder the
+# package names (replication/engine/cache.py; REPLICATION_CACHE_DIR moves it)
+clean-cache: $(STAMP)
+	@dir="$$($(PY) -m replication cache --path)" || exit 1; \
+	du -sh "$$dir" 2>/dev/null || true; echo "rm -rf $$dir"; rm -rf "$$dir"

@@ -87,3 +87,15 @@ def test_a_read_only_install_caches_in_the_cache_folder(tmp_path):
     indexes = [f for _, _, fs in os.walk(folder / "numba") for f in fs if f.endswith(".nbi")]
     assert any(f.startswith("controls._mean_velocity") for f in indexes), indexes
 
+
+def test_cache_path_is_the_folder_the_package_uses(tmp_path, monkeypatch, capsys):
+    from replication.engine import cache
+    monkeypatch.setenv("REPLICATION_CACHE_DIR", str(tmp_path / "mine"))
+    assert cli.main(["cache", "--path"]) == 0
+    assert capsys.readouterr().out == f"{tmp_path / 'mine'}\n"
+    monkeypatch.delenv("REPLICATION_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache.folder() == tmp_path / "xdg" / "replication" / "rk4"
+    assert cli.main(["cache", "--path"]) == 0
+    assert capsys.readouterr().out == f"{tmp_path / 'xdg' / 'replication' / 'rk4'}\n"
+    assert not (tmp_path / "xdg").exists()      # asking creates nothing

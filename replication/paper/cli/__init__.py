@@ -301,6 +301,31 @@ def run_animate(args) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- cache
+
+@command("cache")
+def _register_cache(sub) -> None:
+    p = sub.add_parser("cache", help="show the folder of compiled integrators and audits",
+                       description="Show the folder where the compiled integrators and the "
+                                   "passing guarantee audits are kept between processes "
+                                   "(REPLICATION_CACHE_DIR moves it; make clean-cache "
+                                   "removes it, and everything is rebuilt on demand).")
+    p.add_argument("--path", action="store_true", help="print only the folder")
+    p.set_defaults(func=run_cache)
+
+
+def run_cache(args) -> int:
+    from ...engine.cache import folder
+    path = folder()
+    if args.path:
+        print(path)
+        return 0
+    files = [f for f in path.rglob("*") if f.is_file()] if path.is_dir() else []
+    size = sum(f.stat().st_size for f in files)
+    print(f"{path}: {len(files)} files, {size / 2**20:.1f} MiB")
+    return 0
+
+
 # --------------------------------------------------------------------------- verify
 
 @command("verify")
