@@ -19,6 +19,15 @@ from ..engine import logs
 from ..engine.files import atomic_write
 
 
+class OptionError(ValueError):
+    """A bad argument of :func:`animate`: ``name`` (``run``, ``every``, ``fps``) breaks
+    ``rule``; the command line says the same of its option ``--name``."""
+
+    def __init__(self, name: str, rule: str):
+        super().__init__(f"{name} {rule}")
+        self.name, self.rule = name, rule
+
+
 def frame_steps(steps: int, every: int) -> list[int]:
     """The saved steps drawn: ``0, every, 2 every, ...`` and always the last one."""
     picked = list(range(0, steps, every))
@@ -30,17 +39,17 @@ def frame_steps(steps: int, every: int) -> list[int]:
 def animate(log_path, out, *, run: int = 0, every: int = 1, fps: int = 20) -> str:
     """Render run ``run`` of the run log ``log_path`` to the GIF ``out``; returns ``out``.
 
-    Raises ``ValueError`` (naming the option) for a log without every state
-    (``store="observables"``), a run index out of range, ``every`` < 1 or ``fps``
-    outside 1..100, and :class:`~replication.engine.logs.LogError` for a bad log.
+    Raises :class:`OptionError` (a ``ValueError`` naming the argument) for a run index
+    out of range, ``every`` < 1 or ``fps`` outside 1..100, ``ValueError`` for a log
+    without every state (``store="observables"``), and :class:`~replication.engine.logs.LogError` for a bad log.
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
     from matplotlib.figure import Figure
 
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-        raise ValueError(f"every must be an integer >= 1, got {every!r}")
+        raise OptionError("every", f"must be an integer >= 1, got {every!r}")
     if isinstance(fps, bool) or not isinstance(fps, int) or not 1 <= fps <= 100:
-        raise ValueError(f"fps must be an integer in [1, 100], got {fps!r}")
+        raise OptionError("fps", f"must be an integer in [1, 100], got {fps!r}")
     log = logs.load_run(log_path)
     if log.x is None:
         raise ValueError(f"{log_path}: the log keeps only the final state (recorded with "
@@ -49,7 +58,7 @@ def animate(log_path, out, *, run: int = 0, every: int = 1, fps: int = 20) -> st
     if not log.batched:
         x, v, X, V = x[None], v[None], X[None], V[None]
     if isinstance(run, bool) or not isinstance(run, int) or not 0 <= run < x.shape[0]:
-        raise ValueError(f"run must be in [0, {x.shape[0] - 1}], got {run!r}")
+        raise OptionError("run", f"must be in [0, {x.shape[0] - 1}], got {run!r}")
     x, v, X, V = x[run], v[run], X[run], V[run]
     T, N, d = x.shape
     xy = np.zeros((T, N, 2))

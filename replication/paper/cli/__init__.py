@@ -294,9 +294,8 @@ def run_animate(args) -> int:
     try:
         written = animate.animate(args.log, str(out), run=args.run, every=args.every,
                                   fps=args.fps)
-    except ValueError as e:
-        raise UsageError(str(e).replace("run must", "--run must").replace(
-            "fps must", "--fps must")) from None
+    except animate.OptionError as e:
+        raise UsageError(f"--{e.name} {e.rule}") from None
     print(written)
     return 0
 
