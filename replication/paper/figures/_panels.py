@@ -389,3 +389,13 @@ def trajectory_figure(cfg, data, *, title, suptitle, highlight=None, highlight_l
                frameon=False)
     return fig
 
+
+
+def trajectory_page(name: str, experiment, quick: bool, *, suptitle, **options):
+    """The whole of a trajectory figure (figures 3 and 5): the recorded runs of
+    ``experiment`` drawn by :func:`trajectory_figure` with ``options``, titled
+    ``suptitle(cfg, control)`` (the experiment's config and its first run's control),
+    saved as ``name``; the written paths."""
+    cfg, data = style.load(experiment, quick)
+    fig = trajectory_figure(cfg, data, suptitle=suptitle(cfg, cfg.runs[0][1]), **options)
+    return style.save(fig, name, quick)

@@ -17,15 +17,13 @@ EXPERIMENT = FIGURE.experiment
 
 
 def main(quick: bool = False) -> list[Path]:
-    cfg, data = style.load(EXPERIMENT, quick)
-    c0 = cfg.runs[0][1]
-    fig = panels.trajectory_figure(
-        cfg, data,
+    return panels.trajectory_page(
+        NAME, EXPERIMENT, quick,
         title=lambda c: rf"correct-information gain $\alpha = {style.fmt(c.alpha)}$",
-        suptitle=(r"Perturbed total feedback $u_i = -\alpha(v_i - \bar v) - \beta\Delta_i$:  "
-                  rf"$\beta = {style.fmt(c0.beta)}$, $\epsilon = {style.fmt(c0.eps)}$, "
-                  rf"$N = {cfg.N}$, $X_0 = {style.fmt(cfg.X0)}$, $V_0 = {style.fmt(cfg.V0)}$"))
-    return style.save(fig, NAME, quick)
+        suptitle=lambda cfg, c0: (
+            r"Perturbed total feedback $u_i = -\alpha(v_i - \bar v) - \beta\Delta_i$:  "
+            rf"$\beta = {style.fmt(c0.beta)}$, $\epsilon = {style.fmt(c0.eps)}$, "
+            rf"$N = {cfg.N}$, $X_0 = {style.fmt(cfg.X0)}$, $V_0 = {style.fmt(cfg.V0)}$"))
 
 
 if __name__ == "__main__":

@@ -17,18 +17,16 @@ EXPERIMENT = FIGURE.experiment
 
 
 def main(quick: bool = False) -> list[Path]:
-    cfg, data = style.load(EXPERIMENT, quick)
-    c0 = cfg.runs[0][1]
-    fig = panels.trajectory_figure(
-        cfg, data,
+    return panels.trajectory_page(
+        NAME, EXPERIMENT, quick,
         title=lambda c: style.radius_label(c.R),
         ball=lambda c: float(c.R) if float(c.R) > 0 else None,
         panel_size=(3.5, 3.3),
-        suptitle=(r"Local feedback $u_i = \gamma(\bar v_{R,i} - v_i)$, "
-                  r"$\bar v_{R,i}$ = mean velocity within distance $R$ of agent $i$" "\n"
-                  rf"$\gamma = {style.fmt(c0.gamma)}$, $N = {cfg.N}$, $X_0 = {style.fmt(cfg.X0)}$, "
-                  rf"$V_0 = {style.fmt(cfg.V0)}$"))
-    return style.save(fig, NAME, quick)
+        suptitle=lambda cfg, c0: (
+            r"Local feedback $u_i = \gamma(\bar v_{R,i} - v_i)$, "
+            r"$\bar v_{R,i}$ = mean velocity within distance $R$ of agent $i$" "\n"
+            rf"$\gamma = {style.fmt(c0.gamma)}$, $N = {cfg.N}$, $X_0 = {style.fmt(cfg.X0)}$, "
+            rf"$V_0 = {style.fmt(cfg.V0)}$"))
 
 
 if __name__ == "__main__":
