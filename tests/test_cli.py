@@ -195,3 +195,10 @@ def test_ctrl_c_offers_to_resume_only_what_keeps_finished_work(tmp_path, capsys,
     assert f"{argv[0]}: interrupted" in err
     assert ("rerun the same command to resume" in err) == resumes, err
 
+
+def test_figures_help_names_every_figure(capsys):
+    from replication import figures
+    assert cli.main(["figures", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    first, last = min(figures.NUMBERS), max(figures.NUMBERS)
+    assert f"figures {first}-{last}" in text, text

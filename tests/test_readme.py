@@ -6,6 +6,7 @@
   this environment (the newcomer path after ``make setup``), with exit code 0.
 * Every other command it prints parses (those take minutes to hours), and every
   ``make`` target it names exists.
+* Every file its examples write, run from the repository root, is ignored by git.
 """
 import os
 import re
@@ -95,3 +96,26 @@ def test_every_other_printed_command_parses_and_make_targets_exist():
     assert seen >= 8
     assert "python -m replication " not in README.replace("`python -m replication`", "") \
         .replace(".venv/bin/python -m replication", "")
+
+
+def _example_outputs():
+    """The files the README's examples write: ``--out FILE`` of its commands, and the
+    first argument of the Python examples' ``write_run`` / ``write_sweep`` calls."""
+    outs = set(re.findall(r"""write_(?:run|sweep)\(["']([^"']+)["']""", README))
+    for block in _blocks("") + _blocks("sh"):
+        for argv in _commands(block):
+            outs.update(b for a, b in zip(argv, argv[1:]) if a == "--out")
+    return sorted(outs)
+
+
+def test_every_file_the_examples_write_is_git_ignored():
+    """Run from a clone, the examples must not leave files git offers to commit (issue
+    21.8: the animate example's GIF was not ignored)."""
+    if not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    outs = _example_outputs()
+    assert {"leader.gif", "my-sweep.mcap", "my-run.mcap"} <= set(outs), outs
+    done = subprocess.run(["git", "-C", str(ROOT), "check-ignore", "--no-index", *outs],
+                          capture_output=True, text=True, timeout=60)
+    ignored = set(done.stdout.split())
+    assert ignored == set(outs), f"not git-ignored: {sorted(set(outs) - ignored)}"
