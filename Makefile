@@ -39,7 +39,7 @@ clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis
 
 # the compiled integrators and guarantee audits (rebuilt on demand), in the folder the
-# package names (replication/engine/cache.py; REPLICATION_CACHE_DIR moves it)
-clean-cache: $(STAMP)
-	@dir="$$($(PY) -m replication cache --path)" || exit 1; \
+# package names (REPLICATION_CACHE_DIR moves it); needs no .venv
+clean-cache:
+	@dir="$$($(PYTHON) replication/engine/cache.py)" || exit 1; \
 	du -sh "$$dir" 2>/dev/null || true; echo "rm -rf $$dir"; rm -rf "$$dir"

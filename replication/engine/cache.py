@@ -3,8 +3,10 @@
 One folder, :func:`folder`: ``REPLICATION_CACHE_DIR`` if set, else
 ``$XDG_CACHE_HOME/replication/rk4`` (``~/.cache/replication/rk4``).  It holds the
 generated integrator modules of ``compiled.py`` with their numba cache, and the passing
-guarantee audits of ``audit.py``; ``make clean-cache`` removes it (it asks
-``python -m replication cache --path``, so the folder is defined only here).
+guarantee audits of ``audit.py``; ``make clean-cache`` removes it.  The folder is
+defined only here: ``make clean-cache`` runs this file as a script (``python3
+replication/engine/cache.py`` prints it, with nothing installed), and
+``replication cache --path`` prints the same.
 
 numba caches the package's own compiled functions beside their source
 (``__pycache__``).  Where that folder cannot be written (a read-only install) they are
@@ -21,9 +23,6 @@ import tempfile
 import warnings
 from pathlib import Path
 from typing import Optional
-
-import numba
-from numba import njit
 
 __all__ = ["folder", "writable", "NUMBA_CACHES", "CacheWarning", "warn_uncached"]
 
@@ -69,6 +68,8 @@ def _probe(x):
 def _numba_caches() -> bool:
     """Whether numba can cache this package's functions (all in this folder): beside
     their source, or else in ``<folder>/numba`` (numba's ``CACHE_DIR`` is pointed there)."""
+    import numba
+    from numba import njit
     try:
         njit(cache=True)(_probe)
         return True
@@ -85,8 +86,11 @@ def _numba_caches() -> bool:
         return False
 
 
-#: numba caches the package's compiled functions (their ``cache=`` flag)
-NUMBA_CACHES = _numba_caches()
+if __name__ == "__main__":  # make clean-cache: the folder, without numba or the package
+    print(folder())
+else:
+    #: numba caches the package's compiled functions (their ``cache=`` flag)
+    NUMBA_CACHES = _numba_caches()
 _warned = []
 
 
