@@ -23,7 +23,12 @@ compare across machines (and survive a busy machine better than absolutes):
    or each unordered pair once) at N = 20, 100, 1000, 4000, for a rational and a
    ``pow`` kernel: ``compiled.halved_pays`` keeps the faster one;
 7. peak memory of a sweep at N = 1000 with 100 runs per point (target < 2 GB), in a
-   subprocess (``resource.getrusage`` max RSS).
+   subprocess (``resource.getrusage`` max RSS);
+8. one flock under load (issue 21, part 7): one run of N = 1000 over all threads
+   against the same run on one thread, with 0, 1 and as many busy-loop processes as
+   cores started by the bench, medians of back-to-back pairs; the default schedule
+   (the cores free now, ``engine/cores.py``) and the split forced over all threads
+   (target with every core busy: default >= 0.8x one thread).
 
 Target (issue 2): >= 4e5 steps/s for N = 20, d = 2, delta = 1, B = 1000.
 
@@ -305,6 +310,66 @@ def memory():
           f"peak RSS {peak_gb:.2f} GB (target < 2 GB)")
 
 
+_BUSY = "while True:\n    pass\n"
+
+
+def _load_rate(integ, params, x, v, threads, blocks=None, seconds=1.0, chunk=10):
+    """Steps/s of one run over ``seconds``, in calls of ``chunk`` steps (about the
+    0.2 s slices of ``simulate``, so the schedule is chosen again at each call) on
+    ``threads`` numba threads; ``blocks`` forces the split."""
+    from replication.engine.compiled import run_batch
+    B, N, d = x.shape
+    outs = (np.zeros((B, 0, N, d)), np.zeros((B, 0, N, d)), np.zeros((B, 2)),
+            np.zeros((B, 2)), np.zeros((B, 2, d)))
+    xx, vv = x.copy(), v.copy()
+    before = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        steps, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            run_batch(integ, xx, vv, 0.01, chunk, chunk, *params, outs, np.full(B, -1),
+                      blocks=blocks)
+            steps += chunk
+        return steps / (time.perf_counter() - t0)
+    finally:
+        numba.set_num_threads(before)
+
+
+def under_load(repeats=5):
+    from replication.integrate import _compiled
+    threads = numba.get_num_threads()
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    integ, *params = _compiled(K.CuckerSmale(1.0), C.Uncontrolled())
+    x, v = rp.initial_conditions(7, 1, 1000, 2, 1.0, 0.5)
+    _load_rate(integ, params, x, v, threads, blocks=threads, seconds=0.1)  # compile
+    print(f"
+one run N = 1000, {threads} threads against 1 thread, with busy-loop processes"
+          f" (medians of {repeats} back-to-back triples; load average at the start)")
+    print(f"{'busy':>4} {'loadavg':>8} {'1 thread steps/s':>17} {'default/1':>10} "
+          f"{'split/1':>8}")
+    worst = math.inf
+    for busy in sorted({0, 1, cores}):
+        procs = [subprocess.Popen([sys.executable, "-c", _BUSY]) for _ in range(busy)]
+        try:
+            time.sleep(0.5)  # let them reach their loops
+            load = os.getloadavg()[0]
+            one, auto, split = [], [], []
+            for _ in range(repeats):
+                one.append(_load_rate(integ, params, x, v, 1))
+                auto.append(_load_rate(integ, params, x, v, threads))
+                split.append(_load_rate(integ, params, x, v, threads, blocks=threads))
+        finally:
+            for proc in procs:
+                proc.kill()
+                proc.wait()
+        ratio = np.median(np.array(auto) / np.array(one))
+        if busy == cores:
+            worst = ratio
+        print(f"{busy:>4} {load:>8.2f} {np.median(one):>17.3g} {ratio:>10.2f} "
+              f"{np.median(np.array(split) / np.array(one)):>8.2f}")
+    print(f"default / one thread with {cores} busy processes: {worst:.2f} (target >= 0.8)")
+
+
 def target():
     got = rate(*rp.initial_conditions(1, 1000, 20, 2, 1.0, 0.5), C.Local(1.0), 200)
     print(f"\ntarget case N=20 d=2 B=1000 local-mean: {got:.3g} steps/s (target 4e5)")
@@ -313,7 +378,7 @@ def target():
 SECTIONS = {"adjoint": adjoint_cost, "builtins": builtins_vs_numpy, "user": user_vs_builtin,
             "fastmath": fastmath_cost,
             "target": target, "logs": log_read, "scale": scale, "layouts": layouts,
-            "memory": memory}
+            "memory": memory, "load": under_load}
 
 
 def main():

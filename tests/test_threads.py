@@ -33,16 +33,23 @@ def threads():
     numba.set_num_threads(before)
 
 
+@pytest.fixture
+def free_cores(monkeypatch):
+    """Fix what :func:`cores.free` answers (the split otherwise depends on the load)."""
+    return lambda n: monkeypatch.setattr(compiled.cores, "free", lambda limit: min(n, limit))
+
+
 @pytest.mark.parametrize("kernel, control, d", CASES,
                          ids=[f"{type(c).__name__}-{k.delta}-{d}" for k, c, d in CASES])
 def test_one_run_has_the_same_bits_on_one_or_two_threads_and_inside_a_batch(
-        threads, kernel, control, d):
+        threads, free_cores, kernel, control, d):
     assert N_SPLIT >= compiled.SPLIT_MIN_AGENTS
     x, v = initial_conditions(11, 3, N_SPLIT, d, 2.0, 0.7)
     kw = dict(kernel=kernel, dt=0.05, t_end=0.1, store="observables", backend="numba")
     runs = {}
     for n in (1, 2):
         threads(n)
+        free_cores(n)
         res = simulate(x[1], v[1], control, **kw)
         runs[f"alone, {n} threads"] = res.x_final, res.v_final, res.V
         res = simulate(x, v, control, **kw)
@@ -145,3 +152,4 @@ def test_a_forked_child_runs_batches_on_its_own_threads(tmp_path):
     done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
                           timeout=300, env=env)
     assert done.returncode == 0, done.stderr[-2000:]
+

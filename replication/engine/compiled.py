@@ -33,7 +33,7 @@ import numpy as np
 import numba
 from numba import njit
 
-from . import keys
+from . import cores, keys
 
 _START, _END = "# hooks:start\n", "# hooks:end\n"
 _built: dict = {}
@@ -336,24 +336,24 @@ _split_lock = threading.Lock()
 
 
 def run_batch(integ, x, v, dt, nsteps, save_every, kernel_params, weight_params,
-              control_params, outs, status, cost=None):
+              control_params, outs, status, cost=None, blocks=None):
     """Run a compiled :class:`Integrator` over the batch with
     ``numba.get_num_threads()`` threads: runs in contiguous slices, one slice per
     thread (``rk4_batch`` releases the GIL), or, with fewer runs than threads and at
-    least :data:`SPLIT_MIN_AGENTS` agents, each run's agents in blocks over all
-    threads.  Every agent's pair sum keeps its order, so neither choice changes any
-    number.  ``cost`` (B, 3) accumulates the running costs (an integrator compiled
-    with ``cost=True``)."""
+    least :data:`SPLIT_MIN_AGENTS` agents, each run's agents in blocks over the
+    threads whose cores are free now (:func:`cores.free`; a thread that another
+    process holds off its core stalls the others at every stage).  Every agent's pair
+    sum keeps its order, so none of these choices changes any number.  ``cost``
+    (B, 3) accumulates the running costs (an integrator compiled with ``cost=True``);
+    ``blocks`` forces that many blocks per run instead (``make bench`` compares)."""
     B, N = x.shape[:2]
     threads = numba.get_num_threads()
     cost = np.zeros((B, 3)) if cost is None else cost
     dim = (0,) * x.shape[-1]  # its length d, a compile-time constant, resolves the branches
     args = (x, v, dt, nsteps, save_every, kernel_params, weight_params, control_params,
             *outs, cost, status, dim)
-    if B < threads and N >= SPLIT_MIN_AGENTS:
-        # numba's default thread pool takes one parallel launch at a time
-        with _split_lock:
-            integ.split(*args, 0, B, threads)
+    if blocks is not None or (B < threads and N >= SPLIT_MIN_AGENTS):
+        _run_split(integ, args, B, cores.free(threads) if blocks is None else blocks)
         return
     n = max(1, min(threads, B))
     if n == 1:
@@ -363,6 +363,22 @@ def run_batch(integ, x, v, dt, nsteps, save_every, kernel_params, weight_params,
     for f in [_pool(threads).submit(integ.batch, *args, lo, hi, 1)
               for lo, hi in zip(cuts[:-1], cuts[1:])]:
         f.result()
+
+
+def _run_split(integ, args, B, blocks):
+    """Runs ``0 <= b < B``, each with its agents in ``blocks`` blocks, one per thread
+    (on the calling thread alone when ``blocks`` is 1)."""
+    if blocks == 1:
+        integ.batch(*args, 0, B, 1)
+        return
+    # numba's default thread pool takes one parallel launch at a time
+    with _split_lock:
+        before = numba.get_num_threads()
+        numba.set_num_threads(min(blocks, numba.config.NUMBA_NUM_THREADS))  # none idle
+        try:
+            integ.split(*args, 0, B, blocks)
+        finally:
+            numba.set_num_threads(before)
 
 
 _pools: dict = {}
