@@ -153,3 +153,26 @@ def test_a_forked_child_runs_batches_on_its_own_threads(tmp_path):
                           timeout=300, env=env)
     assert done.returncode == 0, done.stderr[-2000:]
 
+
+def test_threads_asking_at_once_share_one_batch_pool(monkeypatch):
+    """The pool is created once per process and thread count even when several threads
+    ask at the same time (a slow constructor widens the window a race would need)."""
+    import threading
+    import time
+
+    made = []
+
+    class SlowPool:
+        def __init__(self, *args, **kwargs):
+            time.sleep(0.05)
+            made.append(self)
+
+    monkeypatch.setattr(compiled, "ThreadPoolExecutor", SlowPool)
+    monkeypatch.setattr(compiled, "_pools", {})
+    got = []
+    askers = [threading.Thread(target=lambda: got.append(compiled._pool(5))) for _ in range(6)]
+    for t in askers:
+        t.start()
+    for t in askers:
+        t.join()
+    assert len(made) == 1 and all(p is made[0] for p in got)

@@ -382,6 +382,7 @@ def _run_split(integ, args, B, blocks):
 
 
 _pools: dict = {}
+_pools_lock = threading.Lock()
 
 
 def _pool(threads: int) -> ThreadPoolExecutor:
@@ -389,9 +390,10 @@ def _pool(threads: int) -> ThreadPoolExecutor:
     0.2 s slice, and starting threads each time cost a sweep about 20 %.  Keyed by the
     process id too, since a forked child inherits the pool but not its threads."""
     where = (os.getpid(), threads)
-    if where not in _pools:
-        _pools[where] = ThreadPoolExecutor(threads, thread_name_prefix="rk4")
-    return _pools[where]
+    with _pools_lock:  # two threads asking at once must not both start a pool
+        if where not in _pools:
+            _pools[where] = ThreadPoolExecutor(threads, thread_name_prefix="rk4")
+        return _pools[where]
 
 
 _NO_HOOK = "from replication.engine.compiled import inlined as _inlined, no_hook as _no_hook\n"
