@@ -219,15 +219,22 @@ _FLAGS = dict(cache=True, boundscheck=False, error_model="numpy")
 
 
 @njit(**_FLAGS)
+def _mean(a, k):
+    """Mean of row ``k`` of a component-major ``(d, N)`` array."""
+    m = 0.0
+    for i in range(a.shape[1]):
+        m += a[k, i]
+    return m / a.shape[1]
+
+
+@njit(**_FLAGS)
 def spread(v):
-    """``V`` of a component-major ``(d, N)`` velocity array (observables.V)."""
+    """``V`` of a component-major ``(d, N)`` velocity array (observables.V); of the
+    positions, ``X``."""
     D, N = v.shape
     s = 0.0
     for k in range(D):
-        m = 0.0
-        for i in range(N):
-            m += v[k, i]
-        m /= N
+        m = _mean(v, k)
         for i in range(N):
             s += (v[k, i] - m) ** 2
     return s / N
@@ -235,23 +242,11 @@ def spread(v):
 
 @njit(**_FLAGS)
 def observe(x, v, b, s, out_X, out_V, out_M):
-    D, N = x.shape
-    sx = 0.0
-    sv = 0.0
-    for k in range(D):
-        mx = 0.0
-        mv = 0.0
-        for i in range(N):
-            mx += x[k, i]
-            mv += v[k, i]
-        mx /= N
-        mv /= N
-        out_M[b, s, k] = mv
-        for i in range(N):
-            sx += (x[k, i] - mx) ** 2
-            sv += (v[k, i] - mv) ** 2
-    out_X[b, s] = sx / N
-    out_V[b, s] = sv / N
+    """X, V and the mean velocity of a component-major state into save ``s`` of run ``b``."""
+    out_X[b, s] = spread(x)
+    out_V[b, s] = spread(v)
+    for k in range(v.shape[0]):
+        out_M[b, s, k] = _mean(v, k)
 
 
 # The hook-independent pieces of the RK4 step of ``_rk4.py``, compiled (and cached) once.
