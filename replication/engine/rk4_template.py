@@ -63,12 +63,7 @@ def _pairs_by_partner(x, v, xa, va, acc, W, kernel_params, weight_params, dim):
     """
     D = len(dim)
     N, n = x.shape[1], xa.shape[1]
-    for i in range(n):
-        for k in range(D):
-            acc[k, i] = 0.0
-        if HAS_WEIGHT:
-            for k in range(D + 1):
-                W[k, i] = 0.0
+    _zero(acc, W, dim)
     xj1 = xj2 = vj1 = vj2 = 0.0
     for j in range(N):
         # partner j's state in locals: the loop over i then only reads xa, va at i
@@ -105,6 +100,17 @@ def _pairs_by_partner(x, v, xa, va, acc, W, kernel_params, weight_params, dim):
                     W[2, i] += w * e2
 
 
+@njit(inline="always", **_FLAGS)
+def _zero(acc, W, dim):
+    """Clear the sums ``acc`` (and ``W``) of all their agents."""
+    for i in range(acc.shape[1]):
+        for k in range(len(dim)):
+            acc[k, i] = 0.0
+        if HAS_WEIGHT:
+            for k in range(len(dim) + 1):
+                W[k, i] = 0.0
+
+
 @njit(fastmath=FASTMATH, **_FLAGS)
 def _pairs_halved(x, v, acc, W, kernel_params, weight_params, dim):
     """The sums of :func:`_pairs_by_partner` for all agents with each unordered pair's
@@ -112,44 +118,28 @@ def _pairs_halved(x, v, acc, W, kernel_params, weight_params, dim):
 
     Row i adds pair (i, j), j > i, to agent i's running sum and its negation (exact
     in IEEE arithmetic) to agent j's.  Agent i so receives j < i from the earlier
-    rows, in order, then itself, then j > i: the order of :func:`_pairs_by_partner`,
-    bit for bit.  The row sum is a serial reduction, so this pays only when the pair
-    hooks are scalar calls (``pow``, ``exp``) that cost more than the lost vectors.
+    rows, in order, then itself (:func:`_self_pair`), then j > i: the order of
+    :func:`_pairs_by_partner`, bit for bit.  The row sum is a serial reduction, so
+    this pays only when the pair hooks are scalar calls (``pow``, ``exp``) that cost
+    more than the lost vectors.
 
-    One function of 88 lines on purpose: the d = 1, 2, 3 branches are resolved at
-    compile time, and the pair's values must stay in registers within one loop body
-    (split into calls, numba no longer keeps them there).
+    The loop over j stays in this body: the d = 1, 2, 3 branches are resolved at
+    compile time, and the row's running sums must stay in registers within one loop
+    (split into calls, numba no longer keeps them there).  The pieces before and after
+    it are inlined helpers (numba ``inline="always"``: the same IR as written here).
     """
     D = len(dim)
     N = x.shape[1]
-    for i in range(N):
-        for k in range(D):
-            acc[k, i] = 0.0
-        if HAS_WEIGHT:
-            for k in range(D + 1):
-                W[k, i] = 0.0
-    xi1 = xi2 = vi1 = vi2 = s1 = s2 = q1 = q2 = 0.0
+    _zero(acc, W, dim)
+    xi1 = xi2 = vi1 = vi2 = 0.0
     for i in range(N):
         xi0, vi0 = x[0, i], v[0, i]
         if D > 1:
             xi1, vi1 = x[1, i], v[1, i]
         if D > 2:
             xi2, vi2 = x[2, i], v[2, i]
-        # the self pair, as the other layout adds it (a NaN of a singular kernel included)
-        a = kernel_pair(0.0, kernel_params)
-        s0 = acc[0, i] + a * (vi0 - vi0)
-        if D > 1:
-            s1 = acc[1, i] + a * (vi1 - vi1)
-        if D > 2:
-            s2 = acc[2, i] + a * (vi2 - vi2)
-        if HAS_WEIGHT:
-            w = control_weight(0.0, weight_params)
-            cnt = W[D, i] + w
-            q0 = W[0, i] + w * (vi0 - vi0)
-            if D > 1:
-                q1 = W[1, i] + w * (vi1 - vi1)
-            if D > 2:
-                q2 = W[2, i] + w * (vi2 - vi2)
+        s0, s1, s2, cnt, q0, q1, q2 = _self_pair(acc, W, i, vi0, vi1, vi2, kernel_params,
+                                                 weight_params, dim)
         for j in range(i + 1, N):
             d0 = x[0, j] - xi0
             r2 = d0 * d0
@@ -186,18 +176,43 @@ def _pairs_halved(x, v, acc, W, kernel_params, weight_params, dim):
                     t2 = w * (v[2, j] - vi2)
                     q2 += t2
                     W[2, j] -= t2
-        acc[0, i] = s0
+        _put_row(acc, W, i, (s0, s1, s2), cnt, (q0, q1, q2), dim)
+
+
+@njit(inline="always", **_FLAGS)
+def _self_pair(acc, W, i, vi0, vi1, vi2, kernel_params, weight_params, dim):
+    """Agent i's sums from the earlier rows plus its self pair, as
+    :func:`_pairs_by_partner` adds it (a NaN of a singular kernel included):
+    ``(s0, s1, s2, count, q0, q1, q2)``, zeros in the components beyond d."""
+    D = len(dim)
+    s1 = s2 = cnt = q0 = q1 = q2 = 0.0
+    a = kernel_pair(0.0, kernel_params)
+    s0 = acc[0, i] + a * (vi0 - vi0)
+    if D > 1:
+        s1 = acc[1, i] + a * (vi1 - vi1)
+    if D > 2:
+        s2 = acc[2, i] + a * (vi2 - vi2)
+    if HAS_WEIGHT:
+        w = control_weight(0.0, weight_params)
+        cnt = W[D, i] + w
+        q0 = W[0, i] + w * (vi0 - vi0)
         if D > 1:
-            acc[1, i] = s1
+            q1 = W[1, i] + w * (vi1 - vi1)
         if D > 2:
-            acc[2, i] = s2
-        if HAS_WEIGHT:
-            W[D, i] = cnt
-            W[0, i] = q0
-            if D > 1:
-                W[1, i] = q1
-            if D > 2:
-                W[2, i] = q2
+            q2 = W[2, i] + w * (vi2 - vi2)
+    return s0, s1, s2, cnt, q0, q1, q2
+
+
+@njit(inline="always", **_FLAGS)
+def _put_row(acc, W, i, s, cnt, q, dim):
+    """Store agent i's finished sums ``s`` (and count, ``q``) in its column."""
+    D = len(dim)
+    for k in range(D):
+        acc[k, i] = s[k]
+    if HAS_WEIGHT:
+        W[D, i] = cnt
+        for k in range(D):
+            W[k, i] = q[k]
 
 
 @njit(parallel=SPLIT, **_FLAGS)
