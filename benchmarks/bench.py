@@ -342,8 +342,7 @@ def under_load(repeats=5):
     integ, *params = _compiled(K.CuckerSmale(1.0), C.Uncontrolled())
     x, v = rp.initial_conditions(7, 1, 1000, 2, 1.0, 0.5)
     _load_rate(integ, params, x, v, threads, blocks=threads, seconds=0.1)  # compile
-    print(f"
-one run N = 1000, {threads} threads against 1 thread, with busy-loop processes"
+    print(f"\none run N = 1000, {threads} threads against 1 thread, with busy-loop processes"
           f" (medians of {repeats} back-to-back triples; load average at the start)")
     print(f"{'busy':>4} {'loadavg':>8} {'1 thread steps/s':>17} {'default/1':>10} "
           f"{'split/1':>8}")
