@@ -65,7 +65,7 @@ def _accel(x, v, kernel, control):
 
 
 def _rk4(x, v, kernel, control, h, nsteps):
-    """The RK4 step of ``rk4_template.rk4_batch`` / ``compiled.stage`` / ``compiled.finish``."""
+    """The RK4 step of ``rk4_template.rk4_batch`` / ``rk4_steps.stage`` / ``rk4_steps.finish``."""
     xb, vb = x.T.copy(), v.T.copy()
     for _ in range(nsteps):
         ax, av, vs = np.zeros_like(xb), np.zeros_like(xb), vb.copy()

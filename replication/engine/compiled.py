@@ -14,8 +14,10 @@ instead of reusing a stale integrator.  Hooks that cannot be imported by name
 on disk after it was imported (:class:`keys.StaleModuleWarning`), are bound
 directly into an uncached module: same code, compiled once per process.
 
-Override the cache folder with ``REPLICATION_CACHE_DIR``.  :func:`warm` (run by
-``make setup``) fills it, and numba's cache, with the built-ins for d = 1, 2, 3.
+The cache folder is :func:`cache.folder` (``REPLICATION_CACHE_DIR`` moves it); where
+it cannot be written, every integrator is built the uncached way, with one warning
+(``cache.py``).  :func:`warm` (run by ``make setup``) fills it, and numba's cache, with
+the built-ins for d = 1, 2, 3.
 """
 from __future__ import annotations
 
@@ -23,17 +25,16 @@ import dis
 import importlib.util
 import os
 import sys
-import tempfile
 import threading
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import numpy as np
 
 import numba
 from numba import njit
 
-from . import keys
+from . import cores, keys
+from .cache import NUMBA_CACHES, warn_uncached, writable
 from .hooks import hook  # noqa: F401 (the compiler's public name for it)
 
 _START, _END = "# hooks:start\n", "# hooks:end\n"
@@ -57,22 +58,6 @@ def _where(fn):
     if obj is not fn:
         return None
     return py.__module__, py.__qualname__
-
-
-def _cache_dir() -> Path:
-    root = os.environ.get("REPLICATION_CACHE_DIR")
-    if root is None:
-        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-        root = os.path.join(base, "replication", "rk4")
-    try:
-        os.makedirs(root, exist_ok=True)
-        probe = Path(root) / f".probe-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-    except OSError:
-        root = os.path.join(tempfile.gettempdir(), f"replication-rk4-{os.getuid()}")
-        os.makedirs(root, exist_ok=True)
-    return Path(root)
 
 
 def _no_hook(*args):  # placeholder for an absent hook; its call is compiled out
@@ -153,8 +138,8 @@ def integrator(pair, weight, apply, fastmath=None, cost=False, halved=None,
 
 def cached_source(pair, weight, apply, fastmath=None, cost=False, halved=False,
                   split=False):
-    """(the generated module's source, its numbers key) for these hooks and flags; the
-    key is None for hooks not importable by name or whose code changed on disk since
+    """(the generated module's source, its numbers key, the uncached variant's source)
+    for these hooks and flags; the key is None for hooks not importable by name or whose code changed on disk since
     it was imported (they compile uncached).  The key covers the generated source and
     every module the hooks and this one take code from, as loaded."""
     from . import rk4_template  # not run: its source is the template
@@ -171,7 +156,7 @@ def cached_source(pair, weight, apply, fastmath=None, cost=False, halved=False,
              f"COST = {bool(cost)}\nHALVED = {halved and not split}\nSPLIT = {split}\n")
     uncached = head + _NO_HOOK + absent + flags + "CACHE = False\n" + tail
     if any(p is None for p in places.values()):
-        return uncached, None
+        return uncached, None, uncached
     lines = []
     for name, (module, qualname) in sorted(places.items()):
         root, *attrs = qualname.split(".")
@@ -180,17 +165,19 @@ def cached_source(pair, weight, apply, fastmath=None, cost=False, halved=False,
         lines.append(f"{name} = _inlined({name})\n")
     src = head + _NO_HOOK + "".join(lines) + absent + flags + "CACHE = True\n" + tail
     try:
-        return src, keys.numbers_key({"source": src}, __name__, *present.values(), vouch=True)
+        return (src, keys.numbers_key({"source": src}, __name__, *present.values(), vouch=True),
+                uncached)
     except keys.NoKeyError:
-        return uncached, None
+        return uncached, None, uncached
 
 
 def _build(pair, weight, apply, fastmath, cost, halved, split, what):
     """The module for these hooks and flags (:func:`cached_source`), written to the
     cache and imported, or executed uncached; its ``rk4_batch``."""
-    src, digest = cached_source(pair, weight, apply, fastmath, cost, halved, split)
-    if digest is not None:
-        path = _cache_dir() / f"rk4_{digest}.py"
+    src, digest, uncached = cached_source(pair, weight, apply, fastmath, cost, halved, split)
+    folder = writable()
+    if digest is not None and folder is not None:
+        path = folder / f"rk4_{digest}.py"
         if not path.exists() or path.read_text() != src:
             if sys.stderr.isatty():  # like the progress bars: for a person watching
                 print(f"compiling the integrator for {what or 'these hooks'} (once per "
@@ -204,6 +191,9 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
         spec.loader.exec_module(module)
     else:
         from . import rk4_template
+        if folder is None:
+            warn_uncached()
+        src = uncached
         namespace = {"__name__": "replication_rk4_uncached"}
         hooks = {"kernel_pair": pair, "control_weight": weight, "control_apply": apply}
         namespace.update({name: inlined(fn) for name, fn in hooks.items() if fn is not None})
@@ -222,24 +212,24 @@ _split_lock = threading.Lock()
 
 
 def run_batch(integ, x, v, dt, nsteps, save_every, kernel_params, weight_params,
-              control_params, outs, status, cost=None):
+              control_params, outs, status, cost=None, blocks=None):
     """Run a compiled :class:`Integrator` over the batch with
     ``numba.get_num_threads()`` threads: runs in contiguous slices, one slice per
     thread (``rk4_batch`` releases the GIL), or, with fewer runs than threads and at
-    least :data:`SPLIT_MIN_AGENTS` agents, each run's agents in blocks over all
-    threads.  Every agent's pair sum keeps its order, so neither choice changes any
-    number.  ``cost`` (B, 3) accumulates the running costs (an integrator compiled
-    with ``cost=True``)."""
+    least :data:`SPLIT_MIN_AGENTS` agents, each run's agents in blocks over the
+    threads whose cores are free now (:func:`cores.free`; a thread that another
+    process holds off its core stalls the others at every stage).  Every agent's pair
+    sum keeps its order, so none of these choices changes any number.  ``cost``
+    (B, 3) accumulates the running costs (an integrator compiled with ``cost=True``);
+    ``blocks`` forces that many blocks per run instead (``make bench`` compares)."""
     B, N = x.shape[:2]
     threads = numba.get_num_threads()
     cost = np.zeros((B, 3)) if cost is None else cost
     dim = (0,) * x.shape[-1]  # its length d, a compile-time constant, resolves the branches
     args = (x, v, dt, nsteps, save_every, kernel_params, weight_params, control_params,
             *outs, cost, status, dim)
-    if B < threads and N >= SPLIT_MIN_AGENTS:
-        # numba's default thread pool takes one parallel launch at a time
-        with _split_lock:
-            integ.split(*args, 0, B, threads)
+    if blocks is not None or (B < threads and N >= SPLIT_MIN_AGENTS):
+        _run_split(integ, args, B, cores.free(threads) if blocks is None else blocks)
         return
     n = max(1, min(threads, B))
     if n == 1:
@@ -251,7 +241,24 @@ def run_batch(integ, x, v, dt, nsteps, save_every, kernel_params, weight_params,
         f.result()
 
 
+def _run_split(integ, args, B, blocks):
+    """Runs ``0 <= b < B``, each with its agents in ``blocks`` blocks, one per thread
+    (on the calling thread alone when ``blocks`` is 1)."""
+    if blocks == 1:
+        integ.batch(*args, 0, B, 1)
+        return
+    # numba's default thread pool takes one parallel launch at a time
+    with _split_lock:
+        before = numba.get_num_threads()
+        numba.set_num_threads(min(blocks, numba.config.NUMBA_NUM_THREADS))  # none idle
+        try:
+            integ.split(*args, 0, B, blocks)
+        finally:
+            numba.set_num_threads(before)
+
+
 _pools: dict = {}
+_pools_lock = threading.Lock()
 
 
 def _pool(threads: int) -> ThreadPoolExecutor:
@@ -259,9 +266,10 @@ def _pool(threads: int) -> ThreadPoolExecutor:
     0.2 s slice, and starting threads each time cost a sweep about 20 %.  Keyed by the
     process id too, since a forked child inherits the pool but not its threads."""
     where = (os.getpid(), threads)
-    if where not in _pools:
-        _pools[where] = ThreadPoolExecutor(threads, thread_name_prefix="rk4")
-    return _pools[where]
+    with _pools_lock:  # two threads asking at once must not both start a pool
+        if where not in _pools:
+            _pools[where] = ThreadPoolExecutor(threads, thread_name_prefix="rk4")
+        return _pools[where]
 
 
 _NO_HOOK = "from replication.engine.compiled import inlined as _inlined, no_hook as _no_hook\n"
@@ -276,4 +284,4 @@ def inlined(fn):
     makes the integrator's speed independent of that history.
     """
     return numba.njit(inline="always")(getattr(fn, "py_func", fn))
-no_hook = numba.njit(cache=True)(_no_hook)
+no_hook = numba.njit(cache=NUMBA_CACHES)(_no_hook)
