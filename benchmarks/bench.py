@@ -23,7 +23,9 @@ compare across machines (and survive a busy machine better than absolutes):
    or each unordered pair once) at N = 20, 100, 1000, 4000, for a rational and a
    ``pow`` kernel: ``compiled.halved_pays`` keeps the faster one;
 7. peak memory of a sweep at N = 1000 with 100 runs per point (target < 2 GB), in a
-   subprocess (``resource.getrusage`` max RSS).
+   subprocess (``resource.getrusage`` max RSS);
+8. the early labels at N = 20,000 (issue 21, part 6): a one-run, one-step sweep with
+   early labels against the same sweep with ``early_stop=False`` (target <= 2x).
 
 Target (issue 2): >= 4e5 steps/s for N = 20, d = 2, delta = 1, B = 1000.
 
@@ -38,6 +40,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numba
@@ -305,6 +308,28 @@ def memory():
           f"peak RSS {peak_gb:.2f} GB (target < 2 GB)")
 
 
+#: agents of the sweep that warms the labels' shortcuts up (labels.PRUNE_AGENTS or more)
+PRUNE_WARM = 300
+
+
+def early_labels(N=20_000):
+    from replication.engine import sweep
+    spec = sweep.SweepSpec(C.Local(1.0), N=N, X0=[0.5], V0=[0.5], per_point=1, dt=0.05,
+                           t_end=0.05)
+    # compile the integrator of this N (one large run splits its agents over threads),
+    # audit the control, import what the labels import
+    sweep.run_sweep(replace(spec, early_stop=False), progress=False)
+    sweep.run_sweep(replace(spec, N=PRUNE_WARM), progress=False)
+    seconds = {}
+    for early in (False, True):
+        t0 = time.perf_counter()
+        frame = sweep.run_sweep(replace(spec, early_stop=early), progress=False)
+        seconds[early] = time.perf_counter() - t0
+    print(f"\nsweep of one run, one step, N = {N}: {seconds[True]:.1f} s with early labels "
+          f"({frame.reason[0]}), {seconds[False]:.1f} s without: ratio "
+          f"{seconds[True] / seconds[False]:.2f} (target <= 2)")
+
+
 def target():
     got = rate(*rp.initial_conditions(1, 1000, 20, 2, 1.0, 0.5), C.Local(1.0), 200)
     print(f"\ntarget case N=20 d=2 B=1000 local-mean: {got:.3g} steps/s (target 4e5)")
@@ -313,7 +338,7 @@ def target():
 SECTIONS = {"adjoint": adjoint_cost, "builtins": builtins_vs_numpy, "user": user_vs_builtin,
             "fastmath": fastmath_cost,
             "target": target, "logs": log_read, "scale": scale, "layouts": layouts,
-            "memory": memory}
+            "memory": memory, "labels": early_labels}
 
 
 def main():

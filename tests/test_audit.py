@@ -35,7 +35,11 @@ def test_every_built_in_passes(control, delta):
     assert a.ok, [str(v) for v in a.violations]
     declared = control.guarantees
     assert set(a.checked) == {n for n in audit.GUARANTEES
-                              if getattr(declared, n) not in (None, False)}
+                              if getattr(declared, n) is not None
+                              and getattr(declared, n) is not False}
+    if delta == 1.0:   # and one RK4 step at the data's dt
+        a = check_guarantees(control, K.CuckerSmale(delta), seed=3, dt=0.05)
+        assert a.ok, [str(v) for v in a.violations]
 
 
 @njit(cache=True)
@@ -147,7 +151,7 @@ MODULE = textwrap.dedent('''
         """Does nothing, declares a decay rate of 10."""
         k: float = 1.0
         apply = _nothing
-        guarantees = controls.Guarantees(decay_rate=10.0)
+        guarantees = controls.Guarantees(decay_rate=10.0, pull=0.0)
 ''')
 
 

@@ -39,13 +39,13 @@ def test_diameter_is_the_largest_pairwise_distance_for_any_block(B, N, d, chunk,
                          ids=["mean", "symmetric"])
 def test_labels_do_not_depend_on_the_block_size(control):
     x, v = _split_flock(1, 6, 30, 2)
-    ref = labels.decide(control, K.CuckerSmale(1.0), x, v, 5.0, 1e-5)
+    ref = labels.decide(control, K.CuckerSmale(1.0), x, v, 5.0, 1e-5, dt=0.05)
     assert (ref[0] == labels.NO_CONSENSUS).sum() >= 2  # the rule under test fires
     for chunk in (1, 7, 30 * 8 * 3 + 5):  # one direction per block, a few, blocks across runs
         with pytest.MonkeyPatch.context() as mp:
             mp.setattr(L, "CHUNK_ELEMENTS", chunk)
             mp.setattr(O, "CHUNK_ELEMENTS", chunk)
-            got = labels.decide(control, K.CuckerSmale(1.0), x, v, 5.0, 1e-5)
+            got = labels.decide(control, K.CuckerSmale(1.0), x, v, 5.0, 1e-5, dt=0.05)
         np.testing.assert_array_equal(got[0], ref[0])
         assert list(got[1]) == list(ref[1])
 
@@ -57,7 +57,7 @@ def test_label_memory_is_linear_in_the_number_of_agents(monkeypatch):
     x, v = _split_flock(2, 2, 1500, 2)
     tracemalloc.start()
     try:
-        status, _ = labels.decide(C.Local(1.0), K.CuckerSmale(1.0), x, v, 5.0, 1e-5)
+        status, _ = labels.decide(C.Local(1.0), K.CuckerSmale(1.0), x, v, 5.0, 1e-5, dt=0.05)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()

@@ -147,7 +147,7 @@ def test_no_cluster_configuration_inside_the_certified_region_fails(N, k_frac, X
     # simulated V(T) (1 % allowance for the integration error)
     threshold = V(res.v_final) / 1.01 - 1e-300
     assert not bool(labels.certified(control, kernel, N, np.array([X(x)]), np.array([V(v)]),
-                                     T, threshold)[0])
+                                     T, threshold, dt=0.05)[0])
 
 
 def test_sharpness_factor_large_N_limit():

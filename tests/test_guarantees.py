@@ -70,9 +70,9 @@ def test_undeclared_control_gets_only_the_horizon():
     assert labels.early_rules(Spring(1.0), K.CuckerSmale(1.0)) == ()
     # a state every early rule would decide for a convex control
     x, v = initial_conditions(0, 4, 5, 2, 0.01, 1e-12)
-    status, _ = labels.decide(Spring(1.0), K.CuckerSmale(1.0), x, v, 100.0, 1e-5)
+    status, _ = labels.decide(Spring(1.0), K.CuckerSmale(1.0), x, v, 100.0, 1e-5, dt=0.05)
     assert (status == labels.UNDECIDED).all()
-    status, reason = labels.decide(C.Total(1.0), K.CuckerSmale(1.0), x, v, 100.0, 1e-5)
+    status, reason = labels.decide(C.Total(1.0), K.CuckerSmale(1.0), x, v, 100.0, 1e-5, dt=0.05)
     assert (status == labels.CONSENSUS).all() and set(reason) == {"diameter"}
 
 

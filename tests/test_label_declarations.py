@@ -22,7 +22,7 @@ T_LEFT, THR, DT = 20.0, 1e-5, 0.05
 class AntiAlign(C.Control):
     """u_i = k (v_i - vbar): pushes velocities apart, V grows like exp(2 k t)."""
     k: float = 1.0
-    guarantees = C.Guarantees()
+    guarantees = C.Guarantees(pull=0.0)   # -du_i/dv_i = -k (1 - 1/N) <= 0
 
     def u(self, x, v, r):
         return self.k * (v - v.mean(axis=1, keepdims=True))
@@ -30,8 +30,8 @@ class AntiAlign(C.Control):
 
 @dataclass(frozen=True)
 class Nothing(C.Control):
-    """u = 0, declaring nothing."""
-    guarantees = C.Guarantees()
+    """u = 0, declaring nothing but its pull (0)."""
+    guarantees = C.Guarantees(pull=0.0)
 
     def u(self, x, v, r):
         return np.zeros_like(v)
@@ -44,7 +44,7 @@ class FollowLeader(C.Control):
     so a group's mean velocity moves toward the leader's by forces inside the group."""
     gamma: float = 2.0
     R: float = 50.0
-    guarantees = C.Guarantees(convex=True, chi_ball=C.ChiBall(2.0, 50.0, True))
+    guarantees = C.Guarantees(convex=True, chi_ball=C.ChiBall(2.0, 50.0, True), pull=2.0)
 
     def u(self, x, v, r):
         near = (r[:, :, :1] <= self.R)
@@ -106,12 +106,12 @@ def test_declaration_is_read_by_its_rule(name):
     truth, V_T = rk4_consensus(honest, x, v)
     assert truth == (wrong == labels.NO_CONSENSUS), (name, V_T)
     # honest: no wrong label (a rule that ignored the missing claim would give one)
-    status, reason = labels.decide(honest, CS, x, v, T_LEFT, THR)
+    status, reason = labels.decide(honest, CS, x, v, T_LEFT, THR, dt=DT)
     assert status[0] != wrong, (name, reason[0])
     # toggled: the rule reading the claim fires, against RK4
     liar = toggled(honest, **claims)
     assert getattr(liar.guarantees, name) == claims[name]
-    status, reason = labels.decide(liar, CS, x, v, T_LEFT, THR)
+    status, reason = labels.decide(liar, CS, x, v, T_LEFT, THR, dt=DT)
     assert status[0] == wrong, (name, reason[0], V_T)
 
 

@@ -26,7 +26,7 @@ def rk4_label(control, x, v, t_left, threshold):
 
 def assert_agrees(control, x, v, t_left, threshold):
     """decide() on (x, v) with T = t_left; every decided run must match plain RK4 at T."""
-    status, reason = labels.decide(control, CS, x, v, t_left, threshold)
+    status, reason = labels.decide(control, CS, x, v, t_left, threshold, dt=DT)
     truth, V_T = rk4_label(control, x, v, t_left, threshold)
     done = status != labels.UNDECIDED
     wrong = done & ((status == labels.CONSENSUS) != truth)
@@ -103,8 +103,8 @@ def test_certified_true_local_mean_only_inside_the_ball():
     X0 = np.full(5, 0.02)
     vmax = theory.local_v0_max(X0, N, R)
     V0 = vmax * np.array([0.2, 0.5, 0.9, 0.99, 0.999])
-    sym = labels.certified(C.Local(R, form="symmetric"), CS, N, X0, V0, 0.0, np.inf)
-    mean = labels.certified(C.Local(R), CS, N, X0, V0, 0.0, np.inf)
+    sym = labels.certified(C.Local(R, form="symmetric"), CS, N, X0, V0, 0.0, np.inf, dt=DT)
+    mean = labels.certified(C.Local(R), CS, N, X0, V0, 0.0, np.inf, dt=DT)
     assert sym.all()
     assert mean[0] and not mean[-1]
     # where the true local mean is certified, the flock indeed stays in the ball
@@ -161,7 +161,7 @@ def test_no_rule_fires_against_plain_rk4(case):
     control, x, v, t_left, thr = case
     truth_V = rk4_label(control, x, v, t_left, 1.0)[1]
     for b in range(x.shape[0]):
-        status, reason = labels.decide(control, CS, x[b:b + 1], v[b:b + 1], t_left, thr[b])
+        status, reason = labels.decide(control, CS, x[b:b + 1], v[b:b + 1], t_left, thr[b], dt=DT)
         if status[0] != labels.UNDECIDED:
             assert (status[0] == labels.CONSENSUS) == (truth_V[b] <= thr[b]), (
                 reason[0], truth_V[b], thr[b], x[b].tolist(), v[b].tolist())

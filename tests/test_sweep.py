@@ -30,7 +30,7 @@ def test_certificate_at_t0_is_the_theorem():
         for factor, expect in ((0.98, True), (1.02, False)):
             # t_left = 0 and threshold = inf: only the theorem's condition decides
             got = labels.certified(C.Local(R, form="symmetric"), CS, 20, X0, factor * vmax,
-                                   0.0, np.inf)
+                                   0.0, np.inf, dt=0.05)
             assert np.all(got == expect), (R, factor)
 
 
@@ -39,7 +39,7 @@ def test_certificate_bound_at_horizon_is_respected():
     from replication import simulate
     x, v = initial_conditions(0, 30, 6, 2, 0.05, 0.02)
     ctrl = C.Local(2.0, form="symmetric")
-    cert = labels.certified(ctrl, CS, 6, 0.05 * np.ones(30), 0.02 * np.ones(30), 40.0, 1e-5)
+    cert = labels.certified(ctrl, CS, 6, 0.05 * np.ones(30), 0.02 * np.ones(30), 40.0, 1e-5, dt=0.05)
     assert cert.any()
     res = simulate(x, v, ctrl, t_end=40.0, save_every=800, store="observables")
     assert np.all(res.V[cert, -1] <= 1e-5)
@@ -49,13 +49,13 @@ def test_separated_clusters_are_detected_and_consensus_is_not():
     # two clusters 50 apart flying apart at relative speed 2: no consensus ever
     x = np.array([[[0.0, 0.0], [0.1, 0.0], [50.0, 0.0], [50.1, 0.0]]])
     v = np.array([[[-1.0, 0.0], [-1.0, 0.0], [1.0, 0.0], [1.0, 0.0]]])
-    st, why = labels.decide(C.Uncontrolled(), CS, x, v, 1000.0, 1e-5)
+    st, why = labels.decide(C.Uncontrolled(), CS, x, v, 1000.0, 1e-5, dt=0.05)
     assert st[0] == labels.NO_CONSENSUS and why[0] == "separated"
     # the same clusters approaching each other are not declared separated
-    st, _ = labels.decide(C.Uncontrolled(), CS, x, -v, 1000.0, 1e-5)
+    st, _ = labels.decide(C.Uncontrolled(), CS, x, -v, 1000.0, 1e-5, dt=0.05)
     assert st[0] != labels.NO_CONSENSUS
     # within the control radius the gap does not count
-    st, _ = labels.decide(C.Local(100.0), CS, x, v, 1000.0, 1e-5)
+    st, _ = labels.decide(C.Local(100.0), CS, x, v, 1000.0, 1e-5, dt=0.05)
     assert st[0] != labels.NO_CONSENSUS
 
 

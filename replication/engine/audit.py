@@ -18,7 +18,17 @@ bigv_growth:
   only where the flock fits in the ball (``D_x <= R``) when ``needs_inside``;
 * ``symmetric_pairs``: ``u_i = sum_j w_ij (v_j - v_i)`` with ``w_ij = w_ji``, so the
   Jacobian blocks ``du_i/dv_j`` (central differences, exact for such ``u``) are
-  symmetric and ``sum_i u_i = 0``.
+  symmetric and ``sum_i u_i = 0``;
+* ``pull``: ``-du_i/dv_i`` (each component, central differences) is at most ``pull``;
+* ``finite``: at these finite states the control (and with it dV/dt) is finite: a hook
+  returning NaN would pass every comparison above, so it fails here.
+
+Given ``dt``, the audit also takes one RK4 step (the numpy reference) from each state
+and checks what the early labels use at that step (``labels.py``, "Discrete time"): V
+does not grow (``v_nonincreasing``), shrinks at least by ``R(-dt rate)^2``
+(``decay_rate``) or by ``R(-dt k)^2``, ``k`` at the larger position diameter of the
+two states (``chi_ball``), the velocity diameter does not grow (``convex``), vbar does
+not move (``mean_conserved``), and the new state is finite.
 
 A pass is evidence at these states, not a proof; a failure is a counterexample,
 reported with the state.  :func:`audit_once` caches verdicts per process and on
@@ -40,7 +50,9 @@ from .controls import Guarantees
 __all__ = ["check_guarantees", "Audit", "Violation", "GuaranteeError", "audit_once"]
 
 GUARANTEES = ("convex", "v_nonincreasing", "mean_conserved", "decay_rate", "chi_ball",
-              "symmetric_pairs")
+              "symmetric_pairs", "pull")
+#: the order of the failures reported: a non-finite control first (it breaks every check)
+REPORTED = ("finite",) + GUARANTEES
 #: kinds of states audited, cycled through
 KINDS = ("random", "two groups", "inside ball", "outlier", "near consensus")
 
@@ -127,8 +139,9 @@ def _u(control, x, v):
     return control.u(x[None], v[None], _model.distances(x[None]))[0]
 
 
-def _violations(control, kernel, g: Guarantees, x, v, kind):
-    """The declared guarantees that fail at (x, v), as Violations."""
+def _violations(control, kernel, g: Guarantees, x, v, kind, dt=None):
+    """The declared guarantees that fail at (x, v), as Violations (and at one RK4 step
+    of size ``dt`` from it, when given)."""
     N = x.shape[0]
     r = _model.distances(x[None])
     u = control.u(x[None], v[None], r)[0]
@@ -143,6 +156,9 @@ def _violations(control, kernel, g: Guarantees, x, v, kind):
     def fail(name, what, measured, bound):
         out.append(Violation(name, kind, x.copy(), v.copy(), what, float(measured), float(bound)))
 
+    if not np.all(np.isfinite(acc)):
+        fail("finite", "max |u_i| (NaN or inf at a finite state)", np.abs(u).max(), np.inf)
+        return out
     if g.mean_conserved or g.symmetric_pairs:
         s = float(np.abs(u.sum(axis=0)).max())
         if s > 1e-9 * (1e-300 + float(np.abs(u).max())) * N:
@@ -179,12 +195,84 @@ def _violations(control, kernel, g: Guarantees, x, v, kind):
         asym = float(np.abs(J - J.transpose(2, 3, 0, 1)).max())
         if asym > 1e-6 * (1.0 + float(np.abs(J).max())):
             fail("symmetric_pairs", "max |du_i/dv_j - du_j/dv_i|", asym, 0.0)
+    if g.pull is not None:
+        pull = _pull(control, x, v)
+        if pull > g.pull + 1e-6 * (1.0 + g.pull):
+            fail("pull", "max_i -du_i/dv_i", pull, g.pull)
+    if dt is not None:
+        out += _step_violations(control, kernel, g, x, v, kind, dt)
     return out
 
 
-def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120) -> Audit:
+def _pull(control, x, v) -> float:
+    """``max_i -du_i/dv_i`` over agents and components (central differences, exact for
+    a ``u`` linear in v).  A control that switches (the farthest agent, ties at N = 2)
+    jumps inside the difference: its quotient doubles when the step is halved, and such
+    a component is skipped (a derivative gives the same quotient at both steps)."""
+    h = 1e-6 * (1.0 + float(np.abs(v).max()))
+    best = -math.inf
+    for i in range(x.shape[0]):
+        for c in range(x.shape[1]):
+            q = []
+            for step in (h, h / 2):
+                vp, vm = v.copy(), v.copy()
+                vp[i, c] += step
+                vm[i, c] -= step
+                q.append(-(_u(control, x, vp)[i, c] - _u(control, x, vm)[i, c]) / (2 * step))
+            if abs(q[0] - q[1]) <= 1e-4 * (1.0 + abs(q[0])):
+                best = max(best, q[0], q[1])
+    return best
+
+
+def _step_violations(control, kernel, g: Guarantees, x, v, kind, dt):
+    """The declared guarantees that one RK4 step of size ``dt`` from (x, v) breaks, in the
+    discrete form the early labels use (module docstring), as Violations."""
+    from .integrate import _rk4_numpy
+    from .labels import rk4_factor
+    N = x.shape[0]
+    x1, v1, _ = _rk4_numpy(kernel, control, x[None], v[None], dt)
+    x1, v1 = x1[0], v1[0]
+    out = []
+
+    def fail(name, what, measured, bound):
+        out.append(Violation(name, f"{kind} (one RK4 step, dt = {dt:g})", x.copy(), v.copy(),
+                             what, float(measured), float(bound)))
+
+    if not (np.all(np.isfinite(x1)) and np.all(np.isfinite(v1))):
+        fail("finite", "max |v| after the step", np.abs(v1).max(), np.inf)
+        return out
+    V0 = float(((v - v.mean(axis=0)) ** 2).sum()) / N
+    V1 = float(((v1 - v1.mean(axis=0)) ** 2).sum()) / N
+    tol = 1e-9 * (1e-300 + V0 + float(np.abs(v).max()) ** 2 * 1e-3)
+    if g.v_nonincreasing and V1 > V0 + tol:
+        fail("v_nonincreasing", "V after / before the step", V1 / V0, 1.0)
+    rate = g.rate(N)
+    # a mode of that rate shrinks by R(-dt rate)^2; beyond RK4's stability limit, where
+    # R > 1, a decay claim still forbids growth
+    shrink = lambda r: min(float(rk4_factor(dt * r)) ** 2, 1.0)  # noqa: E731
+    if rate is not None and V1 > V0 * shrink(rate) + tol:
+        fail("decay_rate", "V after / before the step", V1 / V0, shrink(rate))
+    if g.convex and _diam(v1) > _diam(v) * (1 + 1e-9) + 1e-300:
+        fail("convex", "velocity diameter after the step", _diam(v1), _diam(v))
+    if g.mean_conserved:
+        moved = float(np.abs(v1.mean(axis=0) - v.mean(axis=0)).max())
+        if moved > 1e-9 * (1e-300 + float(np.abs(v).max())):
+            fail("mean_conserved", "|vbar after - vbar before|", moved, 0.0)
+    if g.chi_ball is not None:
+        gamma, R, inside = g.chi_ball
+        Dx = max(_diam(x), _diam(x1))
+        if Dx <= R or not inside:
+            k = float(kernel(np.array(Dx))) + (gamma if Dx <= R else 0.0)
+            if V1 > V0 * shrink(k) + tol:
+                fail("chi_ball", "V after / before the step", V1 / V0, shrink(k))
+    return out
+
+
+def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120,
+                     dt: Optional[float] = None) -> Audit:
     """Audit every guarantee ``control`` declares (module docstring) at ``states`` seeded
-    states, N from 2 to 7 and d from 1 to 3, with ``kernel`` (default CuckerSmale(1)).
+    states, N from 2 to 7 and d from 1 to 3, with ``kernel`` (default CuckerSmale(1)),
+    and, given ``dt``, one RK4 step of that size from each state.
 
     Returns an :class:`Audit`; ``audit.raise_if_failed()`` raises
     :class:`GuaranteeError` naming the failed guarantee and the state that broke it.
@@ -195,8 +283,10 @@ def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120) 
         raise ValueError(f"control must be a control from replication.controls, got {control!r}")
     seed = _validate.integer("seed", seed, low=0)
     states = _validate.integer("states", states, low=1)
+    if dt is not None:
+        dt = _validate.number("dt", dt, low=0.0, low_open=True)
     g = Guarantees.of(control)
-    checked = tuple(n for n in GUARANTEES if getattr(g, n) not in (None, False))
+    checked = tuple(n for n in GUARANTEES if getattr(g, n) is not None and getattr(g, n) is not False)
     name = control.describe().get("name", type(control).__name__)
     if not checked:
         return Audit(name, (), 0, ())
@@ -210,22 +300,22 @@ def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120) 
             N = int(rng.integers(n_min, n_min + 6))
             d = int(rng.integers(1, 4))
             x, v = _state(rng, kind, N, d, ball_R)
-            for bad in _violations(control, kernel, g, x, v, kind):
+            for bad in _violations(control, kernel, g, x, v, kind, dt):
                 found.setdefault(bad.guarantee, bad)
-    return Audit(name, checked, states, tuple(found[n] for n in GUARANTEES if n in found))
+    return Audit(name, checked, states, tuple(found[n] for n in REPORTED if n in found))
 
 
 _memo: dict = {}
 
 
-def _key(control, kernel, seed, states) -> Optional[str]:
+def _key(control, kernel, seed, states, dt) -> Optional[str]:
     """The cache key of a verdict (:func:`keys.reuse_key`): the control and kernel, the
     audit's settings, and the code of all that runs (their modules and this audit,
     transitively); None for code without a source file (a notebook, an ``exec``)."""
     from . import keys
     params = {"control": control.describe(), "kernel": kernel.describe(),
               "classes": [type(control).__qualname__, type(kernel).__qualname__],
-              "seed": seed, "states": states}
+              "seed": seed, "states": states, "dt": dt}
     try:
         return keys.reuse_key(params, __name__, control, kernel)
     except keys.NoKeyError:
@@ -237,10 +327,11 @@ def _cache_file(key: str):
     return os.path.join(_cache_dir(), "audit", f"{key}.json")
 
 
-def audit_once(control, kernel, *, seed: int = 0, states: int = 120) -> Audit:
+def audit_once(control, kernel, *, seed: int = 0, states: int = 120,
+               dt: Optional[float] = None) -> Audit:
     """:func:`check_guarantees`, with passing verdicts cached under :func:`_key` (a
     failure is recomputed, so its message always carries the state)."""
-    key = _key(control, kernel, seed, states)
+    key = _key(control, kernel, seed, states, dt)
     if key is not None and key in _memo:
         return _memo[key]
     if key is not None:
@@ -253,7 +344,7 @@ def audit_once(control, kernel, *, seed: int = 0, states: int = 120) -> Audit:
                 return audit
         except (OSError, ValueError, KeyError, TypeError):
             pass
-    audit = check_guarantees(control, kernel, seed=seed, states=states)
+    audit = check_guarantees(control, kernel, seed=seed, states=states, dt=dt)
     if key is not None and audit.ok:
         _memo[key] = audit
         try:

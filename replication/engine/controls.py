@@ -56,7 +56,13 @@ class Guarantees:
     chi_ball        the :class:`ChiBall` of Theorem th:HaHaKimExtended that certifies it;
     symmetric_pairs ``u_i = sum_j w_ij (v_j - v_i)`` with ``w_ij = w_ji``: the pair forces
                     cancel inside any group, so a group's mean velocity moves only through
-                    forces from outside it (used by the ``separated`` label).
+                    forces from outside it (used by the ``separated`` label);
+    pull            the largest rate (1/time) at which the control pulls one agent's
+                    velocity, ``max_i -d u_i / d v_i`` (the diagonal of its velocity
+                    Jacobian).  The early labels use the other declarations only at steps
+                    ``dt`` with ``dt (pull + a(0)) <= 1``, where one RK4 step inherits them
+                    (``labels.py``, "Discrete time"); a control declaring no pull gets no
+                    early label.
     """
 
     convex: bool = False
@@ -65,6 +71,7 @@ class Guarantees:
     decay_rate: Optional[float | Callable[[int], float]] = None
     chi_ball: Optional[ChiBall] = None
     symmetric_pairs: bool = False
+    pull: Optional[float] = None
 
     def rate(self, N: int) -> Optional[float]:
         """The declared decay rate for N agents, or None."""
@@ -172,7 +179,7 @@ class Uncontrolled(Control):
     """
 
     guarantees = Guarantees(convex=True, v_nonincreasing=True, mean_conserved=True,
-                            chi_ball=ChiBall(0.0, 0.0, False), symmetric_pairs=True)
+                            chi_ball=ChiBall(0.0, 0.0, False), symmetric_pairs=True, pull=0.0)
     apply = _no_apply
 
     def u(self, x, v, r):
@@ -205,7 +212,7 @@ class Total(Control):
     @property
     def guarantees(self):
         return Guarantees(convex=True, v_nonincreasing=True, mean_conserved=True,
-                          decay_rate=self.gamma)
+                          decay_rate=self.gamma, pull=self.gamma)
 
     def u(self, x, v, r):
         return self.gamma * (v.mean(axis=-2, keepdims=True) - v)
@@ -242,7 +249,8 @@ class Leader(Control):
 
     @property
     def guarantees(self):
-        return Guarantees(convex=True, v_nonincreasing=True, decay_rate=self.gamma * self.q)
+        return Guarantees(convex=True, v_nonincreasing=True, decay_rate=self.gamma * self.q,
+                          pull=self.gamma * self.q)
 
     def check_agents(self, N: int) -> None:
         if self.leader >= N:
@@ -386,11 +394,12 @@ class Local(Control):
     def guarantees(self):
         if self.form == "symmetric":
             return Guarantees(convex=True, v_nonincreasing=True, mean_conserved=True,
-                              chi_ball=ChiBall(self.gamma, self.R, False), symmetric_pairs=True)
+                              chi_ball=ChiBall(self.gamma, self.R, False), symmetric_pairs=True,
+                              pull=self.gamma)
         # R = 0 is the uncontrolled model, covered without the ball condition; its balls
         # are sets of coincident agents, each pulled to its set's mean (symmetric pairs)
         return Guarantees(convex=True, chi_ball=ChiBall(self.gamma, self.R, self.R > 0),
-                          symmetric_pairs=self.R == 0)
+                          symmetric_pairs=self.R == 0, pull=self.gamma)
 
     def weight_params(self):
         return _params.named(R2=self.R * self.R if math.isfinite(self.R) else math.inf)
@@ -452,7 +461,7 @@ class Farthest(Control):
     @property
     def guarantees(self):
         return Guarantees(convex=True, v_nonincreasing=True,
-                          decay_rate=lambda N: self.gamma / N)
+                          decay_rate=lambda N: self.gamma / N, pull=self.gamma)
 
     def u(self, x, v, r):
         vperp = v - v.mean(axis=-2, keepdims=True)
@@ -548,7 +557,6 @@ class Weighted(Control):
 
     psi: Callable
     gamma: float = 1.0
-    guarantees = Guarantees(convex=True, v_nonincreasing=True)
 
     def __post_init__(self):
         if not callable(self.psi):
@@ -569,6 +577,10 @@ class Weighted(Control):
     @property
     def apply(self):
         return _symmetrised_apply if self.weight is not None else None
+
+    @property
+    def guarantees(self):
+        return Guarantees(convex=True, v_nonincreasing=True, pull=self.gamma)
 
     def weight_params(self):
         return self.psi.params()

@@ -24,8 +24,27 @@ from .observables import X as _X, V as _V, mean_velocity
 
 
 class NonFiniteStateError(FloatingPointError):
-    """The state became NaN or infinite: the step size is too large for the dynamics,
-    or the kernel, the control or its ``delta_fn`` returned NaN/inf (the message says which)."""
+    """The state, or X or V, became NaN or infinite: the step size is too large for the
+    dynamics, or the kernel, the control or its ``delta_fn`` returned NaN/inf (the
+    message says which, with ``dt`` and the control)."""
+
+
+def _named(obj) -> str:
+    """``Total(gamma=100)``: a kernel or control with its parameters, for messages."""
+    d = obj.describe()
+    args = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                     for k, v in d.items() if k != "name")
+    return f"{d.get('name', type(obj).__name__)}({args})"
+
+
+def _overflowed(outs, status, save_every) -> bool:
+    """Mark in ``status`` the runs whose saved X or V overflowed while their state stayed
+    finite (entries beyond about 1e154), at the step of the first such save; whether any
+    run was marked so."""
+    bad = ~(np.isfinite(outs[2]) & np.isfinite(outs[3]))
+    hit = bad.any(axis=1) & (status < 0)
+    status[hit] = np.maximum(np.argmax(bad[hit], axis=1), 1) * save_every
+    return bool(hit.any())
 
 
 @dataclass(frozen=True)
@@ -309,10 +328,16 @@ def _checked_advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs,
         raise
     except Exception as e:  # noqa: BLE001 - raised inside a user's hook
         _raise_hook_error(kernel, control, x_start, v_start, e)
+    grew = _overflowed(outs, status, save_every)
     if not (status >= 0).any():
         return
     b = int(np.argmax(status >= 0))
     t_bad = (step0 + int(status[b])) * dt
+    too_large = (f"state became non-finite at t = {t_bad:g} (run {b}) with dt = {dt:g} and "
+                 f"control {_named(control)}: reduce the step size dt (RK4 needs dt times "
+                 f"the largest rate of the dynamics below 2.785)")
+    if grew:
+        raise NonFiniteStateError(too_large)  # X or V overflowed: the run grew, no bad piece
     try:
         # replay run b (runs are independent) to the last finite state
         last = simulate(x_start[b], v_start[b], control, kernel=kernel, dt=dt,
@@ -324,11 +349,9 @@ def _checked_advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs,
     except Exception as e:  # noqa: BLE001 - the hooks' Python source raised
         _raise_hook_error(kernel, control, x_start[b:b + 1], v_start[b:b + 1], e)
     if culprit is not None:
-        raise NonFiniteStateError(f"state became non-finite at t = {t_bad:g} "
-                                  f"(run {b}): {culprit}")
-    raise NonFiniteStateError(
-        f"state became non-finite at t = {t_bad:g} (run {b}) with dt = {dt:g}; "
-        f"reduce the step size dt")
+        raise NonFiniteStateError(f"state became non-finite at t = {t_bad:g} (run {b}) with "
+                                  f"dt = {dt:g} and control {_named(control)}: {culprit}")
+    raise NonFiniteStateError(too_large)
 
 
 def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: float = 10.0,

@@ -37,6 +37,42 @@ system is autonomous:
 
 Which rules apply is read from the control's :class:`~replication.controls.Guarantees`;
 a control that declares nothing gets only ``horizon`` (:func:`early_rules`).
+
+Discrete time
+-------------
+The declarations are theorems about the ODE; the label at T is read from the RK4 run at
+step ``dt``.  A declaration is used only where one RK4 step inherits it
+(:func:`rk4_inherits`).  Freeze the weights over a step: ``dv/dt = -M v`` with
+``M = L_a + U``, ``L_a`` the alignment term (pair weights ``a_ij / N``: zero row sums,
+off-diagonal ``<= 0``, diagonal ``<= a(0)``, eigenvalues on the deviation space in
+``[0, a(0)]``) and ``U`` the control's feedback (the same sign pattern for the convex
+controls, diagonal at most the declared ``Guarantees.pull``).  With
+``m = pull + a(0)``, one step is ``v <- R(-dt M) v``, ``R(w) = 1 + w + w^2/2 + w^3/6 +
+w^4/24`` RK4's stability polynomial.  Write ``-dt M = -dt m I + dt P`` with ``P >= 0``
+entrywise; then exactly ``R(-dt M) = sum_j R^(j)(-dt m) (dt P)^j / j!``, and on
+``[-1, 0]`` every derivative of R is >= 0 (``R' = 1 + w + w^2/2 + w^3/6 > 0`` for
+``w > -1.596``, ``R'' > 0``, ``R''' = 1 + w``, ``R'''' = 1``; ``R > 0`` everywhere).
+So for
+
+    ``z = dt (pull + a(0)) <= Z_LABELS = 1``   (RK4's radius of absolute monotonicity)
+
+the step matrix is entrywise >= 0 with unit row sums: every new velocity is a convex
+combination of the old ones (``convex`` is inherited, and with it the diameter rule),
+and for symmetric ``M`` its eigenvalues ``R(-dt lambda)``, ``dt lambda in [0, 2z]``,
+lie in ``[0.27, 1]`` (``v_nonincreasing`` is inherited).  A mode of rate ``r``
+(``dt r <= z``) shrinks V by ``R(-dt r)^2`` per step; ``R(-s)`` decreases on
+``[0, 1.596]`` and is at most ``1/3 < R(-1) = 3/8`` on ``[1.596, 2]``, so a declared
+rate ``r`` (and the rate ``kappa`` of Theorem th:HaHaKimExtended) becomes the
+discrete rate ``r_dt = -ln R(-dt r) / dt`` (:func:`discrete_rate`), which the certified
+rules use.  It is at least ``0.9808 r`` in this region (``-ln R(-s)/s`` falls from 1
+to 0.9808 on ``(0, 1]``; it is ``1 - 5e-8`` at ``dt r = 0.05``).  Beyond ``z = 1`` no
+early label is used (every run goes to the horizon); beyond RK4's real stability limit
+``Z_STABLE = 2.7853`` (the real root of ``z^3 - 4 z^2 + 12 z - 24``, where
+``R(-z) = 1``) the run itself grows until ``simulate`` raises.  The weights move within
+a step (positions by ``dt v``), which the linearisation leaves out:
+:func:`~replication.engine.audit.check_guarantees` with ``dt`` checks the full nonlinear
+step at its states.  A control that declares guarantees but no ``pull`` gets no early
+label (its step cannot be bounded).
 """
 from __future__ import annotations
 
@@ -49,6 +85,44 @@ from .observables import CHUNK_ELEMENTS, X as _X, V as _V, diameter
 from .kernels import cs_tail as _cs_tail
 
 UNDECIDED, CONSENSUS, NO_CONSENSUS = 0, 1, 2
+#: runs of at least this many agents first try the linear-time shortcuts of
+#: :func:`_diameter` and :func:`_connected_at` (the same labels, bit for bit)
+PRUNE_AGENTS = 256
+
+
+#: RK4's radius of absolute monotonicity: early labels need dt (pull + a(0)) <= this
+Z_LABELS = 1.0
+#: RK4's real stability limit, the real root of z^3 - 4 z^2 + 12 z - 24 (R(-z) = 1)
+Z_STABLE = 2.785293563405282
+
+
+def rk4_factor(z):
+    """``R(-z)``: the factor by which one RK4 step of size ``dt`` multiplies a mode of
+    ``y' = -(z / dt) y``."""
+    z = np.asarray(z, float)
+    return 1.0 - z + z * z / 2.0 - z ** 3 / 6.0 + z ** 4 / 24.0
+
+
+def step_z(control, kernel, dt) -> float:
+    """``dt (pull + a(0))``, the largest diagonal of ``dt M`` of the module docstring
+    (inf when the control declares no ``pull``)."""
+    pull = Guarantees.of(control).pull
+    if pull is None:
+        return math.inf
+    return float(dt) * (float(pull) + float(kernel(np.array(0.0))))
+
+
+def rk4_inherits(control, kernel, dt) -> bool:
+    """Whether one RK4 step of size ``dt`` inherits the control's declared guarantees
+    (``step_z <= Z_LABELS``, module docstring); where not, no early label is used."""
+    return step_z(control, kernel, dt) <= Z_LABELS
+
+
+def discrete_rate(rate, dt):
+    """The decay rate of V along RK4 steps of size ``dt`` for a mode of rate ``rate``:
+    ``-ln R(-dt rate) / dt`` (module docstring; meant for ``dt rate <= 1``)."""
+    with np.errstate(divide="ignore"):
+        return -np.log(rk4_factor(float(dt) * np.asarray(rate, float))) / float(dt)
 
 
 def _convex(control) -> bool:
@@ -69,10 +143,14 @@ def _local_params(control):
     return None if ball is None else (ball.gamma, ball.R, ball.needs_inside)
 
 
-def early_rules(control, kernel) -> tuple:
+def early_rules(control, kernel, dt=None) -> tuple:
     """Names of the early rules of :func:`decide` that can fire for this control and
-    kernel, from their declarations; empty means every run goes to the horizon."""
+    kernel, from their declarations, at step ``dt`` (none where RK4 does not inherit
+    them, :func:`rk4_inherits`; ``dt=None``: from the declarations alone); empty means
+    every run goes to the horizon."""
     g, delta, params = Guarantees.of(control), _cs_delta(kernel), _local_params(control)
+    if dt is not None and not rk4_inherits(control, kernel, dt):
+        return ()
     rules = []
     if g.convex:
         rules.append("diameter")
@@ -85,12 +163,15 @@ def early_rules(control, kernel) -> tuple:
     return tuple(rules)
 
 
-def certified(control, kernel, N, X, V, t_left, threshold):
-    """Boolean array: Theorem HaHaKimExtended (or a decay rate) certifies ``V(T) <= threshold``."""
+def certified(control, kernel, N, X, V, t_left, threshold, *, dt):
+    """Boolean array: Theorem HaHaKimExtended (or a decay rate) certifies ``V(T) <= threshold``
+    along RK4 steps of size ``dt``, at the discrete rates of the module docstring."""
     X, V = np.asarray(X, float), np.asarray(V, float)
+    if not rk4_inherits(control, kernel, dt):
+        return np.zeros(X.shape, bool)
     rate = Guarantees.of(control).rate(N)
     if rate is not None:
-        return V * np.exp(-2.0 * rate * t_left) <= threshold
+        return V * np.exp(-2.0 * discrete_rate(rate, dt) * t_left) <= threshold
     delta = _cs_delta(kernel)
     params = _local_params(control)
     if delta is None or params is None:
@@ -115,7 +196,7 @@ def certified(control, kernel, N, X, V, t_left, threshold):
     s_bar = np.tan(hi) / c
     ok = (F(s_bar) >= target) & (hi < math.pi / 2 * (1 - 1e-12))
     r_bar = c * s_bar
-    kappa = kernel(r_bar) + gamma * (r_bar <= R)
+    kappa = discrete_rate(kernel(r_bar) + gamma * (r_bar <= R), dt)
     if inside:
         ok &= r_bar <= R
     with np.errstate(under="ignore"):
@@ -128,7 +209,7 @@ def _symmetric_pairs(control) -> bool:
     return Guarantees.of(control).symmetric_pairs
 
 
-def _flock_certified(control, kernel, Dx, Dv, t_left, threshold):
+def _flock_certified(control, kernel, Dx, Dv, t_left, threshold, dt):
     """Boolean array: the diameter form of Theorem th:HaHaKimExtended certifies ``V(T) <= threshold``.
 
     ``Dx``, ``Dv``: position and velocity diameters (B,).  With ``k = a + gamma chi_[0,R]``,
@@ -137,15 +218,21 @@ def _flock_certified(control, kernel, Dx, Dv, t_left, threshold):
     where both local controls are total feedback) and ``Dx' <= Dv``, so
     ``Dv + int_{Dx(0)}^{Dx} k`` never grows: ``Dx`` stays below ``r*`` with
     ``int_{Dx(0)}^{r*} k = Dv(0)`` and ``V(T) <= Dv(T)^2/2 <= Dv^2 exp(-2 k(r*) t_left)/2``.
-    We test this for the largest ``r`` whose rate ``k(r)`` is still enough.
+    We test this for the largest ``r`` whose rate ``k(r)`` is still enough along RK4
+    steps of size ``dt``: every rate here is at most ``pull + a(0) = z / dt``, and the
+    discrete rate ``k q(dt k)`` (``q(s) = -ln R(-s) / s``, decreasing) is at least
+    ``k q(z)``, so a continuous rate of ``need / q(z)`` suffices.
     """
     delta = _cs_delta(kernel)
     params = _local_params(control)
-    if delta is None or params is None or not _convex(control) or t_left <= 0:
+    if delta is None or params is None or not _convex(control) or t_left <= 0 \
+            or not rk4_inherits(control, kernel, dt):
         return np.zeros(np.shape(Dv), bool)
     gamma, R, _ = params
+    z = step_z(control, kernel, dt)
+    q = float(discrete_rate(z / dt, dt)) / (z / dt) if z > 0 else 1.0
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        need = np.log(Dv * Dv / (2.0 * threshold)) / (2.0 * t_left)   # rate that suffices
+        need = np.log(Dv * Dv / (2.0 * threshold)) / (2.0 * t_left) / q  # rate that suffices
 
         def a_inv(kappa):  # largest r with a(r) >= kappa (-inf: none)
             r2 = np.where(kappa > 0, kappa ** (-1.0 / delta) - 1.0, np.inf)
@@ -160,7 +247,7 @@ def _flock_certified(control, kernel, Dx, Dv, t_left, threshold):
         return (r_max >= Dx) & (G >= Dv)
 
 
-def _separated(control, kernel, x, v, threshold, t_left=math.inf):
+def _separated(control, kernel, x, v, threshold, t_left=math.inf, prune=True):
     """Boolean array (B,): a proven split into two groups with ``V(T) > threshold``.
 
     Groups A (behind) and B (ahead) along a direction e, gap ``g > R`` between them,
@@ -183,6 +270,13 @@ def _separated(control, kernel, x, v, threshold, t_left=math.inf):
     if delta is None or delta <= 0.5 or params is None or not math.isfinite(params[1]):
         return np.zeros(B, bool)
     R = params[1]
+    if prune and N >= PRUNE_AGENTS:   # only runs split by a gap wider than R can be hit
+        split = np.array([not _connected_at(x[b], R) for b in range(B)], bool)
+        hit = np.zeros(B, bool)
+        if split.any():
+            hit[split] = _separated(control, kernel, x[split], v[split], threshold, t_left,
+                                    prune=False)
+        return hit
     xc = x - x.mean(axis=1, keepdims=True)
     vc = v - v.mean(axis=1, keepdims=True)
     dirs = np.concatenate([vc, xc], axis=1)  # candidate directions e, (B, 2N, d)
@@ -246,16 +340,74 @@ def _separated_rows(control, kernel, px, pv, R, delta, threshold, t_left):
     return row[lower > threshold]
 
 
-def decide(control, kernel, x, v, t_left, threshold):
+def _diameter(a):
+    """:func:`observables.diameter`, the same bits, in O(N) for most states of many
+    agents: the full pairwise scan runs only on the agents that can end the widest pair
+    (:func:`_diameter_candidates`), and the widest computed pair is among them."""
+    a = np.asarray(a, dtype=float)
+    lead, (N, d) = a.shape[:-2], a.shape[-2:]
+    if N < PRUNE_AGENTS:
+        return diameter(a)
+    flat = a.reshape((-1, N, d))
+    return np.array([diameter(_diameter_candidates(run)) for run in flat]).reshape(lead)
+
+
+def _diameter_candidates(a):
+    """The rows of ``a`` (N, d) that can end the widest pair.  With ``c`` the centre of
+    the bounding box, ``rho_i = |a_i - c|`` and ``L`` the length of one pair,
+    ``|a_i - a_j| <= rho_i + rho_j <= rho_i + max rho``, so both ends of a pair at least
+    ``L`` long have ``rho >= L - max rho`` (less a margin far above round-off)."""
+    c = 0.5 * (a.min(axis=0) + a.max(axis=0))
+    rho = np.sqrt(((a - c) ** 2).sum(axis=-1))
+    far = a[int(np.argmax(rho))]
+    L = float(np.sqrt(((a - far) ** 2).sum(axis=-1)).max())
+    top = float(rho.max())
+    return a[rho >= L - top - 1e-9 * (L + top)]
+
+
+def _connected_at(x, R) -> bool:
+    """Whether every split of the agents ``x`` (N, d) along every direction leaves a gap
+    of at most ``R`` (then :func:`_separated` finds nothing), shown in O(N log N):
+    cells of side ``s = R' / sqrt(d + 3)`` (``R'`` = R less a round-off margin) put two
+    agents of one cell, or of two cells sharing a face, less than ``R'`` apart, so when
+    the occupied cells are face-connected the agents are linked by steps shorter than
+    ``R'`` and no slab wider than that separates them.  False when not shown."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    N, d = x.shape
+    side = (R - 1e-12 * (float(np.abs(x).max()) + R)) / math.sqrt(d + 3)
+    lo = x.min(axis=0)
+    if not side > 0 or float(((x.max(axis=0) - lo) / side).max()) > 2**19:
+        return False   # no margin, or too many cells to number in int64
+    cells = np.floor((x - lo) / side).astype(np.int64)
+    dims = cells.max(axis=0) + 2
+    strides = np.concatenate([[1], np.cumprod(dims[:-1])])
+    keys = np.unique(cells @ strides)
+    rows, cols = [], []
+    for stride in strides:            # the neighbour one cell up along each axis
+        at = np.minimum(np.searchsorted(keys, keys + stride), keys.size - 1)
+        there = keys[at] == keys + stride
+        rows.append(np.nonzero(there)[0])
+        cols.append(at[there])
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(keys.size, keys.size))
+    return connected_components(graph, directed=False)[0] == 1
+
+
+def decide(control, kernel, x, v, t_left, threshold, *, dt):
     """Label what can be decided now: returns (status, reason) arrays of shape (B,).
 
     ``status`` is ``UNDECIDED``, ``CONSENSUS`` or ``NO_CONSENSUS``; ``reason`` names
-    the rule of the module docstring.  ``t_left = T - t`` (time units).
+    the rule of the module docstring.  ``t_left = T - t`` (time units); ``dt``: the RK4
+    step of the run (nothing is decided where RK4 does not inherit the declarations,
+    :func:`rk4_inherits`).
     """
     x, v = np.asarray(x, float), np.asarray(v, float)
     B, N, _ = x.shape
     status = np.full(B, UNDECIDED)
     reason = np.full(B, "", dtype=object)
+    if not rk4_inherits(control, kernel, dt):
+        return status, reason
     V = _V(v)
 
     def mark(mask, value, why):
@@ -263,17 +415,18 @@ def decide(control, kernel, x, v, t_left, threshold):
         status[new] = value
         reason[new] = why
 
-    Dv = diameter(v)
+    Dv = _diameter(v)
     if _convex(control):
         mark(Dv ** 2 / 2.0 <= threshold, CONSENSUS, "diameter")
     if _monotone(control):
         mark(V <= threshold, CONSENSUS, "monotone")
-    mark(certified(control, kernel, N, _X(x), V, t_left, threshold), CONSENSUS, "certified")
+    mark(certified(control, kernel, N, _X(x), V, t_left, threshold, dt=dt), CONSENSUS,
+         "certified")
     open_ = status == UNDECIDED
     if open_.any():
         flock = np.zeros(B, bool)
-        flock[open_] = _flock_certified(control, kernel, diameter(x[open_]), Dv[open_], t_left,
-                                        threshold)
+        flock[open_] = _flock_certified(control, kernel, _diameter(x[open_]), Dv[open_], t_left,
+                                        threshold, dt)
         mark(flock, CONSENSUS, "certified")
     if (status == UNDECIDED).any():
         open_ = status == UNDECIDED

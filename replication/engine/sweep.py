@@ -225,7 +225,7 @@ def label_states(spec: SweepSpec, x, v) -> list[dict]:
             why = np.full(active.size, "horizon", dtype=object)
         else:
             st, why = labels.decide(spec.control, spec.kernel, x[active], v[active], t_left,
-                                    spec.threshold)
+                                    spec.threshold, dt=spec.dt)
         fin = st != labels.UNDECIDED
         idx = active[fin]
         status[idx], reason[idx] = st[fin], why[fin]
@@ -341,9 +341,12 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
             f"{type(spec.control).__name__} declares no guarantees (controls.Guarantees): "
             f"no early label applies, every run is integrated to t_end = {spec.t_end:g}"),
             stacklevel=2)
+    elif spec.early_stop and not labels.rk4_inherits(spec.control, spec.kernel, spec.dt):
+        warnings.warn(NoEarlyLabels(_not_inherited(spec)), stacklevel=2)
     elif spec.early_stop:
-        # the early labels are proofs only if the declarations they read are true
-        audit_once(spec.control, spec.kernel).raise_if_failed()
+        # the early labels are proofs only if the declarations they read are true, for
+        # the ODE and for one RK4 step at this dt
+        audit_once(spec.control, spec.kernel, dt=spec.dt).raise_if_failed()
     chunks = _chunks(spec, runs_per_chunk)
     check_memory(chunk_bytes(spec, max(len(c) for c in chunks) * spec.per_point),
                  f"a chunk of {max(len(c) for c in chunks) * spec.per_point} runs at "
@@ -370,6 +373,18 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
                                progress)
         finally:
             _remove_empty(ckpt)
+
+
+def _not_inherited(spec: SweepSpec) -> str:
+    """Why the declared guarantees of ``spec.control`` are not used at ``spec.dt``."""
+    name = type(spec.control).__name__
+    z = labels.step_z(spec.control, spec.kernel, spec.dt)
+    if not np.isfinite(z):
+        why = f"{name} declares no pull (Guarantees.pull), so its RK4 step cannot be bounded"
+    else:
+        why = (f"dt (pull + a(0)) = {z:g} > {labels.Z_LABELS:g} at dt = {spec.dt:g}: one RK4 "
+               f"step need not inherit {name}'s declared guarantees")
+    return f"{why}; no early label is used, every run is integrated to t_end = {spec.t_end:g}"
 
 
 def _remove_empty(folder) -> None:

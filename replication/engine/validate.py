@@ -12,6 +12,9 @@ import numpy as np
 
 #: refuse runs longer than this many steps (memory and time grow with it)
 MAX_STEPS = 10**8
+#: refuse initial states with entries beyond this magnitude: squared distances, X and V
+#: of entries near 1.3e154 overflow float64, so a run would start from X = V = inf
+MAX_STATE = 1e150
 
 
 def _not_number(value) -> bool:
@@ -96,6 +99,11 @@ def state(x0, v0):
     for name, a in (("x0", x), ("v0", v)):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{name} must be finite (no NaN or inf)")
+        big = float(np.abs(a).max())
+        if big > MAX_STATE:
+            raise ValueError(f"{name} must have entries of magnitude at most {MAX_STATE:.0e} "
+                             f"(beyond, squared distances, X and V overflow float64), got "
+                             f"max |{name}| = {big:.3g}")
     return x, v
 
 
