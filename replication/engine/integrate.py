@@ -354,13 +354,40 @@ def _checked_advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs,
     raise NonFiniteStateError(too_large)
 
 
+def _outputs(B, N, d, nsave, keep):
+    """The zeroed output arrays ``(xs, vs, X, V, vbar)`` of :func:`simulate` (x and v only
+    when ``keep``), refused first when they would not fit in memory."""
+    check_memory(result_bytes(B, N, d, nsave if keep else 0, nsave),
+                 f"simulate of {B} run(s), N = {N}, {nsave} saves",
+                 "use fewer runs or agents, a larger save_every, or store='observables'")
+    xs = np.zeros((B, nsave if keep else 0, N, d))
+    return xs, np.zeros_like(xs), np.zeros((B, nsave)), np.zeros((B, nsave)), \
+        np.zeros((B, nsave, d))
+
+
+def _run(slices, B, nsteps, progress) -> None:
+    """Exhaust the generator :func:`_slices`, with a tqdm bar when ``progress``."""
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=B * nsteps, unit="step", desc="simulate", unit_scale=True)
+    try:
+        for _, steps in slices:
+            if bar is not None:
+                bar.update(B * steps)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
 def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: float = 10.0,
              save_every: int = 1, store: str = "all", backend: str = "auto",
              progress: Optional[bool] = None, cost: bool = False) -> Result:
     """Integrate eq. (cuckersmale) with RK4 at fixed step ``dt`` up to ``t_end``.
 
-    (Longer than 80 lines because every argument is checked, naming it, before any
-    array is allocated or code compiled; the integration itself is :func:`_slices`.)
+    Every argument is checked, naming it, before any array is allocated or code
+    compiled (``validate.model``, ``validate.run_options``, ``validate.state``); the
+    integration itself is :func:`_slices`.
 
     Parameters
     ----------
@@ -389,25 +416,9 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     """
     control = _controls.Uncontrolled() if control is None else control
     kernel = _kernels.CuckerSmale(1.0) if kernel is None else kernel
-    if not hasattr(control, "u"):
-        raise ValueError(f"control must be a control object from replication.controls, "
-                         f"got {control!r}")
-    if not callable(kernel):
-        raise ValueError(f"kernel must be callable, got {kernel!r}")
-    dt = _validate.number("dt", dt, low=0.0, low_open=True)
-    t_end = _validate.number("t_end", t_end, low=0.0)
-    save_every = _validate.integer("save_every", save_every, low=1)
-    if store not in ("all", "observables"):
-        raise ValueError(f"store must be 'all' or 'observables', got {store!r}")
-    if not isinstance(cost, (bool, np.bool_)):
-        raise ValueError(f"cost must be True or False, got {cost!r}")
-    if backend not in ("auto", "numba", "numpy"):
-        raise ValueError(f"backend must be 'auto', 'numba' or 'numpy', got {backend!r}")
-    nsteps = _validate.steps(dt, t_end)
-    if abs(nsteps * dt - t_end) > 1e-9 * max(t_end, dt):
-        raise ValueError(f"t_end must be a whole multiple of dt, got t_end={t_end}, dt={dt}")
-    if nsteps % save_every:
-        raise ValueError(f"save_every must divide t_end/dt = {nsteps}, got {save_every}")
+    _validate.model(control, kernel)
+    dt, t_end, save_every, nsteps = _validate.run_options(dt, t_end, save_every, store=store,
+                                                          backend=backend, cost=cost)
     x, v = _validate.state(x0, v0)
     batched = x.ndim == 3
     if not batched:
@@ -425,29 +436,14 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
 
     nsave = nsteps // save_every + 1
     keep = store == "all"
-    check_memory(result_bytes(B, N, d, nsave if keep else 0, nsave),
-                 f"simulate of {B} run(s), N = {N}, {nsave} saves",
-                 "use fewer runs or agents, a larger save_every, or store='observables'")
-    xs = np.zeros((B, nsave if keep else 0, N, d))
-    vs = np.zeros_like(xs)
-    Xo, Vo, Mo = np.zeros((B, nsave)), np.zeros((B, nsave)), np.zeros((B, nsave, d))
-    outs = (xs, vs, Xo, Vo, Mo)
+    outs = _outputs(B, N, d, nsave, keep)
+    xs, vs, Xo, Vo, Mo = outs
     integrals = np.zeros((B, 3))
-
     if progress is None:
         progress = B * nsteps * N * N > 2e9 and sys.stderr.isatty()
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=B * nsteps, unit="step", desc="simulate", unit_scale=True)
-    try:
-        for done, steps in _slices(kernel, control, codes, x, v, dt, nsave, save_every, outs,
-                                   integrals, keep, B * N * N):
-            if bar is not None:
-                bar.update(B * steps)
-    finally:
-        if bar is not None:
-            bar.close()
+    slices = _slices(kernel, control, codes, x, v, dt, nsave, save_every, outs, integrals,
+                     keep, B * N * N)
+    _run(slices, B, nsteps, progress)
 
     t = np.arange(nsave) * (dt * save_every)
     unbatch = (lambda a: a) if batched else (lambda a: a[0])

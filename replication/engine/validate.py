@@ -114,3 +114,33 @@ def steps(dt: float, t_end: float, *, limit: int = MAX_STEPS) -> int:
         raise ValueError(f"dt must be >= t_end / {limit:.0e} = {t_end / limit:.3g} "
                          f"(t_end = {t_end:g}), got {dt:g}: that would be {n:.3g} steps")
     return round(n)
+
+
+def model(control, kernel) -> None:
+    """Refuse, naming it, a ``control`` without a numpy form ``u`` or a ``kernel`` that
+    cannot be called (``integrate.simulate``)."""
+    if not hasattr(control, "u"):
+        raise ValueError(f"control must be a control object from replication.controls, "
+                         f"got {control!r}")
+    if not callable(kernel):
+        raise ValueError(f"kernel must be callable, got {kernel!r}")
+
+
+def run_options(dt, t_end, save_every, *, store, backend, cost):
+    """The options of ``integrate.simulate``, checked: ``(dt, t_end, save_every, nsteps)``,
+    with ``t_end`` a whole multiple of ``dt`` and ``t_end / dt`` one of ``save_every``."""
+    dt = number("dt", dt, low=0.0, low_open=True)
+    t_end = number("t_end", t_end, low=0.0)
+    save_every = integer("save_every", save_every, low=1)
+    if store not in ("all", "observables"):
+        raise ValueError(f"store must be 'all' or 'observables', got {store!r}")
+    if not isinstance(cost, (bool, np.bool_)):
+        raise ValueError(f"cost must be True or False, got {cost!r}")
+    if backend not in ("auto", "numba", "numpy"):
+        raise ValueError(f"backend must be 'auto', 'numba' or 'numpy', got {backend!r}")
+    nsteps = steps(dt, t_end)
+    if abs(nsteps * dt - t_end) > 1e-9 * max(t_end, dt):
+        raise ValueError(f"t_end must be a whole multiple of dt, got t_end={t_end}, dt={dt}")
+    if nsteps % save_every:
+        raise ValueError(f"save_every must divide t_end/dt = {nsteps}, got {save_every}")
+    return dt, t_end, save_every, nsteps
