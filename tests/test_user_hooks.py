@@ -39,7 +39,10 @@ class Nearest(C.Control):
     k: int = 3
     gamma: float = 1.0
     apply = nearest_apply
-    guarantees = C.Guarantees(convex=True)
+
+    @property
+    def guarantees(self):
+        return C.Guarantees(convex=True, pull=self.gamma)
 
 
 def nearest_reference(x, v, k, gamma):
