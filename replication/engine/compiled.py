@@ -13,8 +13,10 @@ Hooks that cannot be imported by name (defined in a notebook, an ``exec`` or
 a function body) are bound directly into an uncached module: same code,
 compiled once per process.
 
-Override the cache folder with ``REPLICATION_CACHE_DIR``.  :func:`warm` (run by
-``make setup``) fills it, and numba's cache, with the built-ins for d = 1, 2, 3.
+The cache folder is :func:`cache.folder` (``REPLICATION_CACHE_DIR`` moves it); where
+it cannot be written, every integrator is built the uncached way, with one warning
+(``cache.py``).  :func:`warm` (run by ``make setup``) fills it, and numba's cache, with
+the built-ins for d = 1, 2, 3.
 """
 from __future__ import annotations
 
@@ -23,7 +25,6 @@ import math
 import importlib.util
 import os
 import sys
-import tempfile
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -33,7 +34,8 @@ import numpy as np
 import numba
 from numba import njit
 
-from . import keys
+from . import cores, keys
+from .cache import NUMBA_CACHES, warn_uncached, writable
 
 _START, _END = "# hooks:start\n", "# hooks:end\n"
 _built: dict = {}
@@ -74,22 +76,6 @@ def _where(fn):
     if obj is not fn:
         return None
     return py.__module__, py.__qualname__
-
-
-def _cache_dir() -> Path:
-    root = os.environ.get("REPLICATION_CACHE_DIR")
-    if root is None:
-        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-        root = os.path.join(base, "replication", "rk4")
-    try:
-        os.makedirs(root, exist_ok=True)
-        probe = Path(root) / f".probe-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-    except OSError:
-        root = os.path.join(tempfile.gettempdir(), f"replication-rk4-{os.getuid()}")
-        os.makedirs(root, exist_ok=True)
-    return Path(root)
 
 
 def _no_hook(*args):  # placeholder for an absent hook; its call is compiled out
@@ -183,7 +169,8 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
     absent = "".join(f"{name} = _no_hook\n" for name in hooks if name not in present)
     flags = (f"HAS_WEIGHT = {weight is not None}\nHAS_APPLY = {apply is not None}\n"
              f"COST = {bool(cost)}\nHALVED = {halved and not split}\nSPLIT = {split}\n")
-    if all(p is not None for p in places.values()):
+    folder = writable()
+    if folder is not None and all(p is not None for p in places.values()):
         lines = []
         for name, (module, qualname) in sorted(places.items()):
             root, *attrs = qualname.split(".")
@@ -193,7 +180,7 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
         src = head + _NO_HOOK + "".join(lines) + absent + flags + "CACHE = True\n" + tail
         # the generated source, and every module the hooks and this one import
         digest = keys.reuse_key({"source": src}, __name__, *present.values())
-        path = _cache_dir() / f"rk4_{digest}.py"
+        path = folder / f"rk4_{digest}.py"
         if not path.exists() or path.read_text() != src:
             if sys.stderr.isatty():  # like the progress bars: for a person watching
                 print(f"compiling the integrator for {what or 'these hooks'} (once per "
@@ -206,6 +193,8 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
         sys.modules[spec.name] = module
         spec.loader.exec_module(module)
     else:
+        if folder is None:
+            warn_uncached()
         src = head + _NO_HOOK + absent + flags + "CACHE = False\n" + tail
         namespace = {"__name__": "replication_rk4_uncached"}
         namespace.update({name: inlined(fn) for name, fn in present.items()})
@@ -215,19 +204,26 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
     return module.rk4_batch
 
 
-_FLAGS = dict(cache=True, boundscheck=False, error_model="numpy")
+_FLAGS = dict(cache=NUMBA_CACHES, boundscheck=False, error_model="numpy")
+
+
+@njit(**_FLAGS)
+def _mean(a, k):
+    """Mean of row ``k`` of a component-major ``(d, N)`` array."""
+    m = 0.0
+    for i in range(a.shape[1]):
+        m += a[k, i]
+    return m / a.shape[1]
 
 
 @njit(**_FLAGS)
 def spread(v):
-    """``V`` of a component-major ``(d, N)`` velocity array (observables.V)."""
+    """``V`` of a component-major ``(d, N)`` velocity array (observables.V); of the
+    positions, ``X``."""
     D, N = v.shape
     s = 0.0
     for k in range(D):
-        m = 0.0
-        for i in range(N):
-            m += v[k, i]
-        m /= N
+        m = _mean(v, k)
         for i in range(N):
             s += (v[k, i] - m) ** 2
     return s / N
@@ -235,23 +231,11 @@ def spread(v):
 
 @njit(**_FLAGS)
 def observe(x, v, b, s, out_X, out_V, out_M):
-    D, N = x.shape
-    sx = 0.0
-    sv = 0.0
-    for k in range(D):
-        mx = 0.0
-        mv = 0.0
-        for i in range(N):
-            mx += x[k, i]
-            mv += v[k, i]
-        mx /= N
-        mv /= N
-        out_M[b, s, k] = mv
-        for i in range(N):
-            sx += (x[k, i] - mx) ** 2
-            sv += (v[k, i] - mv) ** 2
-    out_X[b, s] = sx / N
-    out_V[b, s] = sv / N
+    """X, V and the mean velocity of a component-major state into save ``s`` of run ``b``."""
+    out_X[b, s] = spread(x)
+    out_V[b, s] = spread(v)
+    for k in range(v.shape[0]):
+        out_M[b, s, k] = _mean(v, k)
 
 
 # The hook-independent pieces of the RK4 step of ``_rk4.py``, compiled (and cached) once.
@@ -336,24 +320,24 @@ _split_lock = threading.Lock()
 
 
 def run_batch(integ, x, v, dt, nsteps, save_every, kernel_params, weight_params,
-              control_params, outs, status, cost=None):
+              control_params, outs, status, cost=None, blocks=None):
     """Run a compiled :class:`Integrator` over the batch with
     ``numba.get_num_threads()`` threads: runs in contiguous slices, one slice per
     thread (``rk4_batch`` releases the GIL), or, with fewer runs than threads and at
-    least :data:`SPLIT_MIN_AGENTS` agents, each run's agents in blocks over all
-    threads.  Every agent's pair sum keeps its order, so neither choice changes any
-    number.  ``cost`` (B, 3) accumulates the running costs (an integrator compiled
-    with ``cost=True``)."""
+    least :data:`SPLIT_MIN_AGENTS` agents, each run's agents in blocks over the
+    threads whose cores are free now (:func:`cores.free`; a thread that another
+    process holds off its core stalls the others at every stage).  Every agent's pair
+    sum keeps its order, so none of these choices changes any number.  ``cost``
+    (B, 3) accumulates the running costs (an integrator compiled with ``cost=True``);
+    ``blocks`` forces that many blocks per run instead (``make bench`` compares)."""
     B, N = x.shape[:2]
     threads = numba.get_num_threads()
     cost = np.zeros((B, 3)) if cost is None else cost
     dim = (0,) * x.shape[-1]  # its length d, a compile-time constant, resolves the branches
     args = (x, v, dt, nsteps, save_every, kernel_params, weight_params, control_params,
             *outs, cost, status, dim)
-    if B < threads and N >= SPLIT_MIN_AGENTS:
-        # numba's default thread pool takes one parallel launch at a time
-        with _split_lock:
-            integ.split(*args, 0, B, threads)
+    if blocks is not None or (B < threads and N >= SPLIT_MIN_AGENTS):
+        _run_split(integ, args, B, cores.free(threads) if blocks is None else blocks)
         return
     n = max(1, min(threads, B))
     if n == 1:
@@ -365,7 +349,24 @@ def run_batch(integ, x, v, dt, nsteps, save_every, kernel_params, weight_params,
         f.result()
 
 
+def _run_split(integ, args, B, blocks):
+    """Runs ``0 <= b < B``, each with its agents in ``blocks`` blocks, one per thread
+    (on the calling thread alone when ``blocks`` is 1)."""
+    if blocks == 1:
+        integ.batch(*args, 0, B, 1)
+        return
+    # numba's default thread pool takes one parallel launch at a time
+    with _split_lock:
+        before = numba.get_num_threads()
+        numba.set_num_threads(min(blocks, numba.config.NUMBA_NUM_THREADS))  # none idle
+        try:
+            integ.split(*args, 0, B, blocks)
+        finally:
+            numba.set_num_threads(before)
+
+
 _pools: dict = {}
+_pools_lock = threading.Lock()
 
 
 def _pool(threads: int) -> ThreadPoolExecutor:
@@ -373,9 +374,10 @@ def _pool(threads: int) -> ThreadPoolExecutor:
     0.2 s slice, and starting threads each time cost a sweep about 20 %.  Keyed by the
     process id too, since a forked child inherits the pool but not its threads."""
     where = (os.getpid(), threads)
-    if where not in _pools:
-        _pools[where] = ThreadPoolExecutor(threads, thread_name_prefix="rk4")
-    return _pools[where]
+    with _pools_lock:  # two threads asking at once must not both start a pool
+        if where not in _pools:
+            _pools[where] = ThreadPoolExecutor(threads, thread_name_prefix="rk4")
+        return _pools[where]
 
 
 _NO_HOOK = "from replication.engine.compiled import inlined as _inlined, no_hook as _no_hook\n"
@@ -390,4 +392,4 @@ def inlined(fn):
     makes the integrator's speed independent of that history.
     """
     return numba.njit(inline="always")(getattr(fn, "py_func", fn))
-no_hook = numba.njit(cache=True)(_no_hook)
+no_hook = numba.njit(cache=NUMBA_CACHES)(_no_hook)
