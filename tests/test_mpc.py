@@ -105,3 +105,13 @@ def test_receding_horizon_refuses_other_objects():
     x, v = initial_conditions(1, None, 3, 1, 1.0, 1.0)
     with pytest.raises(ValueError, match="mpc"):
         P.receding_horizon(x, v, Total(1.0), t_end=1.0)
+
+
+@pytest.mark.parametrize("args, word", [((0.05, -1.0), "nu"), ((0.05, 0.0), "nu"),
+                                        ((-0.05, 1.0), "h"), ((0.0, 1.0), "h"),
+                                        ((0.05, 1.0, 0.0), "c"), ((0.05, 1.0, 1.5), "c"),
+                                        ((0.05, float("nan")), "nu")])
+def test_one_step_gain_refuses_bad_arguments_by_name(args, word):
+    """Issue 21: one_step_gain(0.05, -1) returned a negative gain."""
+    with pytest.raises(ValueError, match=rf"^{word} must"):
+        P.one_step_gain(*args)

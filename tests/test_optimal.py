@@ -211,3 +211,25 @@ def test_feedback_cost_equals_simulates_own_cost_accumulation(control):
                       (cost.J(0.25, kind="quadratic"), tr.JV + 0.25 * tr.u2),
                       (cost.J(0.25, kind="sparse"), tr.JV + 0.25 * tr.u1)):
         assert float(np.squeeze(got)) == pytest.approx(want, rel=1e-10)
+
+
+@pytest.mark.parametrize("grid", ["step", "stage"])
+@pytest.mark.parametrize("cost, M", [("quadratic", 0.3), ("sparse", 0.3), ("sparse", 0.01)])
+def test_optimum_from_a_feedback_above_the_bound_stays_in_it(grid, cost, M):
+    """Issue 21.3: Total(1) applies |u_i| up to about 1.5 here, far above M.  The
+    optimum must lie in every ball |u_i| <= M, and history[0] must be the J of the
+    start projected onto them (the J of a feasible control, not of the feedback)."""
+    x, v = _state(N=6, seed=3)
+    p = O.Problem(nu=0.1, t_end=1.0, dt=0.05, cost=cost, grid=grid, M=M)
+    raw = O.realised(p, x, v, Total(1.0))
+    u4 = raw.reshape(p.steps, p.stages, 6, 2)
+    norms = np.sqrt((u4 ** 2).sum(axis=-1))
+    assert norms.max() > 3 * M  # the start is infeasible
+    # the projection by hand: each u_i scaled onto the sphere of radius M if outside
+    projected = u4 * np.minimum(1.0, M / norms)[..., None]
+    sol = O.solve(p, x, v, start=Total(1.0), iterations=20)
+    out = np.sqrt((sol.u.reshape(u4.shape) ** 2).sum(axis=-1))
+    assert out.max() <= M * (1 + 1e-12)
+    assert sol.history[0] == pytest.approx(
+        O.evaluate(p, x, v, projected.reshape(raw.shape)).J, rel=1e-12)
+    assert sol.J <= sol.history[0]

@@ -116,7 +116,11 @@ class MPCResult:
 
 def one_step_gain(h: float, nu: float, c: float = 1.0) -> float:
     """The exact one-step MPC gain ``gamma(h)`` for the constant kernel (module
-    docstring); ``c`` the share ``n_i / N`` of the flock in the ball."""
+    docstring): ``h`` > 0 the step (time units), ``nu`` > 0 the control price, ``c``
+    in (0, 1] the share ``n_i / N`` of the flock in the ball."""
+    h = _validate.number("h", h, low=0.0, low_open=True)
+    nu = _validate.number("nu", nu, low=0.0, low_open=True)
+    c = _validate.number("c", c, low=0.0, high=1.0, low_open=True)
     a2, b2 = 1.0 - c * h / 2.0, h / 2.0
     a3, b3 = 1.0 - c * h / 2.0 * a2, h / 2.0 * (1.0 - c * b2)
     a4, b4 = 1.0 - c * h * a3, h * (1.0 - c * b3)

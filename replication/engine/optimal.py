@@ -283,6 +283,23 @@ def _ball(problem, u4, radius):
     return u4 * np.minimum(1.0, radius / np.maximum(norm, 1e-300))
 
 
+#: relative slack of the bound check: the projection ``u M / |u|`` rounds |u| to M
+#: within a few ulps
+_BOUND_SLACK = 1e-12
+
+
+def _assert_feasible(problem, u):
+    """Raise if a control a solver returns leaves the ball |u_i| <= M (a bug, never
+    an input error: every solver projects its start and its iterates)."""
+    if problem.M is None:
+        return
+    u4 = _as4(problem, u)
+    worst = float(np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4)).max(initial=0.0))
+    if not worst <= problem.M * (1.0 + _BOUND_SLACK):
+        raise RuntimeError(f"internal error: the solver returned max |u_i| = {worst:.6g} "
+                           f"above M = {problem.M:g}")
+
+
 def _prox(problem, u4, step):
     """Prox of ``step`` times the nonsmooth part in the metric of the weights: group
     soft-thresholding (sparse cost) by ``step nu / N``, then the ball of radius M."""
@@ -347,7 +364,9 @@ def solve(problem: Problem, x0, v0, start=None, *, iterations: int = 200,
     """Minimise the problem's J from ``(x0, v0)``.
 
     ``start``: None (u = 0), a control array of the problem's shape, or a feedback
-    control (its :func:`realised` control on the problem's grid).  ``iterations``:
+    control (its :func:`realised` control on the problem's grid); with a bound M the
+    start is first projected onto every ball ``|u_i| <= M`` (``history[0]`` is the
+    projected start's J) and the result is checked to lie in them.  ``iterations``:
     at most this many iterations; ``tol``: stop when the gradient in the L2(0, T)
     metric falls below it (its largest entry for L-BFGS; the L2 norm of the
     projected / proximal step over the step size for the others).  The returned J is never above
@@ -364,6 +383,9 @@ def solve(problem: Problem, x0, v0, start=None, *, iterations: int = 200,
     else:
         u = np.asarray(start, dtype=float)
     x0a, v0a, u = _check(problem, x0a, v0a, u)
+    # the start itself must be admissible: a feedback above M is projected onto the
+    # ball, so history[0] and the fallback below are those of a feasible control
+    u = _ball(problem, _as4(problem, u), problem.M).reshape(u.shape)
     first = evaluate(problem, x0a, v0a, u)
     if problem.cost == "quadratic" and problem.M is None:
         out, history, conv = _lbfgs(problem, x0a, v0a, u, iterations, tol)
@@ -372,6 +394,7 @@ def solve(problem: Problem, x0, v0, start=None, *, iterations: int = 200,
     traj = evaluate(problem, x0a, v0a, out)
     if traj.J > first.J:  # cannot happen for a monotone solver; never return worse
         out, traj = u, first
+    _assert_feasible(problem, out)
     history = np.minimum.accumulate(np.array([first.J] + history))
     return Solution(u=out, trajectory=traj, history=history, iterations=len(history) - 1,
                     converged=conv)
