@@ -27,7 +27,7 @@ from typing import Callable, NamedTuple, Optional
 import numpy as np
 from numba import njit
 
-from . import params as _params, validate as _validate
+from . import params as _params, portable, validate as _validate
 
 _JIT = dict(cache=True)
 
@@ -313,7 +313,9 @@ class Perturbed(Control):
                 raise ValueError(f"delta_fn must return an array of shape (B, N, d) = "
                                  f"{v.shape}, like v; got shape {delta.shape}")
             return delta
-        omega = (1.0 + r * r) ** (-self.eps)
+        # numpy's power takes another code path (SVML) on AVX-512 CPUs; this one is
+        # the same bits everywhere (optimal.realised starts optima from it)
+        omega = portable.exp(-self.eps * portable.log(1.0 + r * r))
         eta = omega.mean(axis=-1)
         vperp = v - v.mean(axis=-2, keepdims=True)
         return np.einsum("...ij,...jk->...ik", omega, vperp) / eta[..., None]

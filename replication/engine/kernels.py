@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 from scipy import special as _special
 
-from . import params as _params, validate as _validate
+from . import params as _params, portable, validate as _validate
 
 _JIT = dict(cache=True)
 
@@ -162,7 +162,7 @@ def cs_tail(t0, delta: float) -> np.ndarray:
     if delta <= 0.5:
         return np.full(t0.shape, np.inf)
     if delta == 1.0:
-        return np.arctan2(1.0, t0)
+        return portable.arctan2_one(t0)  # numpy's arctan2 differs by CPU
     a_par = delta - 0.5
     full = _special.beta(a_par, 0.5)
     with np.errstate(over="ignore"):

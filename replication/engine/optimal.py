@@ -25,7 +25,7 @@ of the stage grid is weighted ``h b_s`` (RK4 weights ``b = (1, 2, 2, 1)/6``).
 
 Solvers (all monotone: the returned ``history`` never increases)
 -----------------------------------------------------------------
-* quadratic, no bound: scipy L-BFGS-B without bounds, in the variables
+* quadratic, no bound: L-BFGS (:mod:`lbfgs`, fixed-order arithmetic), in the variables
   ``sqrt(w) u`` (``w`` the quadrature weight of each value) so the metric is the
   L2(0, T) one and the iteration count does not grow as ``h -> 0``;
 * quadratic with ``|u_i| <= M``: projected gradient onto the Euclidean ball of
@@ -36,6 +36,10 @@ Solvers (all monotone: the returned ``history`` never increases)
   ``l1 + ball indicator``, both radial).  Backtracking accepts a step only if
   the composite cost decreases, so ``J`` never increases.
 
+Every inner product and sum of the solvers is :mod:`portable`'s fixed-order one
+and the compiled sweeps add in a fixed order, so a solve gives the same bits on
+every CPU (no BLAS, no SIMD-dispatched libm call for delta in {0, 1}).
+
 Kernel: :class:`~replication.engine.kernels.CuckerSmale` only (``da/ds`` in
 closed form); other kernels raise ``ValueError``.
 """
@@ -45,9 +49,10 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
-from scipy.optimize import minimize
 
-from . import adjoint_kernels as _ak, kernels as _kernels, validate as _validate, model as _model
+from . import adjoint_kernels as _ak, kernels as _kernels, lbfgs as _lbfgs_mod, \
+    model as _model, validate as _validate
+from .portable import dot as _dot
 
 #: an agent counts as controlled when |u_i| exceeds this (speed/time units); the
 #: prox sets the others to exactly 0, feedbacks' zeros are exact too
@@ -166,12 +171,20 @@ def penalties(problem: Problem, u) -> tuple:
     return _penalties4(problem, _as4(problem, np.asarray(u, dtype=float)))
 
 
+def _squares(u4: np.ndarray) -> np.ndarray:
+    """``|u_{n,s,i}|^2`` (K, S, N), component by component (elementwise, so the same
+    bits on every CPU)."""
+    out = u4[..., 0] * u4[..., 0]
+    for k in range(1, u4.shape[-1]):
+        out = out + u4[..., k] * u4[..., k]
+    return out
+
+
 def _penalties4(problem: Problem, u4: np.ndarray) -> tuple:
     N = u4.shape[2]
-    norms2 = np.einsum("nsik,nsik->ns", u4, u4)
-    norms1 = np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4)).sum(axis=-1)
-    w = problem.weights()
-    return float((norms2 @ w).sum() / N), float((norms1 @ w).sum() / N)
+    sq = _squares(u4)
+    w = np.broadcast_to(problem.weights()[None, :, None], sq.shape)
+    return _dot(sq, w) / N, _dot(np.sqrt(sq), w) / N
 
 
 def _forward(problem, x0, v0, u4, keep_stages):
@@ -212,7 +225,7 @@ def smooth_gradient(problem: Problem, x0, v0, u) -> tuple:
     F = JV
     if problem.cost == "quadratic":
         w = problem.weights()[None, :, None, None] / u4.shape[2]
-        F += problem.nu * float((w * u4 * u4).sum())
+        F += problem.nu * _dot(w * u4, u4)
         grad += 2.0 * problem.nu * w * u4
     return F, grad.reshape(u.shape)
 
@@ -248,7 +261,7 @@ def controlled(problem: Problem, u, threshold: float = CONTROLLED) -> np.ndarray
     """Boolean (K, N): agent i controlled during step n (``|u_i| > threshold`` at
     any of the step's stages)."""
     u4 = _as4(problem, np.asarray(u, dtype=float))
-    return (np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4)) > threshold).any(axis=1)
+    return (np.sqrt(_squares(u4)) > threshold).any(axis=1)
 
 
 @dataclass(frozen=True)
@@ -279,7 +292,7 @@ def _ball(problem, u4, radius):
     """Project every ``u_{n,s,i}`` onto the ball of ``radius`` (in place safe copy)."""
     if radius is None:
         return u4
-    norm = np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4))[..., None]
+    norm = np.sqrt(_squares(u4))[..., None]
     return u4 * np.minimum(1.0, radius / np.maximum(norm, 1e-300))
 
 
@@ -294,7 +307,7 @@ def _assert_feasible(problem, u):
     if problem.M is None:
         return
     u4 = _as4(problem, u)
-    worst = float(np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4)).max(initial=0.0))
+    worst = float(np.sqrt(_squares(u4)).max(initial=0.0))
     if not worst <= problem.M * (1.0 + _BOUND_SLACK):
         raise RuntimeError(f"internal error: the solver returned max |u_i| = {worst:.6g} "
                            f"above M = {problem.M:g}")
@@ -305,7 +318,7 @@ def _prox(problem, u4, step):
     soft-thresholding (sparse cost) by ``step nu / N``, then the ball of radius M."""
     if problem.cost == "sparse":
         tau = step * problem.nu / u4.shape[2]
-        norm = np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4))[..., None]
+        norm = np.sqrt(_squares(u4))[..., None]
         u4 = u4 * np.maximum(0.0, 1.0 - tau / np.maximum(norm, 1e-300))
     return _ball(problem, u4, problem.M)
 
@@ -315,18 +328,14 @@ def _lbfgs(problem, x0, v0, u, iterations, tol):
     u4 = _as4(problem, u)
     w = np.sqrt(np.broadcast_to(problem.weights()[None, :, None, None], u4.shape))
     w = w.reshape(u.shape)
-    history = []
 
     def fun(z):
         F, g = smooth_gradient(problem, x0, v0, (z / w.ravel()).reshape(u.shape))
         return F, (g / w).ravel()
 
-    def record(intermediate_result):
-        history.append(float(intermediate_result.fun))
-
-    res = minimize(fun, (u * w).ravel(), jac=True, method="L-BFGS-B", callback=record,
-                   options={"maxiter": iterations, "gtol": tol, "ftol": 1e-15})
-    return (res.x / w.ravel()).reshape(u.shape), history, bool(res.status == 0)
+    z, history, converged = _lbfgs_mod.minimize(fun, (u * w).ravel(), iterations=iterations,
+                                                gtol=tol)
+    return (z / w.ravel()).reshape(u.shape), history, converged
 
 
 def _proximal(problem, x0, v0, u, iterations, tol):
@@ -340,16 +349,16 @@ def _proximal(problem, x0, v0, u, iterations, tol):
         while True:
             trial = _prox(problem, u4 - step * g4, step)
             d = trial - u4
-            dd = float((w * d * d).sum())
+            dd = _dot(w * d, d)
             Ft, gt4, Jt = _smooth4(problem, x0, v0, trial, u.shape)
             # the standard ISTA backtracking test (F below its quadratic model) makes
             # the composite cost decrease; the second test makes it explicit
-            if Ft <= F + float((w * g4 * d).sum()) + dd / (2.0 * step) and Jt <= J:
+            if Ft <= F + _dot(w * g4, d) + dd / (2.0 * step) and Jt <= J:
                 break
             step *= 0.5
             if step < 1e-14:
                 return u4.reshape(u.shape), history, True
-        sy = float((w * d * (gt4 - g4)).sum())
+        sy = _dot(w * d, gt4 - g4)
         u4, g4, F, J = trial, gt4, Ft, Jt
         history.append(J)
         if np.sqrt(dd) / step <= tol:

@@ -25,7 +25,8 @@ from . import experiments
 from .claims import errata as _errata
 from .claims._regions import panel_keys
 from .claims._text import fmt, pct, table  # noqa: F401  (re-exported for users)
-from .experiments import _common, regions as _regions, trajectories as _trajectories
+from .experiments import _common, regions as _regions, trajectories as _trajectories, \
+    verify as _verify
 
 START, END = "<!-- status:start -->", "<!-- status:end -->"
 
@@ -346,7 +347,7 @@ def render(res: claims.Results) -> str:
           "## Obstacles and deviations", ""]
     for note in claims.notes():
         L += [note(res), ""]
-    L += ["## Recorded data", "", _data_table(res, report), ""]
+    L += ["## Recorded data", "", _data_table(res, report), "", _verify.rules_text(), ""]
     return "\n".join(L)
 
 

@@ -299,10 +299,12 @@ def run_animate(args) -> int:
 @command("verify")
 def _register_verify(sub) -> None:
     p = sub.add_parser("verify", help="recompute a seeded sample of every recorded log and "
-                                      "compare it with data/",
+                                      "compare it with data/ as committed",
                        formatter_class=_DefaultsFormatter,
                        description="Recompute a seeded sample of every recorded log (whole "
-                                   "logs where that is cheap) and compare it with data/: "
+                                   "logs where that is cheap) and compare it with data/ as "
+                                   "committed to git (not the working copy make data "
+                                   "rewrites; untracked logs from disk): "
                                    "bytes (or, for sampled rows, every value bit for bit) "
                                    "where they must be equal, labels always, numbers within "
                                    "the stated tolerance.  Prints a table; exit code 1 on a "
@@ -321,7 +323,9 @@ def run_verify(args) -> int:
     unknown = [n for n in args.names if n not in EXPERIMENTS]
     if unknown:
         raise UsageError(f"unknown experiment {unknown[0]!r}; valid: {', '.join(EXPERIMENTS)}")
-    rows = verify.verify(args.names or list(EXPERIMENTS), quick=args.quick,
-                         sample=args.sample, seed=args.seed)
-    print(verify.format_table(rows))
+    from ..experiments import data_dir
+    with verify.committed_logs(data_dir(args.quick)) as (recorded, note):
+        rows = verify.verify(args.names or list(EXPERIMENTS), quick=args.quick,
+                             sample=args.sample, seed=args.seed, recorded=recorded)
+    print(verify.format_table(rows, note))
     return 0 if all(r.ok for r in rows) else 1

@@ -65,7 +65,8 @@ PERTURBED_STRONG = Experiment("perturbed_strong", trajectories, perturbed_strong
 CONVERGENCE = Experiment("convergence", convergence, convergence.CONVERGENCE, convergence.QUICK)
 WORSTCASE = Experiment("worstcase", worstcase, worstcase.CONFIG, worstcase.QUICK)
 GROWTH = Experiment("growth", growth, growth.CONFIG, growth.QUICK)
-OPTIMAL = Experiment("optimal", optimal, optimal.CONFIG, optimal.QUICK)
+OPTIMAL = Experiment("optimal", optimal, optimal.CONFIG, optimal.QUICK,
+                     verify=_verify.solver_check)
 
 #: name -> experiment, in the order the command line and the report list them
 EXPERIMENTS = {e.name: e for e in (LEADER, PERTURBED, LOCAL, REGIONS2, REGIONS20, LEADER_ENSEMBLE,

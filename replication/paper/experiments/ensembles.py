@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...engine import kernels, logs
+from ...engine import kernels, logs, portable
 from ...engine.controls import Leader, Local
 from ...engine.initial import initial_conditions
 from ...engine.integrate import simulate
@@ -53,7 +53,7 @@ class EnsembleConfig:
 def members(config: EnsembleConfig):
     """(x0, v0, X0, V0) of the ensemble: arrays of shape (size, N, d), (size,)."""
     rng = np.random.default_rng(np.random.SeedSequence(config.seed, spawn_key=(0,)))
-    X0, V0 = (np.exp(rng.uniform(math.log(lo), math.log(hi), config.size))
+    X0, V0 = (portable.exp(rng.uniform(portable.log(lo), portable.log(hi), config.size))
               for lo, hi in (config.X0_range, config.V0_range))
     x, v = initial_conditions(np.random.SeedSequence(config.seed, spawn_key=(1,)), config.size,
                               config.N, config.d, X0, V0)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ...engine import kernels, logs
+from ...engine import kernels, logs, portable
 from ...engine.controls import Uncontrolled
 from ...engine.sweep import SweepSpec, probability_table, run_sweep
 from ._common import log_meta, up_to_date
@@ -46,7 +46,7 @@ class GrowthConfig:
     def spec(self, N: int) -> SweepSpec:
         seed = int(np.random.SeedSequence(self.seed, spawn_key=(N,)).generate_state(1)[0])
         return SweepSpec(Uncontrolled(), N=N, X0=list(self.X0),
-                         V0=np.geomspace(self.V0_min, self.V0_max, self.n_V).tolist(),
+                         V0=portable.geomspace(self.V0_min, self.V0_max, self.n_V).tolist(),
                          kernel=kernels.CuckerSmale(1.0), per_point=self.per_point, seed=seed,
                          dt=self.dt, t_end=self.t_end, threshold=self.threshold)
 

@@ -47,8 +47,13 @@ both costs ``J_quadratic = JV + nu u2`` and ``J_sparse = JV + nu u1``, ``V_T``,
 the first step time with ``V <= threshold`` (inf if never), the median and mean
 over steps of the share of agents with ``|u_i| > optimal.CONTROLLED`` (1e-8),
 the mean share over the steps where any agent is controlled (``controlled_active``),
+the smallest relative distance ``| |u_i| / 1e-8 - 1 |`` of any entry to that threshold
+(``controlled_margin``: the shares cannot change unless some |u_i| moves by more
+than this fraction, e.g. between two CPUs),
 the largest ``|u_i|`` (``max_u``),
-and for the optima the start (``start``, ``J_start``).  ``data/optimal-raster.mcap``:
+and for the optima the start (``start``, ``J_start``) and the decrease of J over the
+last :data:`TAIL` iterations (``J_tail``: how far from stationary the solver stopped;
+``verify`` compares an optimum's J within it).  ``data/optimal-raster.mcap``:
 ``|u_i|`` per step and agent for the raster member and the strategies of
 figure 12.
 """
@@ -61,7 +66,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ...engine import kernels as K, logs, mpc as _mpc, optimal as _opt
+from ...engine import kernels as K, logs, mpc as _mpc, optimal as _opt, portable
 from ...engine.controls import Farthest, Leader, Local, Perturbed, Total
 from ...engine.initial import initial_conditions
 from .. import theory
@@ -124,7 +129,8 @@ class OptimalConfig:
 def members(c: OptimalConfig):
     """(x0, v0, X0, V0, inside) of the ensemble, arrays over members."""
     rng = np.random.default_rng(np.random.SeedSequence(c.seed, spawn_key=(0,)))
-    X0 = np.exp(rng.uniform(math.log(c.X0_range[0]), math.log(c.X0_range[1]), c.size))
+    X0 = portable.exp(rng.uniform(portable.log(c.X0_range[0]), portable.log(c.X0_range[1]),
+                                  c.size))
     inside = np.arange(c.size) < c.size // 2
     V0 = np.where(inside, c.inside_factor * theory.hhk_v0_max(X0, c.N), c.V0_outside)
     x, v = initial_conditions(np.random.SeedSequence(c.seed, spawn_key=(1,)), c.size, c.N,
@@ -145,8 +151,9 @@ def _row(c, label, kind, b, V, parts, norms):
             "t_consensus": float(hit[0] * c.dt) if hit.size else math.inf,
             "controlled_median": float(np.median(share)), "controlled_mean": float(share.mean()),
             "controlled_active": float(share[share > 0].mean()) if (share > 0).any() else 0.0,
+            "controlled_margin": float(np.min(np.abs(norms / _opt.CONTROLLED - 1.0))),
             "max_u": float(norms.max()),
-            "start": "", "J_start": math.nan}
+            "start": "", "J_start": math.nan, "J_tail": math.nan}
 
 
 def _norms(u):
@@ -155,8 +162,12 @@ def _norms(u):
     return np.sqrt((u4 ** 2).sum(axis=-1)).max(axis=1)
 
 
+#: ``J_tail``: the decrease of the optimum's J over its last this many iterations
+TAIL = 10
+
+
 def _strategies(c, x0, v0):
-    """Yield (label, kind, member, V, (JV, u2, u1), control array, J_start, start)."""
+    """Yield (label, kind, member, V, (JV, u2, u1), control array, solver columns)."""
     pq = c.problem("quadratic")
     best = {cost: np.full(c.size, np.inf) for cost in ("quadratic", "sparse")}
     starts = {cost: [None] * c.size for cost in best}
@@ -168,20 +179,20 @@ def _strategies(c, x0, v0):
             for cost, J in (("quadratic", tr.JV + c.nu * tr.u2), ("sparse", tr.JV + c.nu * tr.u1)):
                 if admissible[cost] and J < best[cost][b]:
                     best[cost][b], starts[cost][b] = J, (label, U[b])
-            yield label, "feedback", b, tr.V, (tr.JV, tr.u2, tr.u1), U[b], math.nan, ""
+            yield label, "feedback", b, tr.V, (tr.JV, tr.u2, tr.u1), U[b], {}
     for label, controller in c.receding():
         res = _mpc.receding_horizon(x0, v0, controller, t_end=c.t_end)
         for b in range(c.size):
-            yield label, "mpc", b, res.V[b], (res.JV[b], res.u2[b], res.u1[b]), res.u[b], \
-                math.nan, ""
+            yield label, "mpc", b, res.V[b], (res.JV[b], res.u2[b], res.u1[b]), res.u[b], {}
     for cost in ("quadratic", "sparse"):
         p = c.problem(cost)
         for b in range(c.size):
             start, U0 = starts[cost][b] or ("zero", None)  # no admissible feedback
             sol = _opt.solve(p, x0[b], v0[b], U0, iterations=c.iterations, tol=1e-9)
             tr = sol.trajectory
-            yield f"opt_{cost}", "optimum", b, tr.V, (tr.JV, tr.u2, tr.u1), sol.u, \
-                float(sol.history[0]), start
+            tail = sol.history[-1 - min(TAIL, sol.iterations)] - sol.history[-1]
+            yield f"opt_{cost}", "optimum", b, tr.V, (tr.JV, tr.u2, tr.u1), sol.u, {
+                "start": start, "J_start": float(sol.history[0]), "J_tail": float(tail)}
 
 
 def run(c: OptimalConfig, data_dir: Path, *, force: bool = False) -> list[Path]:
@@ -192,11 +203,11 @@ def run(c: OptimalConfig, data_dir: Path, *, force: bool = False) -> list[Path]:
     Path(data_dir).mkdir(parents=True, exist_ok=True)
     x0, v0, X0, V0, inside = members(c)
     rows, raster = [], []
-    for label, kind, b, V, parts, u, J_start, start in _strategies(c, x0, v0):
+    for label, kind, b, V, parts, u, solver in _strategies(c, x0, v0):
         norms = _norms(u)
         row = _row(c, label, kind, b, V, parts, norms)
         row.update({"X0": float(X0[b]), "V0": float(V0[b]), "inside": bool(inside[b]),
-                    "start": start, "J_start": J_start})
+                    **solver})
         rows.append(row)
         if b == c.raster_member and label in c.raster:
             raster += [{"strategy": label, "step": n, "agent": i, "norm": float(norms[n, i])}

@@ -1,5 +1,9 @@
 """``verify``: recompute a seeded sample of every recorded log and compare with data/.
 
+The recorded logs are the ones committed to git (:func:`committed_logs`), not the
+working copy: in the README's order, ``make data`` then ``make verify``, the
+working copy has just been rewritten by the machine that verifies.
+
 What a rerun is guaranteed to give (README, "Reproducibility"): the same bytes
 on any x86-64 machine, except where the numerics call a libm function whose
 last bit may differ between machines (``pow``: the perturbed control's weights
@@ -21,7 +25,9 @@ see ``_common.config_hash``) is reported ``stale``: compare after ``make data``.
 """
 from __future__ import annotations
 
+import subprocess
 import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Optional
@@ -77,17 +83,23 @@ def libm_reason(config):
 # --------------------------------------------------------------------------- comparing
 
 def _float_diff(a: np.ndarray, b: np.ndarray):
-    """(bit-identical, relative max difference) of two float arrays of one shape."""
+    """(bit-identical, relative max difference) of two float arrays of one shape.
+
+    The difference is relative to the largest finite magnitude in *either* array, so
+    a zero reference against a non-zero value is a difference of 1, not inf; inf is
+    returned only when NaN or infinite entries sit in different places."""
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     if a.tobytes() == b.tobytes():
         return True, 0.0
-    if not np.array_equal(np.isnan(a), np.isnan(b)) or not np.array_equal(
-            np.isinf(a) * np.sign(a), np.isinf(b) * np.sign(b)):
+    signed_inf = lambda z: np.where(np.isinf(z), np.sign(z), 0.0)  # noqa: E731
+    if not np.array_equal(np.isnan(a), np.isnan(b)) or not np.array_equal(signed_inf(a),
+                                                                           signed_inf(b)):
         return False, np.inf
     ok = np.isfinite(a)
-    if not ok.any():
+    scale = max(float(np.max(np.abs(a[ok]), initial=0.0)),
+                float(np.max(np.abs(b[ok]), initial=0.0)))
+    if scale == 0.0:  # only zeros of other signs
         return False, 0.0
-    scale = max(float(np.max(np.abs(b[ok]))), np.finfo(float).tiny)
     return False, float(np.max(np.abs(a[ok] - b[ok]))) / scale
 
 
@@ -96,6 +108,8 @@ def _verdict(identical, labels_ok, rel, libm, what):
         return "identical", ""
     if not labels_ok:
         return "MISMATCH", f"labels differ ({what})"
+    if rel == np.inf:
+        return "MISMATCH", f"NaN or infinite values in different places ({what})"
     if rel > RTOL:
         return "MISMATCH", f"numbers differ by {rel:.3g} (relative) > {RTOL:g} ({what})"
     if libm is None:
@@ -173,8 +187,10 @@ def _recorded(path: Path, config):
 
 # --------------------------------------------------------------------------- strategies
 
-def recompute_all(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
-    """Generic check: run the whole experiment into a scratch folder, compare every log."""
+def recompute_all(exp, config, data_dir: Path, sample: int, rng,
+                  compare=compare_files) -> list[Row]:
+    """Generic check: run the whole experiment into a scratch folder, compare every log
+    (``compare(recorded, recomputed, libm)`` gives (check, result, detail))."""
     recorded = [Path(p) for p in exp.module.paths(config, data_dir)]
     rows = {p.name: _recorded(p, config) for p in recorded}
     if all(r is not None for r in rows.values()):
@@ -194,9 +210,78 @@ def recompute_all(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
             if rows[p.name] is not None:
                 out.append(rows[p.name])
                 continue
-            check, result, detail = compare_files(p, Path(tmp) / p.name, libm)
+            check, result, detail = compare(p, Path(tmp) / p.name, libm)
             out.append(Row(p.name, check, result, detail))
     return out
+
+
+def _solver_rows(frame: pd.DataFrame) -> np.ndarray:
+    """Rows computed by an iterative solver: optima and receding-horizon runs (a
+    ``kind`` column), or the raster rows of the optima (their ``strategy``)."""
+    if "kind" in frame.columns:
+        return frame["kind"].isin(["optimum", "mpc"]).to_numpy()
+    return frame["strategy"].str.startswith("opt_").to_numpy()
+
+
+def _compare_optima(old: pd.DataFrame, new: pd.DataFrame):
+    """(result, detail) for the optima rows: labels and the controlled shares equal,
+    each optimum's own objective ``J_<cost>`` within the decrease its solver still
+    made over its last iterations (``J_tail`` of either log, plus :data:`RTOL`); the
+    other numbers are not fixed by the stopping test (reported, not compared)."""
+    exact = [c for c in new.columns if new[c].dtype.kind != "f" or c.startswith("controlled_")
+             and c != "controlled_margin"]
+    for c in exact:
+        if not np.array_equal(old[c].to_numpy(), new[c].to_numpy()):
+            return "MISMATCH", f"labels differ (columns {c})"
+    worst, other = 0.0, 0.0
+    if "J_tail" in new.columns:
+        for cost in ("quadratic", "sparse"):
+            mine = (new["strategy"] == f"opt_{cost}").to_numpy()
+            a, b = old[f"J_{cost}"].to_numpy()[mine], new[f"J_{cost}"].to_numpy()[mine]
+            slack = np.maximum(old["J_tail"].to_numpy()[mine], new["J_tail"].to_numpy()[mine])
+            slack = slack + RTOL * np.maximum(np.abs(a), np.abs(b))
+            if not np.all(np.abs(a - b) <= slack):
+                return "MISMATCH", (f"an optimum's J_{cost} moved by more than its solver's "
+                                    f"last decrease J_tail")
+            worst = max(worst, float(np.max(np.abs(a - b) / slack, initial=0.0)))
+    for c in new.columns:
+        if new[c].dtype.kind == "f" and c not in exact:
+            other = max(other, _float_diff(old[c].to_numpy(), new[c].to_numpy())[1])
+    return "close", (f"optima: J within {worst:.2g} of the solver's last decrease; other "
+                     f"numbers differ by up to {other:.3g} (relative), not compared")
+
+
+def compare_solver_logs(recorded: Path, recomputed: Path, libm=None):
+    """:func:`compare_files` for the logs of an experiment with iterative optima
+    (``optimal``): bytes; else every other row by the usual rule, the rows of the
+    solvers by :func:`_compare_optima` (receding-horizon rows within :data:`RTOL`)."""
+    check, result, detail = compare_files(recorded, recomputed, libm)
+    if result == "identical" or "rows" not in check:
+        return check, result, detail
+    old, new = logs.load_sweep(str(recorded)), logs.load_sweep(str(recomputed))
+    if len(old) != len(new) or not np.array_equal(_solver_rows(old), _solver_rows(new)):
+        return check, "MISMATCH", "other rows or strategies"
+    mine = _solver_rows(new)
+    parts = [compare_frames(old[~mine], new[~mine], libm)]
+    if "kind" in new.columns:
+        mpc = (new["kind"] == "mpc").to_numpy()
+        parts.append(compare_frames(old[mpc], new[mpc], "iterative solver"))
+        optima = (new["kind"] == "optimum").to_numpy()
+        parts.append(_compare_optima(old[optima].reset_index(drop=True),
+                                     new[optima].reset_index(drop=True)))
+    else:
+        parts.append(_compare_optima(old[mine].reset_index(drop=True),
+                                     new[mine].reset_index(drop=True)))
+    bad = [d for r, d in parts if r == "MISMATCH"]
+    if bad:
+        return check, "MISMATCH", "; ".join(bad)
+    return check, "close", "; ".join(d for r, d in parts if r == "close") or "equal"
+
+
+def solver_check(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
+    """Check of an experiment with iterative optima: :func:`recompute_all` with
+    :func:`compare_solver_logs`."""
+    return recompute_all(exp, config, data_dir, sample, rng, compare=compare_solver_logs)
 
 
 def regions_sample(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
@@ -268,13 +353,68 @@ def _validation_rows(config, form, R, spec, panel, frame, sample):
 
 # --------------------------------------------------------------------------- entry point
 
+def _git(folder: Path, *args) -> Optional[bytes]:
+    """The output of ``git args`` run in ``folder``, or None (no git, not a checkout,
+    not tracked)."""
+    try:
+        done = subprocess.run(["git", *args], cwd=folder, capture_output=True, timeout=60)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout if done.returncode == 0 else None
+
+
+@contextmanager
+def committed_logs(data_dir: Path):
+    """A folder holding the recorded logs of ``data_dir`` *as committed* (``git show
+    HEAD:...``), with a one-line note saying so, for the duration of the block.
+
+    ``make data`` rewrites data/ before ``make verify`` runs; comparing with those
+    logs would compare the recomputation with itself.  A log git does not track (the
+    quick data, a new experiment) is taken from the working copy, and the note says
+    how many."""
+    data_dir = Path(data_dir)
+    head = _git(data_dir, "rev-parse", "--short", "HEAD") if data_dir.is_dir() else None
+    tracked = set()
+    if head is not None:
+        listed = _git(data_dir, "ls-tree", "--name-only", "HEAD", "./") or b""
+        tracked = {Path(n).name for n in listed.decode().splitlines() if n.endswith(".mcap")}
+    names = sorted(tracked | {p.name for p in data_dir.glob("*.mcap")})
+    with tempfile.TemporaryDirectory(prefix="verify-recorded-") as tmp:
+        changed, disk = [], 0
+        for name in names:
+            blob = _git(data_dir, "show", f"HEAD:./{name}") if name in tracked else None
+            if blob is None:
+                (Path(tmp) / name).symlink_to((data_dir / name).resolve())
+                disk += 1
+                continue
+            (Path(tmp) / name).write_bytes(blob)
+            here = data_dir / name
+            if not here.exists() or here.read_bytes() != blob:
+                changed.append(name)
+        if head is None or not tracked:
+            note = f"recorded logs: {data_dir} as on disk (not tracked by git)"
+        else:
+            note = (f"recorded logs: as committed at HEAD {head.decode().strip()} (git), not "
+                    f"the working copy of {data_dir.name}/ that make data may have rewritten")
+            note += f"; {len(changed)} working-copy logs differ from them" if changed else ""
+            note += f"; {disk} untracked logs read from disk" if disk else ""
+        yield Path(tmp), note
+
+
 def verify(names, *, quick: bool = False, sample: int = 1, seed: int = 0,
-           progress: Optional[bool] = None) -> list[Row]:
+           progress: Optional[bool] = None, recorded: Optional[Path] = None) -> list[Row]:
     """Check the recorded logs of the experiments ``names``; one :class:`Row` per log.
-    ``progress``: a bar over the experiments on stderr (default: on a terminal)."""
+    ``recorded``: the folder of the recorded logs (default: the committed ones,
+    :func:`committed_logs`); ``progress``: a bar over the experiments on stderr
+    (default: on a terminal)."""
+    from . import data_dir
+    if recorded is None:
+        with committed_logs(data_dir(quick)) as (folder, _):
+            return verify(names, quick=quick, sample=sample, seed=seed, progress=progress,
+                          recorded=folder)
     import sys
     from tqdm import tqdm
-    from . import EXPERIMENTS, data_dir
+    from . import EXPERIMENTS
     rows = []
     bar = tqdm(names, unit="experiment", desc="verify",
                disable=(not sys.stderr.isatty()) if progress is None else not progress)
@@ -285,11 +425,40 @@ def verify(names, *, quick: bool = False, sample: int = 1, seed: int = 0,
         rng = np.random.default_rng([seed, sum(map(ord, name))])
         check = exp.verify or recompute_all
         rows += [replace(r, log=f"{name}: {r.log}") for r in
-                 check(exp, config, data_dir(quick), sample, rng)]
+                 check(exp, config, Path(recorded), sample, rng)]
     return rows
 
 
-def format_table(rows) -> str:
+def rules_text() -> str:
+    """How ``make verify`` compares a recomputation with the committed logs (for the
+    report)."""
+    from .optimal import TAIL
+    return ("`make verify` recomputes the logs and compares them with the logs *as "
+            "committed to git* (`git show HEAD:data/...`), not with the working copy that "
+            "`make data` may just have rewritten. Every operation whose result could depend "
+            "on the CPU goes through fixed-order code (`replication/engine/portable.py`: "
+            "`exp`, `log`, `arctan` and sums written out in IEEE arithmetic; "
+            "`replication/engine/lbfgs.py`: L-BFGS with those sums instead of scipy's, "
+            "whose inner products come from BLAS), so the same command gives the same "
+            "bytes on every x86-64 CPU; this was checked with numpy's AVX2 / AVX-512 paths "
+            "disabled, OpenBLAS's Prescott kernels and numba's generic CPU. Rules: bytes "
+            "must be equal where the numerics use only `+ - * /` and `sqrt`; where they "
+            f"call the C library's `pow` (compiled hooks), labels equal and numbers within "
+            f"a relative {RTOL:g}. The iterative optima of figures 11 and 12 can stop at "
+            "their iteration limit before their stopping test (a gradient of 1e-9) is "
+            "met (the sparse one does), so a last-bit change of their input can move them by more "
+            f"than rounding: there each optimum's own cost must agree within `J_tail`, "
+            f"the decrease its solver still made over its last {TAIL} iterations (the "
+            "accuracy its stopping point fixes), its controlled shares (counts of "
+            "|u_i| > 1e-8) exactly, with `controlled_margin` recording how far the "
+            "nearest |u_i| sits from 1e-8; the other numbers of the optima (their "
+            "controls, u2, V(T)) are not fixed by the stopping point and are not "
+            f"compared; receding-horizon rows within a relative {RTOL:g}.")
+
+
+def format_table(rows, note: str = "") -> str:
+    """The table of ``rows`` and the summary line, which ends with ``note`` (where the
+    recorded logs came from)."""
     head = ("log", "check", "result", "detail")
     body = [(r.log, r.check, r.result, r.detail) for r in rows]
     widths = [max(len(h), *(len(b[i]) for b in body)) if body else len(h)
@@ -297,7 +466,8 @@ def format_table(rows) -> str:
     lines = ["  ".join(c.ljust(w) for c, w in zip(line, widths)).rstrip()
              for line in [head] + body]
     bad = sum(not r.ok for r in rows)
-    lines.append(f"{len(rows)} logs checked, {bad} not verified" if bad else
-                 f"{len(rows)} logs checked, all verified (numbers within relative {RTOL:g} "
-                 f"where bytes may differ)")
+    summary = (f"{len(rows)} logs checked, {bad} not verified" if bad else
+               f"{len(rows)} logs checked, all verified (numbers within relative {RTOL:g} "
+               f"where bytes may differ)")
+    lines.append(f"{summary}; {note}" if note else summary)
     return "\n".join(lines)

@@ -28,7 +28,7 @@ configuration plus Gaussian noise, several single outliers leaving one
 cluster, and uniform random draws (the paper's sampling).  Each is scored by
 the smooth failure objective ``log(V(T_s)/V0)`` (larger = further from
 consensus) at a short horizon ``T_s``; at the flagged points, for
-``f = optimise_fraction``, the best candidate is then improved by L-BFGS-B
+``f = optimise_fraction``, the best candidate is then improved by L-BFGS (engine.lbfgs)
 over all positions and velocities (forward-difference gradient in one batched
 integration).  The ``keep`` best
 candidates, the optimiser's result and the one-outlier configuration itself are
@@ -42,10 +42,9 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import optimize
 
 from .. import clusters, theory
-from ...engine import logs
+from ...engine import lbfgs, logs, portable
 from ...engine.controls import Local
 from ...engine.integrate import simulate
 from ...engine.observables import V as _V, X as _X
@@ -228,11 +227,11 @@ def _objective(x, v, control, config, V0):
     res = simulate(x, v, control, dt=config.dt, t_end=config.screen_t_end,
                    save_every=round(config.screen_t_end / config.dt), store="observables",
                    progress=False)
-    return np.log(res.V[:, -1] / V0)
+    return portable.log(res.V[:, -1] / V0)
 
 
 def _optimise(x0, v0, control, config, X0, V0):
-    """L-BFGS-B ascent of the objective over all positions and velocities."""
+    """L-BFGS ascent of the objective over all positions and velocities."""
     shape = x0.shape
     n = x0.size
 
@@ -247,10 +246,12 @@ def _optimise(x0, v0, control, config, X0, V0):
         return -vals[0], -(vals[1:] - vals[0]) / h
 
     z0 = np.concatenate([x0.ravel(), v0.ravel()])
-    out = optimize.minimize(f_and_grad, z0, jac=True, method="L-BFGS-B",
-                            options={"maxiter": config.maxiter, "maxfun": 3 * config.maxiter})
-    x, v = unpack(out.x)
-    return x[0], v[0], int(out.nit)
+    # the engine's fixed-order L-BFGS (scipy's takes its inner products from BLAS,
+    # whose order depends on the CPU); scipy's default gradient tolerance 1e-5
+    z, history, _ = lbfgs.minimize(f_and_grad, z0, iterations=config.maxiter, gtol=1e-5,
+                                   evaluations=3 * config.maxiter)
+    x, v = unpack(z)
+    return x[0], v[0], len(history)
 
 
 def search(config: WorstConfig):
@@ -286,7 +287,7 @@ def search(config: WorstConfig):
             ox, ov, nit = _optimise(x[top[0]], v[top[0]], control, config, X0, V0)
             cand_x.append(ox[None])
             cand_v.append(ov[None])
-            cand.append(("optimised", f"L-BFGS-B from best {fams[top[0]]}, {nit} iterations",
+            cand.append(("optimised", f"L-BFGS from best {fams[top[0]]}, {nit} iterations",
                          float(_objective(ox[None], ov[None], control, config, V0)[0])))
         spec = SweepSpec(control, N=N, X0=[X0], V0=[V0], dt=config.dt, t_end=config.t_end,
                          threshold=config.threshold)
