@@ -217,17 +217,29 @@ def smooth_gradient(problem: Problem, x0, v0, u) -> tuple:
     ``nu u2``.  The gradient is the exact discrete adjoint (``adjoint_kernels``)."""
     x0, v0, u = _check(problem, x0, v0, u)
     u4 = _as4(problem, u)
-    JV, stages, _, _ = _forward(problem, x0, v0, u4, True)
-    grad = np.empty(u4.shape[:2] + u4.shape[:1:-1])
-    _ak.backward(stages, u4.shape[1], problem.dt, problem.kernel.delta,
-                 _inv_n(problem, x0.shape[0]), grad, (0,) * x0.shape[1])
-    grad = grad.transpose(0, 1, 3, 2)
-    F = JV
+    F, stages = _smooth_value(problem, x0, v0, u4)
+    return F, _smooth_grad(problem, u4, stages).reshape(u.shape)
+
+
+def _smooth_value(problem, x0, v0, u4):
+    """(F, the stage states its gradient needs): the forward sweep only."""
+    F, stages, _, _ = _forward(problem, x0, v0, u4, True)
     if problem.cost == "quadratic":
         w = problem.weights()[None, :, None, None] / u4.shape[2]
         F += problem.nu * _dot(w * u4, u4)
-        grad += 2.0 * problem.nu * w * u4
-    return F, grad.reshape(u.shape)
+    return F, stages
+
+
+def _smooth_grad(problem, u4, stages):
+    """dF/du4 from the stage states of :func:`_smooth_value`: the backward sweep."""
+    N, d = u4.shape[2:]
+    grad = np.empty(u4.shape[:2] + (d, N))
+    _ak.backward(stages, u4.shape[1], problem.dt, problem.kernel.delta, _inv_n(problem, N),
+                 grad, (0,) * d)
+    grad = grad.transpose(0, 1, 3, 2)
+    if problem.cost == "quadratic":
+        grad += 2.0 * problem.nu * (problem.weights()[None, :, None, None] / N) * u4
+    return grad
 
 
 def realised(problem: Problem, x0, v0, control) -> np.ndarray:
@@ -281,11 +293,17 @@ class Solution:
         return self.trajectory.J
 
 
-def _smooth4(problem, x0, v0, u4, shape):
-    """(smooth part F, its gradient in the L2(0, T) metric, composite J) at u4."""
-    F, g = smooth_gradient(problem, x0, v0, u4.reshape(shape))
+def _composite(problem, x0, v0, u4):
+    """(smooth part F, composite J, stage states) at u4: the forward sweep only, so a
+    rejected backtracking trial costs no backward sweep."""
+    F, stages = _smooth_value(problem, x0, v0, u4)
     J = F + (problem.nu * _penalties4(problem, u4)[1] if problem.cost == "sparse" else 0.0)
-    return F, _as4(problem, g) / problem.weights()[None, :, None, None], J
+    return F, J, stages
+
+
+def _metric_grad(problem, u4, stages):
+    """The gradient of F in the L2(0, T) metric of the quadrature weights."""
+    return _smooth_grad(problem, u4, stages) / problem.weights()[None, :, None, None]
 
 
 def _ball(problem, u4, radius):
@@ -343,14 +361,15 @@ def _proximal(problem, x0, v0, u, iterations, tol):
     metric of the quadrature weights (mesh independent)."""
     w = problem.weights()[None, :, None, None]
     u4 = _prox(problem, _as4(problem, u).copy(), 0.0)
-    F, g4, J = _smooth4(problem, x0, v0, u4, u.shape)
+    F, J, stages = _composite(problem, x0, v0, u4)
+    g4 = _metric_grad(problem, u4, stages)
     step, history, converged = 1.0, [], False
     for _ in range(iterations):
         while True:
             trial = _prox(problem, u4 - step * g4, step)
             d = trial - u4
             dd = _dot(w * d, d)
-            Ft, gt4, Jt = _smooth4(problem, x0, v0, trial, u.shape)
+            Ft, Jt, stages = _composite(problem, x0, v0, trial)
             # the standard ISTA backtracking test (F below its quadratic model) makes
             # the composite cost decrease; the second test makes it explicit
             if Ft <= F + _dot(w * g4, d) + dd / (2.0 * step) and Jt <= J:
@@ -358,6 +377,7 @@ def _proximal(problem, x0, v0, u, iterations, tol):
             step *= 0.5
             if step < 1e-14:
                 return u4.reshape(u.shape), history, True
+        gt4 = _metric_grad(problem, trial, stages)  # accepted: now its gradient
         sy = _dot(w * d, gt4 - g4)
         u4, g4, F, J = trial, gt4, Ft, Jt
         history.append(J)
