@@ -167,23 +167,25 @@ TAIL = 10
 
 
 def _strategies(c, x0, v0):
-    """Yield (label, kind, member, V, (JV, u2, u1), control array, solver columns)."""
+    """Yield (label, kind, member, V, (JV, u2, u1), |u_i| per step and agent (K, N),
+    solver columns)."""
     pq = c.problem("quadratic")
     best = {cost: np.full(c.size, np.inf) for cost in ("quadratic", "sparse")}
     starts = {cost: [None] * c.size for cost in best}
     for label, control in c.feedbacks():
         U = _opt.realised(pq, x0, v0, control)
         for b in range(c.size):
-            tr = _opt.evaluate(pq, x0[b], v0[b], U[b])
-            admissible = {"quadratic": True, "sparse": _norms(U[b]).max() <= c.M}
+            tr, norms = _opt.evaluate(pq, x0[b], v0[b], U[b]), _norms(U[b])
+            admissible = {"quadratic": True, "sparse": norms.max() <= c.M}
             for cost, J in (("quadratic", tr.JV + c.nu * tr.u2), ("sparse", tr.JV + c.nu * tr.u1)):
                 if admissible[cost] and J < best[cost][b]:
                     best[cost][b], starts[cost][b] = J, (label, U[b])
-            yield label, "feedback", b, tr.V, (tr.JV, tr.u2, tr.u1), U[b], {}
+            yield label, "feedback", b, tr.V, (tr.JV, tr.u2, tr.u1), norms, {}
     for label, controller in c.receding():
         res = _mpc.receding_horizon(x0, v0, controller, t_end=c.t_end)
         for b in range(c.size):
-            yield label, "mpc", b, res.V[b], (res.JV[b], res.u2[b], res.u1[b]), res.u[b], {}
+            yield label, "mpc", b, res.V[b], (res.JV[b], res.u2[b], res.u1[b]), \
+                _norms(res.u[b]), {}
     for cost in ("quadratic", "sparse"):
         p = c.problem(cost)
         for b in range(c.size):
@@ -191,7 +193,7 @@ def _strategies(c, x0, v0):
             sol = _opt.solve(p, x0[b], v0[b], U0, iterations=c.iterations, tol=1e-9)
             tr = sol.trajectory
             tail = sol.history[-1 - min(TAIL, sol.iterations)] - sol.history[-1]
-            yield f"opt_{cost}", "optimum", b, tr.V, (tr.JV, tr.u2, tr.u1), sol.u, {
+            yield f"opt_{cost}", "optimum", b, tr.V, (tr.JV, tr.u2, tr.u1), _norms(sol.u), {
                 "start": start, "J_start": float(sol.history[0]), "J_tail": float(tail)}
 
 
@@ -203,8 +205,7 @@ def run(c: OptimalConfig, data_dir: Path, *, force: bool = False) -> list[Path]:
     Path(data_dir).mkdir(parents=True, exist_ok=True)
     x0, v0, X0, V0, inside = members(c)
     rows, raster = [], []
-    for label, kind, b, V, parts, u, solver in _strategies(c, x0, v0):
-        norms = _norms(u)
+    for label, kind, b, V, parts, norms, solver in _strategies(c, x0, v0):
         row = _row(c, label, kind, b, V, parts, norms)
         row.update({"X0": float(X0[b]), "V0": float(V0[b]), "inside": bool(inside[b]),
                     **solver})
