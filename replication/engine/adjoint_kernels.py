@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .compiled import spread  # V of a component-major state, shared with the integrator
+from .compiled import row_mean, spread  # shared with the integrator
 
 _JIT = dict(cache=True, boundscheck=False, error_model="numpy")
 _A = (0.0, 0.5, 0.5, 1.0)
@@ -184,10 +184,7 @@ def _add_spread_grad(v, w, gv):
     """``gv += w grad V(v) = w (2/N)(v_i - vbar)``."""
     D, N = v.shape
     for k in range(D):
-        m = 0.0
-        for i in range(N):
-            m += v[k, i]
-        m /= N
+        m = row_mean(v, k)
         for i in range(N):
             gv[k, i] += w * 2.0 / N * (v[k, i] - m)
 

@@ -219,15 +219,22 @@ _FLAGS = dict(cache=True, boundscheck=False, error_model="numpy")
 
 
 @njit(**_FLAGS)
+def row_mean(v, k):
+    """The mean of row ``k`` of a component-major ``(d, N)`` array, summed in order."""
+    N = v.shape[1]
+    m = 0.0
+    for i in range(N):
+        m += v[k, i]
+    return m / N
+
+
+@njit(**_FLAGS)
 def spread(v):
     """``V`` of a component-major ``(d, N)`` velocity array (observables.V)."""
     D, N = v.shape
     s = 0.0
     for k in range(D):
-        m = 0.0
-        for i in range(N):
-            m += v[k, i]
-        m /= N
+        m = row_mean(v, k)
         for i in range(N):
             s += (v[k, i] - m) ** 2
     return s / N
