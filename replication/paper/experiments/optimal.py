@@ -49,7 +49,9 @@ over steps of the share of agents with ``|u_i| > optimal.CONTROLLED`` (1e-8),
 the mean share over the steps where any agent is controlled (``controlled_active``),
 the smallest relative distance ``| |u_i| / 1e-8 - 1 |`` of any entry to that threshold
 (``controlled_margin``: the shares cannot change unless some |u_i| moves by more
-than this fraction, e.g. between two CPUs),
+than this fraction, e.g. between two CPUs), and the largest share over steps of agents
+within :data:`NEAR` of it (``controlled_near``: how far the shares can move when no
+|u_i| moves by more than that fraction),
 the largest ``|u_i|`` (``max_u``),
 and for the optima the start (``start``, ``J_start``) and the decrease of J over the
 last :data:`TAIL` iterations (``J_tail``: how far from stationary the solver stopped;
@@ -152,6 +154,8 @@ def _row(c, label, kind, b, V, parts, norms):
             "controlled_median": float(np.median(share)), "controlled_mean": float(share.mean()),
             "controlled_active": float(share[share > 0].mean()) if (share > 0).any() else 0.0,
             "controlled_margin": float(np.min(np.abs(norms / _opt.CONTROLLED - 1.0))),
+            "controlled_near": float((np.abs(norms / _opt.CONTROLLED - 1.0) < NEAR).mean(
+                axis=1).max()),
             "max_u": float(norms.max()),
             "start": "", "J_start": math.nan, "J_tail": math.nan}
 
@@ -161,6 +165,10 @@ def _norms(u):
     u4 = u[:, None] if u.ndim == 3 else u
     return np.sqrt((u4 ** 2).sum(axis=-1)).max(axis=1)
 
+
+#: ``controlled_near``: the largest share, over steps, of agents with |u_i| within this
+#: relative distance of the threshold (the entries a perturbation below it can flip)
+NEAR = 1e-3
 
 #: ``J_tail``: the decrease of the optimum's J over its last this many iterations
 TAIL = 10

@@ -224,15 +224,24 @@ def _solver_rows(frame: pd.DataFrame) -> np.ndarray:
 
 
 def _compare_optima(old: pd.DataFrame, new: pd.DataFrame):
-    """(result, detail) for the optima rows: labels and the controlled shares equal,
-    each optimum's own objective ``J_<cost>`` within the decrease its solver still
+    """(result, detail) for the optima rows: labels equal, the controlled shares within
+    ``controlled_near`` (the share of |u_i| within 0.1 % of the threshold), each
+    optimum's own objective ``J_<cost>`` within the decrease its solver still
     made over its last iterations (``J_tail`` of either log, plus :data:`RTOL`); the
     other numbers are not fixed by the stopping test (reported, not compared)."""
-    exact = [c for c in new.columns if new[c].dtype.kind != "f" or c.startswith("controlled_")
-             and c != "controlled_margin"]
+    exact = [c for c in new.columns if new[c].dtype.kind != "f"]
     for c in exact:
         if not np.array_equal(old[c].to_numpy(), new[c].to_numpy()):
             return "MISMATCH", f"labels differ (columns {c})"
+    shares = [c for c in ("controlled_median", "controlled_mean", "controlled_active")
+              if c in new.columns]
+    if shares and "controlled_near" in new.columns:
+        band = np.maximum(old["controlled_near"].to_numpy(), new["controlled_near"].to_numpy())
+        for c in shares:
+            if not np.all(np.abs(old[c].to_numpy() - new[c].to_numpy()) <= band + 1e-12):
+                return "MISMATCH", (f"{c} moved by more than the share of |u_i| near the "
+                                    f"threshold (controlled_near)")
+        exact += shares
     worst, other = 0.0, 0.0
     if "J_tail" in new.columns:
         for cost in ("quadratic", "sparse"):
@@ -449,9 +458,12 @@ def rules_text() -> str:
             "met (the sparse one does), so a last-bit change of their input can move them by more "
             f"than rounding: there each optimum's own cost must agree within `J_tail`, "
             f"the decrease its solver still made over its last {TAIL} iterations (the "
-            "accuracy its stopping point fixes), its controlled shares (counts of "
-            "|u_i| > 1e-8) exactly, with `controlled_margin` recording how far the "
-            "nearest |u_i| sits from 1e-8; the other numbers of the optima (their "
+            "accuracy its stopping point fixes); its controlled shares (counts of "
+            "|u_i| > 1e-8) within `controlled_near`, the largest share over steps of "
+            "agents with |u_i| within 0.1 % of 1e-8 (the entries a perturbation below "
+            "0.1 % can flip; `controlled_margin` records how far the nearest |u_i| sits "
+            "from 1e-8: the quadratic optimum's controls pass through 1e-8 on their way "
+            "to 0 at T, so some sit within 1e-4 of it); the other numbers of the optima (their "
             "controls, u2, V(T)) are not fixed by the stopping point and are not "
             f"compared; receding-horizon rows within a relative {RTOL:g}.")
 
