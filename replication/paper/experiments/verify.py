@@ -40,6 +40,11 @@ from ._common import config_hash, describe, recorded_hash
 
 #: numbers agree within this fraction of the largest magnitude of their array/column
 RTOL = 1e-9
+#: controlled shares of an optimum may move by this much (absolute) in any case: where
+#: the sparse solver stops at its iteration limit its zero pattern is not fixed (one ulp
+#: in its start moved one |u_i| of 4000 across 1e-8: controlled_mean by 0.00025,
+#: controlled_active by 0.0056, in the full optimal experiment); a chosen bound, 1 %
+SHARE_ATOL = 0.01
 
 
 @dataclass(frozen=True)
@@ -236,7 +241,8 @@ def _compare_optima(old: pd.DataFrame, new: pd.DataFrame):
     shares = [c for c in ("controlled_median", "controlled_mean", "controlled_active")
               if c in new.columns]
     if shares and "controlled_near" in new.columns:
-        band = np.maximum(old["controlled_near"].to_numpy(), new["controlled_near"].to_numpy())
+        band = np.maximum(np.maximum(old["controlled_near"].to_numpy(),
+                                     new["controlled_near"].to_numpy()), SHARE_ATOL)
         for c in shares:
             if not np.all(np.abs(old[c].to_numpy() - new[c].to_numpy()) <= band + 1e-12):
                 return "MISMATCH", (f"{c} moved by more than the share of |u_i| near the "
@@ -459,12 +465,15 @@ def rules_text() -> str:
             f"than rounding: there each optimum's own cost must agree within `J_tail`, "
             f"the decrease its solver still made over its last {TAIL} iterations (the "
             "accuracy its stopping point fixes); its controlled shares (counts of "
-            "|u_i| > 1e-8) within `controlled_near`, the largest share over steps of "
-            "agents with |u_i| within 0.1 % of 1e-8 (the entries a perturbation below "
-            "0.1 % can flip; `controlled_margin` records how far the nearest |u_i| sits "
-            "from 1e-8: the quadratic optimum's controls pass through 1e-8 on their way "
-            "to 0 at T, so some sit within 1e-4 of it); the other numbers of the optima (their "
-            "controls, u2, V(T)) are not fixed by the stopping point and are not "
+            "|u_i| > 1e-8) within the larger of `controlled_near`, the largest share over "
+            "steps of agents with |u_i| within 0.1 % of 1e-8 (the entries a perturbation "
+            f"below 0.1 % can flip), and {SHARE_ATOL:g} absolute (a chosen bound: where "
+            "the sparse solver stops at its iteration limit its zero pattern is not "
+            "fixed; one ulp in its start moved one |u_i| of 4000 across 1e-8, "
+            "controlled_active by 0.0056); `controlled_margin` records how far the "
+            "nearest |u_i| sits from 1e-8 (the quadratic optimum's controls pass through "
+            "1e-8 on their way to 0 at T, so some sit within 1e-4 of it). The other "
+            "numbers of the optima (their controls, u2, V(T)) are not fixed by the stopping point and are not "
             f"compared; receding-horizon rows within a relative {RTOL:g}.")
 
 
