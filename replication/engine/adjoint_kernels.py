@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit
 
 from .cache import NUMBA_CACHES
-from .rk4_steps import spread  # V of a component-major state, shared with the integrator
+from .rk4_steps import row_mean, spread  # shared with the integrator
 
 _JIT = dict(cache=NUMBA_CACHES, boundscheck=False, error_model="numpy")
 _A = (0.0, 0.5, 0.5, 1.0)
@@ -185,10 +185,7 @@ def _add_spread_grad(v, w, gv):
     """``gv += w grad V(v) = w (2/N)(v_i - vbar)``."""
     D, N = v.shape
     for k in range(D):
-        m = 0.0
-        for i in range(N):
-            m += v[k, i]
-        m /= N
+        m = row_mean(v, k)
         for i in range(N):
             gv[k, i] += w * 2.0 / N * (v[k, i] - m)
 

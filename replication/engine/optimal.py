@@ -25,7 +25,7 @@ of the stage grid is weighted ``h b_s`` (RK4 weights ``b = (1, 2, 2, 1)/6``).
 
 Solvers (all monotone: the returned ``history`` never increases)
 -----------------------------------------------------------------
-* quadratic, no bound: scipy L-BFGS-B without bounds, in the variables
+* quadratic, no bound: L-BFGS (:mod:`lbfgs`, fixed-order arithmetic), in the variables
   ``sqrt(w) u`` (``w`` the quadrature weight of each value) so the metric is the
   L2(0, T) one and the iteration count does not grow as ``h -> 0``;
 * quadratic with ``|u_i| <= M``: projected gradient onto the Euclidean ball of
@@ -36,6 +36,10 @@ Solvers (all monotone: the returned ``history`` never increases)
   ``l1 + ball indicator``, both radial).  Backtracking accepts a step only if
   the composite cost decreases, so ``J`` never increases.
 
+Every inner product and sum of the solvers is :mod:`portable`'s fixed-order one
+and the compiled sweeps add in a fixed order, so a solve gives the same bits on
+every CPU (no BLAS, no SIMD-dispatched libm call for delta in {0, 1}).
+
 Kernel: :class:`~replication.engine.kernels.CuckerSmale` only (``da/ds`` in
 closed form); other kernels raise ``ValueError``.
 """
@@ -45,9 +49,10 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
-from scipy.optimize import minimize
 
-from . import adjoint_kernels as _ak, kernels as _kernels, validate as _validate, model as _model
+from . import adjoint_kernels as _ak, kernels as _kernels, lbfgs as _lbfgs_mod, \
+    model as _model, validate as _validate
+from .portable import dot as _dot
 
 #: an agent counts as controlled when |u_i| exceeds this (speed/time units); the
 #: prox sets the others to exactly 0, feedbacks' zeros are exact too
@@ -166,12 +171,20 @@ def penalties(problem: Problem, u) -> tuple:
     return _penalties4(problem, _as4(problem, np.asarray(u, dtype=float)))
 
 
+def _squares(u4: np.ndarray) -> np.ndarray:
+    """``|u_{n,s,i}|^2`` (K, S, N), component by component (elementwise, so the same
+    bits on every CPU)."""
+    out = u4[..., 0] * u4[..., 0]
+    for k in range(1, u4.shape[-1]):
+        out = out + u4[..., k] * u4[..., k]
+    return out
+
+
 def _penalties4(problem: Problem, u4: np.ndarray) -> tuple:
     N = u4.shape[2]
-    norms2 = np.einsum("nsik,nsik->ns", u4, u4)
-    norms1 = np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4)).sum(axis=-1)
-    w = problem.weights()
-    return float((norms2 @ w).sum() / N), float((norms1 @ w).sum() / N)
+    sq = _squares(u4)
+    w = np.broadcast_to(problem.weights()[None, :, None], sq.shape)
+    return _dot(sq, w) / N, _dot(np.sqrt(sq), w) / N
 
 
 def _forward(problem, x0, v0, u4, keep_stages):
@@ -204,17 +217,29 @@ def smooth_gradient(problem: Problem, x0, v0, u) -> tuple:
     ``nu u2``.  The gradient is the exact discrete adjoint (``adjoint_kernels``)."""
     x0, v0, u = _check(problem, x0, v0, u)
     u4 = _as4(problem, u)
-    JV, stages, _, _ = _forward(problem, x0, v0, u4, True)
-    grad = np.empty(u4.shape[:2] + u4.shape[:1:-1])
-    _ak.backward(stages, u4.shape[1], problem.dt, problem.kernel.delta,
-                 _inv_n(problem, x0.shape[0]), grad, (0,) * x0.shape[1])
-    grad = grad.transpose(0, 1, 3, 2)
-    F = JV
+    F, stages = _smooth_value(problem, x0, v0, u4)
+    return F, _smooth_grad(problem, u4, stages).reshape(u.shape)
+
+
+def _smooth_value(problem, x0, v0, u4):
+    """(F, the stage states its gradient needs): the forward sweep only."""
+    F, stages, _, _ = _forward(problem, x0, v0, u4, True)
     if problem.cost == "quadratic":
         w = problem.weights()[None, :, None, None] / u4.shape[2]
-        F += problem.nu * float((w * u4 * u4).sum())
-        grad += 2.0 * problem.nu * w * u4
-    return F, grad.reshape(u.shape)
+        F += problem.nu * _dot(w * u4, u4)
+    return F, stages
+
+
+def _smooth_grad(problem, u4, stages):
+    """dF/du4 from the stage states of :func:`_smooth_value`: the backward sweep."""
+    N, d = u4.shape[2:]
+    grad = np.empty(u4.shape[:2] + (d, N))
+    _ak.backward(stages, u4.shape[1], problem.dt, problem.kernel.delta, _inv_n(problem, N),
+                 grad, (0,) * d)
+    grad = grad.transpose(0, 1, 3, 2)
+    if problem.cost == "quadratic":
+        grad += 2.0 * problem.nu * (problem.weights()[None, :, None, None] / N) * u4
+    return grad
 
 
 def realised(problem: Problem, x0, v0, control) -> np.ndarray:
@@ -248,7 +273,7 @@ def controlled(problem: Problem, u, threshold: float = CONTROLLED) -> np.ndarray
     """Boolean (K, N): agent i controlled during step n (``|u_i| > threshold`` at
     any of the step's stages)."""
     u4 = _as4(problem, np.asarray(u, dtype=float))
-    return (np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4)) > threshold).any(axis=1)
+    return (np.sqrt(_squares(u4)) > threshold).any(axis=1)
 
 
 @dataclass(frozen=True)
@@ -268,19 +293,42 @@ class Solution:
         return self.trajectory.J
 
 
-def _smooth4(problem, x0, v0, u4, shape):
-    """(smooth part F, its gradient in the L2(0, T) metric, composite J) at u4."""
-    F, g = smooth_gradient(problem, x0, v0, u4.reshape(shape))
+def _composite(problem, x0, v0, u4):
+    """(smooth part F, composite J, stage states) at u4: the forward sweep only, so a
+    rejected backtracking trial costs no backward sweep."""
+    F, stages = _smooth_value(problem, x0, v0, u4)
     J = F + (problem.nu * _penalties4(problem, u4)[1] if problem.cost == "sparse" else 0.0)
-    return F, _as4(problem, g) / problem.weights()[None, :, None, None], J
+    return F, J, stages
+
+
+def _metric_grad(problem, u4, stages):
+    """The gradient of F in the L2(0, T) metric of the quadrature weights."""
+    return _smooth_grad(problem, u4, stages) / problem.weights()[None, :, None, None]
 
 
 def _ball(problem, u4, radius):
     """Project every ``u_{n,s,i}`` onto the ball of ``radius`` (in place safe copy)."""
     if radius is None:
         return u4
-    norm = np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4))[..., None]
+    norm = np.sqrt(_squares(u4))[..., None]
     return u4 * np.minimum(1.0, radius / np.maximum(norm, 1e-300))
+
+
+#: relative slack of the bound check: the projection ``u M / |u|`` rounds |u| to M
+#: within a few ulps
+_BOUND_SLACK = 1e-12
+
+
+def _assert_feasible(problem, u):
+    """Raise if a control a solver returns leaves the ball |u_i| <= M (a bug, never
+    an input error: every solver projects its start and its iterates)."""
+    if problem.M is None:
+        return
+    u4 = _as4(problem, u)
+    worst = float(np.sqrt(_squares(u4)).max(initial=0.0))
+    if not worst <= problem.M * (1.0 + _BOUND_SLACK):
+        raise RuntimeError(f"internal error: the solver returned max |u_i| = {worst:.6g} "
+                           f"above M = {problem.M:g}")
 
 
 def _prox(problem, u4, step):
@@ -288,7 +336,7 @@ def _prox(problem, u4, step):
     soft-thresholding (sparse cost) by ``step nu / N``, then the ball of radius M."""
     if problem.cost == "sparse":
         tau = step * problem.nu / u4.shape[2]
-        norm = np.sqrt(np.einsum("nsik,nsik->nsi", u4, u4))[..., None]
+        norm = np.sqrt(_squares(u4))[..., None]
         u4 = u4 * np.maximum(0.0, 1.0 - tau / np.maximum(norm, 1e-300))
     return _ball(problem, u4, problem.M)
 
@@ -298,18 +346,14 @@ def _lbfgs(problem, x0, v0, u, iterations, tol):
     u4 = _as4(problem, u)
     w = np.sqrt(np.broadcast_to(problem.weights()[None, :, None, None], u4.shape))
     w = w.reshape(u.shape)
-    history = []
 
     def fun(z):
         F, g = smooth_gradient(problem, x0, v0, (z / w.ravel()).reshape(u.shape))
         return F, (g / w).ravel()
 
-    def record(intermediate_result):
-        history.append(float(intermediate_result.fun))
-
-    res = minimize(fun, (u * w).ravel(), jac=True, method="L-BFGS-B", callback=record,
-                   options={"maxiter": iterations, "gtol": tol, "ftol": 1e-15})
-    return (res.x / w.ravel()).reshape(u.shape), history, bool(res.status == 0)
+    z, history, converged = _lbfgs_mod.minimize(fun, (u * w).ravel(), iterations=iterations,
+                                                gtol=tol)
+    return (z / w.ravel()).reshape(u.shape), history, converged
 
 
 def _proximal(problem, x0, v0, u, iterations, tol):
@@ -317,22 +361,24 @@ def _proximal(problem, x0, v0, u, iterations, tol):
     metric of the quadrature weights (mesh independent)."""
     w = problem.weights()[None, :, None, None]
     u4 = _prox(problem, _as4(problem, u).copy(), 0.0)
-    F, g4, J = _smooth4(problem, x0, v0, u4, u.shape)
+    F, J, stages = _composite(problem, x0, v0, u4)
+    g4 = _metric_grad(problem, u4, stages)
     step, history, converged = 1.0, [], False
     for _ in range(iterations):
         while True:
             trial = _prox(problem, u4 - step * g4, step)
             d = trial - u4
-            dd = float((w * d * d).sum())
-            Ft, gt4, Jt = _smooth4(problem, x0, v0, trial, u.shape)
+            dd = _dot(w * d, d)
+            Ft, Jt, stages = _composite(problem, x0, v0, trial)
             # the standard ISTA backtracking test (F below its quadratic model) makes
             # the composite cost decrease; the second test makes it explicit
-            if Ft <= F + float((w * g4 * d).sum()) + dd / (2.0 * step) and Jt <= J:
+            if Ft <= F + _dot(w * g4, d) + dd / (2.0 * step) and Jt <= J:
                 break
             step *= 0.5
             if step < 1e-14:
                 return u4.reshape(u.shape), history, True
-        sy = float((w * d * (gt4 - g4)).sum())
+        gt4 = _metric_grad(problem, trial, stages)  # accepted: now its gradient
+        sy = _dot(w * d, gt4 - g4)
         u4, g4, F, J = trial, gt4, Ft, Jt
         history.append(J)
         if np.sqrt(dd) / step <= tol:
@@ -347,7 +393,9 @@ def solve(problem: Problem, x0, v0, start=None, *, iterations: int = 200,
     """Minimise the problem's J from ``(x0, v0)``.
 
     ``start``: None (u = 0), a control array of the problem's shape, or a feedback
-    control (its :func:`realised` control on the problem's grid).  ``iterations``:
+    control (its :func:`realised` control on the problem's grid); with a bound M the
+    start is first projected onto every ball ``|u_i| <= M`` (``history[0]`` is the
+    projected start's J) and the result is checked to lie in them.  ``iterations``:
     at most this many iterations; ``tol``: stop when the gradient in the L2(0, T)
     metric falls below it (its largest entry for L-BFGS; the L2 norm of the
     projected / proximal step over the step size for the others).  The returned J is never above
@@ -364,6 +412,9 @@ def solve(problem: Problem, x0, v0, start=None, *, iterations: int = 200,
     else:
         u = np.asarray(start, dtype=float)
     x0a, v0a, u = _check(problem, x0a, v0a, u)
+    # the start itself must be admissible: a feedback above M is projected onto the
+    # ball, so history[0] and the fallback below are those of a feasible control
+    u = _ball(problem, _as4(problem, u), problem.M).reshape(u.shape)
     first = evaluate(problem, x0a, v0a, u)
     if problem.cost == "quadratic" and problem.M is None:
         out, history, conv = _lbfgs(problem, x0a, v0a, u, iterations, tol)
@@ -372,6 +423,7 @@ def solve(problem: Problem, x0, v0, start=None, *, iterations: int = 200,
     traj = evaluate(problem, x0a, v0a, out)
     if traj.J > first.J:  # cannot happen for a monotone solver; never return worse
         out, traj = u, first
+    _assert_feasible(problem, out)
     history = np.minimum.accumulate(np.array([first.J] + history))
     return Solution(u=out, trajectory=traj, history=history, iterations=len(history) - 1,
                     converged=conv)

@@ -15,8 +15,8 @@ _FLAGS = dict(cache=NUMBA_CACHES, boundscheck=False, error_model="numpy")
 
 
 @njit(**_FLAGS)
-def _mean(a, k):
-    """Mean of row ``k`` of a component-major ``(d, N)`` array."""
+def row_mean(a, k):
+    """The mean of row ``k`` of a component-major ``(d, N)`` array, summed in order."""
     m = 0.0
     for i in range(a.shape[1]):
         m += a[k, i]
@@ -30,7 +30,7 @@ def spread(v):
     D, N = v.shape
     s = 0.0
     for k in range(D):
-        m = _mean(v, k)
+        m = row_mean(v, k)
         for i in range(N):
             s += (v[k, i] - m) ** 2
     return s / N
@@ -42,7 +42,7 @@ def observe(x, v, b, s, out_X, out_V, out_M):
     out_X[b, s] = spread(x)
     out_V[b, s] = spread(v)
     for k in range(v.shape[0]):
-        out_M[b, s, k] = _mean(v, k)
+        out_M[b, s, k] = row_mean(v, k)
 
 
 # The hook-independent pieces of the RK4 step of ``_rk4.py``, compiled (and cached) once.
