@@ -123,15 +123,15 @@ def _diam(a) -> float:
     return float(np.sqrt((diff ** 2).sum(-1).max()))
 
 
-def _u(control, x, v):
-    return control.u(x[None], v[None], _model.distances(x[None]))[0]
+def _u(control, kernel, x, v):
+    return _model.control_term(kernel, control, x[None], v[None])[0]
 
 
 def _violations(control, kernel, g: Guarantees, x, v, kind):
     """The declared guarantees that fail at (x, v), as Violations."""
     N = x.shape[0]
     r = _model.distances(x[None])
-    u = control.u(x[None], v[None], r)[0]
+    u = _model.control_term(kernel, control, x[None], v[None], r)[0]
     acc = _model.alignment(kernel, x[None], v[None], r)[0] + u
     vperp = v - v.mean(axis=0)
     V = float((vperp ** 2).sum()) / N
@@ -175,7 +175,8 @@ def _violations(control, kernel, g: Guarantees, x, v, kind):
                 vp, vm = v.copy(), v.copy()
                 vp[j, c] += h
                 vm[j, c] -= h
-                J[:, :, j, c] = (_u(control, x, vp) - _u(control, x, vm)) / (2 * h)
+                J[:, :, j, c] = (_u(control, kernel, x, vp)
+                                 - _u(control, kernel, x, vm)) / (2 * h)
         asym = float(np.abs(J - J.transpose(2, 3, 0, 1)).max())
         if asym > 1e-6 * (1.0 + float(np.abs(J).max())):
             fail("symmetric_pairs", "max |du_i/dv_j - du_j/dv_i|", asym, 0.0)

@@ -150,25 +150,31 @@ class Integrator:
 
 
 def integrator(pair, weight, apply, fastmath=None, cost=False, halved=None,
-               what="") -> Integrator:
+               what="", reads_kernel=False) -> Integrator:
     """The compiled :class:`Integrator` for these hooks (``weight``/``apply`` may be None);
     ``what`` names them in the message printed when a new one is compiled.
+    ``reads_kernel``: ``apply`` receives the run's kernel matrix and its row sums in
+    place of the weight sums (``Control.reads_kernel``; then there is no ``weight``).
 
     ``fastmath`` overrides the template's flags (``make bench`` measures their cost);
     ``cost=True`` compiles the accumulation of the running costs in (a separate
     specialisation, so runs without it pay nothing); ``halved`` forces the pair
     layout (default :func:`halved_pays`; both layouts give the same bits).
     """
+    reads_kernel = bool(reads_kernel)
+    if reads_kernel and (weight is not None or apply is None):
+        raise ValueError("a control that reads the kernel has an apply hook and no weight "
+                         "hook: apply receives the kernel matrix in place of the weight sums")
     halved = halved_pays(pair, weight) if halved is None else bool(halved)
     key = (pair, weight, apply, None if fastmath is None else repr(fastmath), bool(cost),
-           halved)
+           halved, reads_kernel)
     if key not in _built:
         _built[key] = Integrator(lambda split: _build(pair, weight, apply, fastmath, cost,
-                                                      halved, split, what))
+                                                      halved, split, what, reads_kernel))
     return _built[key]
 
 
-def _build(pair, weight, apply, fastmath, cost, halved, split, what):
+def _build(pair, weight, apply, fastmath, cost, halved, split, what, reads_kernel):
     """The module source for these hooks and flags, written to the cache and imported
     (or, for hooks not importable by name, executed uncached); its ``rk4_batch``."""
     from . import rk4_template  # not run: its source is the template
@@ -182,7 +188,8 @@ def _build(pair, weight, apply, fastmath, cost, halved, split, what):
     places = {name: _where(fn) for name, fn in present.items()}
     absent = "".join(f"{name} = _no_hook\n" for name in hooks if name not in present)
     flags = (f"HAS_WEIGHT = {weight is not None}\nHAS_APPLY = {apply is not None}\n"
-             f"COST = {bool(cost)}\nHALVED = {halved and not split}\nSPLIT = {split}\n")
+             f"READS_KERNEL = {reads_kernel}\nCOST = {bool(cost)}\n"
+             f"HALVED = {halved and not split}\nSPLIT = {split}\n")
     if all(p is not None for p in places.values()):
         lines = []
         for name, (module, qualname) in sorted(places.items()):

@@ -17,9 +17,15 @@ the early labels of ``labels.py``, the property tests and the docs read it.
 ``r`` the pairwise distances ``(B, N, N)``, returning ``u`` ``(B, N, d)``.  The
 built-ins override it with the paper's formula, the specification the compiled
 hooks are tested against; for other controls it runs the hooks' Python source.
+
+``reads_kernel = True`` (no ``weight``): ``apply`` gets the run's kernel matrix
+``W[i, j] = a(r_ij)`` (self included) and ``cnt[i] = sum_j a(r_ij)`` instead of the
+weight sums, ``u(x, v, r, a)`` gets ``a = kernel(r)`` (``model.control_term``).
+Controls in their own module are also ``controls.NAME`` (:data:`ELSEWHERE`).
 """
 from __future__ import annotations
 
+import importlib
 import math
 from dataclasses import dataclass, fields
 from typing import Callable, NamedTuple, Optional
@@ -100,6 +106,7 @@ class Control:
 
     weight = None
     apply = None
+    reads_kernel = False
     guarantees = Guarantees()
 
     def params(self) -> tuple:
@@ -120,19 +127,24 @@ class Control:
         from .compiled import hook
         return hook(self, "apply") is not None or hook(self, "weight") is not None
 
-    def u(self, x, v, r):
-        """``u`` by running the hooks' Python source on numpy arrays, run by run."""
+    def u(self, x, v, r, a=None):
+        """``u`` from the hooks' Python source, run by run (``a = kernel(r)``: reads_kernel)."""
         from .compiled import hook
         weight, apply = hook(self, "weight"), hook(self, "apply")
         if apply is None and weight is None:
             raise NotImplementedError(f"{type(self).__name__} defines neither u nor the "
                                       "compiled hooks apply/weight")
+        if self.reads_kernel and a is None:
+            raise ValueError(f"{type(self).__name__} reads the kernel of the run: call "
+                             "model.control_term(kernel, control, x, v, r)")
         out = np.zeros_like(v)
         p, wp = self.params(), self.weight_params()
         for b in range(v.shape[0]):
             xt, vt = np.ascontiguousarray(x[b].T), np.ascontiguousarray(v[b].T)
             W, cnt, acc = np.zeros_like(vt), np.zeros(vt.shape[1]), np.zeros_like(vt)
-            if weight is not None:
+            if self.reads_kernel:
+                W, cnt = np.ascontiguousarray(a[b], dtype=float), a[b].sum(axis=1)
+            elif weight is not None:
                 w = np.vectorize(lambda s: weight.py_func(s * s, wp), otypes=[float])(r[b])
                 cnt = w.sum(axis=1)
                 W = (w @ v[b] - cnt[:, None] * v[b]).T.copy()
@@ -143,6 +155,17 @@ class Control:
 
     def describe(self) -> dict:
         return _describe(self)
+
+
+#: controls in their own module, importable as ``controls.NAME``; resolved on first use
+#: (a string, not an import), so no other control's reuse key depends on their code
+ELSEWHERE = {"SDRE": "sdre"}
+
+
+def __getattr__(name):
+    if name not in ELSEWHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__package__}.{ELSEWHERE[name]}"), name)
 
 
 @njit(**_JIT)

@@ -81,14 +81,15 @@ def _compiled(kernel, control, cost=False):
         return None
     weight, apply = hook(control, "weight"), hook(control, "apply")
     what = f"{type(kernel).__name__} + {type(control).__name__}"
-    return (integrator(pair, weight, apply, cost=cost, what=what), kernel.params(),
-            control.weight_params(), control.params())
+    return (integrator(pair, weight, apply, cost=cost, what=what,
+                       reads_kernel=getattr(control, "reads_kernel", False)),
+            kernel.params(), control.weight_params(), control.params())
 
 
 def _slope(kernel, control, x, v):
     """dv/dt and the running costs ``(V, (1/N) sum |u_i|^2, (1/N) sum |u_i|)``, (B, 3)."""
     r = model.distances(x)
-    u = control.u(x, v, r)
+    u = model.control_term(kernel, control, x, v, r)
     norm2 = np.einsum("...ik,...ik->...i", u, u)
     costs = np.stack([_V(v), norm2.mean(axis=-1), np.sqrt(norm2).mean(axis=-1)], axis=-1)
     return model.alignment(kernel, x, v, r) + u, costs
@@ -130,7 +131,7 @@ def _blame(kernel, control, x, v, dt):
             if delta_fn is not None:
                 if not np.all(np.isfinite(np.asarray(delta_fn(xx, vv), dtype=float))):
                     return "delta_fn returned NaN or inf"
-            u = control.u(xx, vv, r)
+            u = model.control_term(kernel, control, xx, vv, r)
             if not np.all(np.isfinite(u)):
                 return f"the control {control.describe()['name']} returned NaN or inf"
             a_prev = model.alignment(kernel, xx, vv, r) + u
@@ -198,7 +199,7 @@ def _hook_failure(kernel, control, x, v) -> Optional[str]:
                                 for s in r.ravel()]))
     checks.append((f"control {type(control).__name__}",
                    "apply" if hook(control, "apply") is not None else "u",
-                   lambda: control.u(x, v, r)))
+                   lambda: model.control_term(kernel, control, x, v, r)))
     for who, name, run in checks:
         try:
             with np.errstate(all="ignore"):

@@ -23,7 +23,17 @@ def alignment(kernel, x: np.ndarray, v: np.ndarray, r: np.ndarray | None = None)
     return (np.einsum("...ij,...jk->...ik", a, v) - a.sum(axis=-1)[..., None] * v) / n
 
 
+def control_term(kernel, control, x: np.ndarray, v: np.ndarray,
+                 r: np.ndarray | None = None) -> np.ndarray:
+    """``u`` of ``control`` in a run with ``kernel``: ``control.u(x, v, r)``, or
+    ``control.u(x, v, r, kernel(r))`` for a control that reads the kernel."""
+    r = distances(x) if r is None else r
+    if getattr(control, "reads_kernel", False):
+        return control.u(x, v, r, kernel(r))
+    return control.u(x, v, r)
+
+
 def acceleration(kernel, control, x: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``dv_i/dt`` of eq. (cuckersmale) for a batch ``(B, N, d)``."""
     r = distances(x)
-    return alignment(kernel, x, v, r) + control.u(x, v, r)
+    return alignment(kernel, x, v, r) + control_term(kernel, control, x, v, r)

@@ -235,7 +235,7 @@ def realised(problem: Problem, x0, v0, control) -> np.ndarray:
             if s:
                 xs, vs = x + h * _A[s] * kx, v + h * _A[s] * kv
             r = _model.distances(xs)
-            out[:, n, s] = control.u(xs, vs, r)
+            out[:, n, s] = _model.control_term(kernel, control, xs, vs, r)
             kx, kv = vs, _model.alignment(kernel, xs, vs, r) + out[:, n, s]
             sx, sv = sx + _B[s] * kx, sv + _B[s] * kv
         x, v = x + h * sx, v + h * sv

@@ -4,7 +4,8 @@ This file is never imported as is.  ``compiled.integrator`` replaces the block
 between the ``hooks`` markers by imports of one kernel's ``pair`` and one
 control's ``weight`` / ``apply`` functions (see ``kernels.Kernel`` and
 ``controls.Control``) and by the compile-time flags (``COST``: accumulate the
-running costs; ``HALVED``: the pair layout; ``SPLIT``: agents over threads),
+running costs; ``HALVED``: the pair layout; ``SPLIT``: agents over threads;
+``READS_KERNEL``: hand ``apply`` the run's kernel matrix, ``Control.reads_kernel``),
 writes the result to a cache folder under a name that hashes every source it
 depends on, and imports it, so numba compiles (and caches on disk) one
 integrator per (kernel, control, flags, d) with the hooks inlined into the pair loop.
@@ -37,6 +38,7 @@ from replication.engine.kernels import _cs_delta1 as kernel_pair
 from replication.engine.controls import _no_weight as control_weight, _no_apply as control_apply
 HAS_WEIGHT = False
 HAS_APPLY = False
+READS_KERNEL = False
 COST = False
 HALVED = False
 SPLIT = False
@@ -226,10 +228,31 @@ def _pairs_split(x, v, acc, W, kernel_params, weight_params, dim, blocks):
 
 
 @njit(**_FLAGS)
+def _kernel_matrix(x, kernel_params, dim):
+    """The run's kernel values ``K[i, j] = a(r_ij)`` (self included, ``r_ij^2`` summed over
+    the components in the order of the pair loops) and their row sums, for a control that
+    reads the kernel (``Control.reads_kernel``); ``K`` is exactly symmetric."""
+    D = len(dim)
+    N = x.shape[1]
+    K, rows = np.empty((N, N)), np.zeros(N)
+    for i in range(N):
+        for j in range(N):
+            r2 = 0.0
+            for k in range(D):
+                d = x[k, j] - x[k, i]
+                r2 += d * d
+            a = kernel_pair(r2, kernel_params)
+            K[i, j] = a
+            rows[i] += a
+    return K, rows
+
+
+@njit(**_FLAGS)
 def _accel(x, v, acc, W, U, kernel_params, weight_params, control_params, dim, blocks):
     """dv/dt of all agents into ``acc``, eq. (cuckersmale): the pair sums (over
     ``blocks`` threads in the split integrator), times 1/N, then the control adds
-    ``u_i`` through ``apply``.
+    ``u_i`` through ``apply`` (given the kernel matrix instead of the weight sums when
+    ``READS_KERNEL``).
 
     Returns the running costs of this state, ``(V, (1/N) sum_i |u_i|^2,
     (1/N) sum_i |u_i|)``, with ``u_i`` the control's part of ``acc`` (kept in ``U``
@@ -251,7 +274,10 @@ def _accel(x, v, acc, W, U, kernel_params, weight_params, control_params, dim, b
         for k in range(D):
             for i in range(N):
                 U[k, i] = acc[k, i]
-    if HAS_APPLY:
+    if READS_KERNEL:
+        K, rows = _kernel_matrix(x, kernel_params, dim)
+        control_apply(x, v, K, rows, acc, control_params)
+    elif HAS_APPLY:
         control_apply(x, v, W[:D], W[D], acc, control_params)
     u2 = u1 = 0.0
     if COST:

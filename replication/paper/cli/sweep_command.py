@@ -45,7 +45,9 @@ CONTROL_OPTIONS = {"none": {}, "total": {"gamma": 1.0}, "leader": {"q": 0.5, "ga
                    "perturbed": {"alpha": 1.0, "beta": 10.0, "eps": 1e-5},
                    "local": {"R": 1.0, "gamma": 1.0}, "local-symmetric": {"R": 1.0, "gamma": 1.0},
                    "farthest": {"gamma": 1.0}}
-CONTROL_CHOICES = tuple(CONTROL_OPTIONS)
+#: built-in controls given by their class, whose fields are given with --param
+CONTROL_CLASSES = {"sdre": "replication.engine.sdre:SDRE"}
+CONTROL_CHOICES = tuple(CONTROL_OPTIONS) + tuple(CONTROL_CLASSES)
 #: the options of the built-in controls, with their help
 CONTROL_FIELDS = {"gamma": "feedback gain (1/time), >= 0",
                   "R": "local radius (length), >= 0",
@@ -56,7 +58,7 @@ CONTROL_FIELDS = {"gamma": "feedback gain (1/time), >= 0",
 
 
 def _used_by(option):
-    return ", ".join(c for c in CONTROL_CHOICES if option in CONTROL_OPTIONS[c])
+    return ", ".join(c for c in CONTROL_OPTIONS if option in CONTROL_OPTIONS[c])
 
 
 @command("sweep")
@@ -75,9 +77,12 @@ def _register_sweep(sub) -> None:
                         f"control class (a replication.controls.Control; MODULE is "
                         f"imported from the current folder or the Python path)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="a field of a MODULE:CLASS control, e.g. --param k=3 (repeatable)")
+                   help="a field of a MODULE:CLASS control, e.g. --param k=3, or of "
+                        f"{', '.join(CONTROL_CLASSES)} (state-dependent Riccati feedback: "
+                        "--param nu=0.25 the control price, default 0.25; --param R=1 the "
+                        "sensing radius, default none: centralised) (repeatable)")
     for opt, unit in CONTROL_FIELDS.items():
-        defaults = sorted({str(CONTROL_OPTIONS[c][opt]) for c in CONTROL_CHOICES
+        defaults = sorted({str(CONTROL_OPTIONS[c][opt]) for c in CONTROL_OPTIONS
                            if opt in CONTROL_OPTIONS[c]})
         p.add_argument(f"--{opt}", type=float, default=None,
                        help=f"{unit}; only for --control {_used_by(opt)} "
@@ -192,7 +197,8 @@ def _user_class(option: str, text: str, base, items, param_option: str):
 
 def _user_control(a):
     from ...engine import controls
-    return _user_class("--control", a.control, controls.Control, a.param, "--param")
+    text = CONTROL_CLASSES.get(a.control, a.control)
+    return _user_class("--control", text, controls.Control, a.param, "--param")
 
 
 def _kernel_from_args(a):
@@ -214,10 +220,10 @@ def _kernel_from_args(a):
 def _control_from_args(a):
     from ...engine import controls
     given = [o for o in CONTROL_FIELDS if getattr(a, o) is not None]
-    if ":" in a.control:
+    if ":" in a.control or a.control in CONTROL_CLASSES:
         if given:
-            raise UsageError(f"--{given[0]} applies to the built-in controls; give the fields "
-                             f"of {a.control} as --param NAME=VALUE")
+            raise UsageError(f"--{given[0]} does not apply to --control {a.control}; give "
+                             f"its fields as --param NAME=VALUE")
         return _user_control(a)
     if a.control not in CONTROL_CHOICES:
         raise UsageError(f"--control must be one of {', '.join(CONTROL_CHOICES)} or "
