@@ -216,3 +216,20 @@ def test_local_sdre_declares_nothing_and_bad_parameters_are_named():
     x, v = state(0)
     with pytest.raises(ValueError, match="kernel"):   # the numpy form needs the run's kernel
         C.SDRE().u(x[None], v[None], model.distances(x[None]))
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 20, 64])
+def test_symmetric_eigensolver_against_lapack(n):
+    """``symeig.eigh_rows`` (IEEE arithmetic only) against numpy's LAPACK: eigenvalues,
+    orthonormal rows, reconstruction; also for Laplacians with repeated and zero modes."""
+    from replication.engine.symeig import eigh_rows
+    rng = np.random.default_rng(n)
+    A = rng.normal(size=(n, n))
+    cases = [A + A.T, np.eye(n) - 1.0 / n, np.zeros((n, n)),
+             sdre.laplacian(CS(model.distances(rng.normal(size=(n, 2)) * 3.0)), n)]
+    for M in cases:
+        lam, Z = eigh_rows(M)
+        scale = 1.0 + np.abs(M).max()
+        assert np.abs(np.sort(lam) - np.linalg.eigvalsh(M)).max() <= 1e-13 * n * scale
+        assert np.abs(Z @ Z.T - np.eye(n)).max() <= 1e-14 * n
+        assert np.abs(Z.T @ (lam[:, None] * Z) - M).max() <= 1e-14 * n * scale

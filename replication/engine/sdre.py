@@ -42,14 +42,15 @@ different balls do not cancel (vbar moves), and no sign of dV/dt holds in genera
 that holds only inside the ball.)
 
 Numerics.  ``S v = Pi (sqrt(L^2 + I/nu) - L) Pi v`` exactly (``L`` commutes with ``Pi``):
-one symmetric eigendecomposition of ``L`` (LAPACK), ``g(l) = sqrt(l^2 + 1/nu) - l``
+one symmetric eigendecomposition of ``L`` (``symeig``), ``g(l) = sqrt(l^2 + 1/nu) - l``
 computed as ``(1/nu) / (sqrt(l^2 + 1/nu) + l)`` (no cancellation), between two
 subtractions of a mean.  The zero mode is removed by the projections, not by an
 eigenvalue threshold: ``S 1`` is exactly 0 and ``sum_i u_i`` is round-off, with no
 ``sqrtm`` noise.  Agents whose balls hold the same members share one decomposition
 (as ``mpc._decide`` shares its solves); the result does not depend on the sharing.
-The last bits of LAPACK's eigenvectors may differ between machines (like libm's
-``pow``): logs of this control are reproducible to round-off, not bit for bit.
+Only ``+ - * /`` and ``sqrt`` run (``symeig`` is not LAPACK): the same bits on every
+x86-64 CPU and thread count.  Cost: one O(n^3) decomposition per distinct ball and
+stage (``make bench``, section "sdre").
 """
 from __future__ import annotations
 
@@ -62,6 +63,7 @@ from numba import njit
 
 from . import params as _params, validate as _validate
 from .controls import Control, Guarantees
+from .symeig import eigh_rows
 
 _JIT = dict(cache=True)
 
@@ -114,11 +116,8 @@ def _ball_feedback(v, A, members, owners, inv_n, inv_nu, acc):
                 L[a, b] = -w
                 diag += w
         L[a, a] = diag
-    lam, Q = np.linalg.eigh(L)
-    g = np.empty(n)
-    for k in range(n):
-        g[k] = inv_nu / (math.sqrt(lam[k] * lam[k] + inv_nu) + lam[k])
-    w, z = np.empty(n), np.empty(n)
+    lam, Z = eigh_rows(L)   # L = Z^T diag(lam) Z
+    w, y = np.empty(n), np.empty(n)
     for c in range(D):
         mean = 0.0
         for a in range(n):
@@ -126,22 +125,21 @@ def _ball_feedback(v, A, members, owners, inv_n, inv_nu, acc):
         mean /= n
         for a in range(n):
             w[a] = v[c, members[a]] - mean
+            y[a] = 0.0
         for k in range(n):
             s = 0.0
             for a in range(n):
-                s += Q[a, k] * w[a]
-            z[k] = g[k] * s
+                s += Z[k, a] * w[a]
+            s *= inv_nu / (math.sqrt(lam[k] * lam[k] + inv_nu) + lam[k])
+            for a in range(n):
+                y[a] += s * Z[k, a]
         ybar = 0.0
         for a in range(n):
-            s = 0.0
-            for k in range(n):
-                s += Q[a, k] * z[k]
-            w[a] = s
-            ybar += s
+            ybar += y[a]
         ybar /= n
         for a in range(n):
             if owners[a]:
-                acc[c, members[a]] -= w[a] - ybar
+                acc[c, members[a]] -= y[a] - ybar
 
 
 @njit(**_JIT)
