@@ -23,7 +23,10 @@ compare across machines (and survive a busy machine better than absolutes):
    or each unordered pair once) at N = 20, 100, 1000, 4000, for a rational and a
    ``pow`` kernel: ``compiled.halved_pays`` keeps the faster one;
 7. peak memory of a sweep at N = 1000 with 100 runs per point (target < 2 GB), in a
-   subprocess (``resource.getrusage`` max RSS).
+   subprocess (``resource.getrusage`` max RSS);
+8. the SDRE feedback (``engine/sdre.py``), centralised and with R = 1, against
+   ``Local(1)`` at N = 20, 100, 1000 (an eigendecomposition per distinct ball and
+   stage; at N = 1000 the local one is estimated from its balls, hours per step).
 
 Target (issue 2): >= 4e5 steps/s for N = 20, d = 2, delta = 1, B = 1000.
 
@@ -305,6 +308,47 @@ def memory():
           f"peak RSS {peak_gb:.2f} GB (target < 2 GB)")
 
 
+def _sdre_rate(x, v, control, steps):
+    """Steps/s of one timed call (compiled first on a small flock: same integrator)."""
+    rp.simulate(x[:1, :5], v[:1, :5], control, t_end=0.1)
+    t0 = time.perf_counter()
+    rp.simulate(x, v, control, dt=0.05, t_end=0.05 * steps, save_every=steps,
+                store="observables")
+    return x.shape[0] * steps / (time.perf_counter() - t0)
+
+
+def _sdre_local_estimate(x, control):
+    """Steps/s of the local SDRE from one state, run by run: 4 stages, each one
+    decomposition per distinct ball, timed on Laplacians of the balls' sizes."""
+    from replication.engine import model
+    from replication.engine.sdre import _balls, laplacian
+    from replication.engine.symeig import eigh_rows
+    near, rep = _balls(np.ascontiguousarray(x[0].T), control.R ** 2)
+    sizes = near[rep == np.arange(len(rep))].sum(axis=1)
+    n = int(np.median(sizes))
+    L = laplacian(K.CuckerSmale(1.0)(model.distances(x[0, :n])), len(rep))
+    seconds = _best(lambda: eigh_rows(L), repeats=2)
+    stage = seconds * float(((sizes / n) ** 3).sum())
+    return 1.0 / (4.0 * stage), len(sizes), n
+
+
+def sdre_cost():
+    print(f"\n{'N':>5} {'control':<22} {'steps/s':>10} {'Local(1) steps/s':>17} "
+          f"{'Local/control':>14}")
+    for n, (batch, steps) in {20: (100, 20), 100: (4, 2), 1000: (1, 1)}.items():
+        x, v = rp.initial_conditions(2, batch, n, 2, 1.0, 0.5)
+        local = rate(x, v, C.Local(1.0), 10 * steps, repeats=2)
+        for name, control in (("SDRE(nu=0.25)", C.SDRE(0.25)),
+                              ("SDRE(nu=0.25, R=1)", C.SDRE(0.25, R=1.0))):
+            note = ""
+            if n == 1000 and control.R is not None:
+                got, balls, size = _sdre_local_estimate(x, control)
+                note = f"  estimated: {balls} distinct balls, median {size} agents"
+            else:
+                got = _sdre_rate(x, v, control, steps)
+            print(f"{n:>5} {name:<22} {got:>10.3g} {local:>17.3g} {local / got:>14.3g}{note}")
+
+
 def target():
     got = rate(*rp.initial_conditions(1, 1000, 20, 2, 1.0, 0.5), C.Local(1.0), 200)
     print(f"\ntarget case N=20 d=2 B=1000 local-mean: {got:.3g} steps/s (target 4e5)")
@@ -313,7 +357,7 @@ def target():
 SECTIONS = {"adjoint": adjoint_cost, "builtins": builtins_vs_numpy, "user": user_vs_builtin,
             "fastmath": fastmath_cost,
             "target": target, "logs": log_read, "scale": scale, "layouts": layouts,
-            "memory": memory}
+            "memory": memory, "sdre": sdre_cost}
 
 
 def main():
