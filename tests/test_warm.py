@@ -10,6 +10,7 @@ def test_warm_covers_every_builtin_control_and_kernel_form():
     pairs = builtins()
     classes = {cls for cls in vars(C).values() if isinstance(cls, type)
                and issubclass(cls, C.Control) and cls is not C.Control}
+    classes |= {getattr(C, name) for name in C.ELSEWHERE}   # in their own modules
     assert classes <= {type(c) for _, c in pairs}
     kernel_forms = {hook(K.CuckerSmale(delta), "pair") for delta in (0.0, 0.3, 0.5, 1.0, 2.0)}
     assert kernel_forms == {hook(k, "pair") for k, _ in pairs}
