@@ -241,6 +241,17 @@ def spread(v):
 
 
 @njit(**_FLAGS)
+def squared_distance(x, i, j):
+    """``r_ij^2`` of a component-major ``(d, N)`` position array, summed over the
+    components in the order of the template's pair loops (so ``r_ji^2 = r_ij^2``)."""
+    r2 = 0.0
+    for k in range(x.shape[0]):
+        d = x[k, j] - x[k, i]
+        r2 += d * d
+    return r2
+
+
+@njit(**_FLAGS)
 def observe(x, v, b, s, out_X, out_V, out_M):
     D, N = x.shape
     sx = 0.0

@@ -31,7 +31,8 @@ import numpy as np
 from numba import njit, prange
 
 from replication.engine.compiled import fresh as _fresh, save as _save, stage as _stage, \
-    start as _start, finish as _finish, store as _store, spread as _spread
+    start as _start, finish as _finish, store as _store, spread as _spread, \
+    squared_distance as _squared_distance
 
 # hooks:start
 from replication.engine.kernels import _cs_delta1 as kernel_pair
@@ -228,20 +229,15 @@ def _pairs_split(x, v, acc, W, kernel_params, weight_params, dim, blocks):
 
 
 @njit(**_FLAGS)
-def _kernel_matrix(x, kernel_params, dim):
-    """The run's kernel values ``K[i, j] = a(r_ij)`` (self included, ``r_ij^2`` summed over
-    the components in the order of the pair loops) and their row sums, for a control that
-    reads the kernel (``Control.reads_kernel``); ``K`` is exactly symmetric."""
-    D = len(dim)
+def _kernel_matrix(x, kernel_params):
+    """The run's kernel values ``K[i, j] = a(r_ij)`` (self included) and their row sums,
+    for a control that reads the kernel (``Control.reads_kernel``); ``K`` is exactly
+    symmetric."""
     N = x.shape[1]
     K, rows = np.empty((N, N)), np.zeros(N)
     for i in range(N):
         for j in range(N):
-            r2 = 0.0
-            for k in range(D):
-                d = x[k, j] - x[k, i]
-                r2 += d * d
-            a = kernel_pair(r2, kernel_params)
+            a = kernel_pair(_squared_distance(x, i, j), kernel_params)
             K[i, j] = a
             rows[i] += a
     return K, rows
@@ -275,7 +271,7 @@ def _accel(x, v, acc, W, U, kernel_params, weight_params, control_params, dim, b
             for i in range(N):
                 U[k, i] = acc[k, i]
     if READS_KERNEL:
-        K, rows = _kernel_matrix(x, kernel_params, dim)
+        K, rows = _kernel_matrix(x, kernel_params)
         control_apply(x, v, K, rows, acc, control_params)
     elif HAS_APPLY:
         control_apply(x, v, W[:D], W[D], acc, control_params)

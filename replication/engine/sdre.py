@@ -62,6 +62,7 @@ import numpy as np
 from numba import njit
 
 from . import params as _params, validate as _validate
+from .compiled import squared_distance
 from .controls import Control, Guarantees
 from .symeig import eigh_rows
 
@@ -72,16 +73,12 @@ _JIT = dict(cache=True)
 def _balls(x, R2):
     """``near[i, j] = r_ij^2 <= R2`` (``r_ij^2`` summed in the pair loops' order) and the
     representative ``rep[i]``: the first agent whose ball holds the same members."""
-    D, N = x.shape
+    N = x.shape[1]
     near = np.empty((N, N), np.bool_)
     size, s1, s2 = np.zeros(N, np.int64), np.zeros(N, np.int64), np.zeros(N, np.int64)
     for i in range(N):
         for j in range(N):
-            r2 = 0.0
-            for k in range(D):
-                d = x[k, j] - x[k, i]
-                r2 += d * d
-            near[i, j] = r2 <= R2
+            near[i, j] = squared_distance(x, i, j) <= R2
             if near[i, j]:
                 size[i] += 1
                 s1[i] += j
