@@ -8,7 +8,9 @@ up to two numba-compiled hooks that the integrator inlines (``_rk4.py``):
     ``cnt_i = sum_j w_ij`` (self included) in its loop over pairs, p =
     ``self.weight_params()``;
 ``apply(x, v, W, cnt, acc, p)``  adds ``u_i`` to ``acc``; all arrays are
-    component-major, ``x[k, i]`` is component k of agent i, p = ``self.params()``.
+    component-major, ``x[k, i]`` is component k of agent i, p = ``self.params()``;
+    with ``reads_kernel = True`` (and no weight), ``W[i, j] = a(r_ij)`` is the run's
+    kernel matrix and ``cnt`` its row sums (and ``u(x, v, r, a)`` gets ``kernel(r)``).
 
 and by what it guarantees, :class:`Guarantees`, declared next to the equation:
 the early labels of ``labels.py``, the property tests and the docs read it.
@@ -17,15 +19,9 @@ the early labels of ``labels.py``, the property tests and the docs read it.
 ``r`` the pairwise distances ``(B, N, N)``, returning ``u`` ``(B, N, d)``.  The
 built-ins override it with the paper's formula, the specification the compiled
 hooks are tested against; for other controls it runs the hooks' Python source.
-
-``reads_kernel = True`` (no ``weight``): ``apply`` gets the run's kernel matrix
-``W[i, j] = a(r_ij)`` (self included) and ``cnt[i] = sum_j a(r_ij)`` instead of the
-weight sums, ``u(x, v, r, a)`` gets ``a = kernel(r)`` (``model.control_term``).
-Controls in their own module are also ``controls.NAME`` (:data:`ELSEWHERE`).
 """
 from __future__ import annotations
 
-import importlib
 import math
 from dataclasses import dataclass, fields
 from typing import Callable, NamedTuple, Optional
@@ -34,8 +30,9 @@ import numpy as np
 from numba import njit
 
 from . import params as _params, validate as _validate
+from .cache import NUMBA_CACHES
 
-_JIT = dict(cache=True)
+_JIT = dict(cache=NUMBA_CACHES)
 
 
 class ChiBall(NamedTuple):
@@ -109,6 +106,11 @@ class Control:
     reads_kernel = False
     guarantees = Guarantees()
 
+    def __new__(cls, *args, **kwargs):
+        # checked when an instance is made: @dataclass decorates the class after it is made
+        _params.require_dataclass(cls, "replication.controls.Control")
+        return super().__new__(cls)
+
     def params(self) -> tuple:
         """The parameters ``p`` passed to ``apply``, read by name (``p.gamma``): the
         numeric fields as a NamedTuple (:func:`replication.engine.params.of`)."""
@@ -135,8 +137,7 @@ class Control:
             raise NotImplementedError(f"{type(self).__name__} defines neither u nor the "
                                       "compiled hooks apply/weight")
         if self.reads_kernel and a is None:
-            raise ValueError(f"{type(self).__name__} reads the kernel of the run: call "
-                             "model.control_term(kernel, control, x, v, r)")
+            raise ValueError(f"{type(self).__name__} reads the kernel: model.control_term")
         out = np.zeros_like(v)
         p, wp = self.params(), self.weight_params()
         for b in range(v.shape[0]):
@@ -157,15 +158,14 @@ class Control:
         return _describe(self)
 
 
-#: controls in their own module, importable as ``controls.NAME``; resolved on first use
-#: (a string, not an import), so no other control's reuse key depends on their code
+#: controls in their own module, ``controls.NAME``; no other control's key reads their code
 ELSEWHERE = {"SDRE": "sdre"}
 
 
 def __getattr__(name):
     if name not in ELSEWHERE:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__package__}.{ELSEWHERE[name]}"), name)
+    return getattr(__import__(f"{__package__}.{ELSEWHERE[name]}", fromlist=[name]), name)
 
 
 @njit(**_JIT)
