@@ -8,7 +8,9 @@ up to two numba-compiled hooks that the integrator inlines (``_rk4.py``):
     ``cnt_i = sum_j w_ij`` (self included) in its loop over pairs, p =
     ``self.weight_params()``;
 ``apply(x, v, W, cnt, acc, p)``  adds ``u_i`` to ``acc``; all arrays are
-    component-major, ``x[k, i]`` is component k of agent i, p = ``self.params()``.
+    component-major, ``x[k, i]`` is component k of agent i, p = ``self.params()``;
+    with ``reads_kernel = True`` (and no weight), ``W[i, j] = a(r_ij)`` is the run's
+    kernel matrix and ``cnt`` its row sums (and ``u(x, v, r, a)`` gets ``kernel(r)``).
 
 and by what it guarantees, :class:`Guarantees`, declared next to the equation:
 the early labels of ``labels.py``, the property tests and the docs read it.
@@ -108,6 +110,7 @@ class Control:
 
     weight = None
     apply = None
+    reads_kernel = False
     guarantees = Guarantees()
 
     def __new__(cls, *args, **kwargs):
@@ -133,19 +136,23 @@ class Control:
         from .hooks import hook
         return hook(self, "apply") is not None or hook(self, "weight") is not None
 
-    def u(self, x, v, r):
-        """``u`` by running the hooks' Python source on numpy arrays, run by run."""
+    def u(self, x, v, r, a=None):
+        """``u`` from the hooks' Python source, run by run (``a = kernel(r)``: reads_kernel)."""
         from .hooks import hook
         weight, apply = hook(self, "weight"), hook(self, "apply")
         if apply is None and weight is None:
             raise NotImplementedError(f"{type(self).__name__} defines neither u nor the "
                                       "compiled hooks apply/weight")
+        if self.reads_kernel and a is None:
+            raise ValueError(f"{type(self).__name__} reads the kernel: model.control_term")
         out = np.zeros_like(v)
         p, wp = self.params(), self.weight_params()
         for b in range(v.shape[0]):
             xt, vt = np.ascontiguousarray(x[b].T), np.ascontiguousarray(v[b].T)
             W, cnt, acc = np.zeros_like(vt), np.zeros(vt.shape[1]), np.zeros_like(vt)
-            if weight is not None:
+            if self.reads_kernel:
+                W, cnt = np.ascontiguousarray(a[b], dtype=float), a[b].sum(axis=1)
+            elif weight is not None:
                 w = np.vectorize(lambda s: weight.py_func(s * s, wp), otypes=[float])(r[b])
                 cnt = w.sum(axis=1)
                 W = (w @ v[b] - cnt[:, None] * v[b]).T.copy()
@@ -156,6 +163,16 @@ class Control:
 
     def describe(self) -> dict:
         return _describe(self)
+
+
+#: controls in their own module, ``controls.NAME``; no other control's key reads their code
+ELSEWHERE = {"SDRE": "sdre"}
+
+
+def __getattr__(name):
+    if name not in ELSEWHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(__import__(f"{__package__}.{ELSEWHERE[name]}", fromlist=[name]), name)
 
 
 @njit(**_JIT)
