@@ -2,7 +2,6 @@
 and fields the run logs have; the velocity arrows point along v with length |v|; the
 animation has one frame per drawn step and is reproducible."""
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +10,7 @@ from PIL import Image
 import replication as rp
 from replication import cli, logs
 
-LAYOUT = Path(__file__).resolve().parents[1] / "data" / "foxglove-layout.json"
+LAYOUT = logs.FOXGLOVE_LAYOUT
 
 
 @pytest.fixture(scope="module")

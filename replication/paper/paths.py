@@ -2,6 +2,9 @@
 
 Defaults are ``data/``, ``figures/`` and ``REPLICATION.md`` at the repository
 root; ``REPLICATION_ROOT`` moves all three (the tests use a temporary folder).
+Only the paper layer has such folders: the engine writes where it is told.  A package
+installed from a wheel has no checkout around it, so :func:`root` refuses (one line,
+a ``ValueError``) rather than fill ``site-packages`` with the paper's logs.
 """
 from __future__ import annotations
 
@@ -12,8 +15,18 @@ from ..engine.files import check_regular
 
 
 def root() -> Path:
+    """``REPLICATION_ROOT`` if set, else the checkout holding this package, recognised
+    by its ``data/`` folder (tracked in git, so every clone has it)."""
     env = os.environ.get("REPLICATION_ROOT")
-    return Path(env) if env else Path(__file__).resolve().parents[2]
+    if env:
+        return Path(env)
+    checkout = Path(__file__).resolve().parents[2]
+    if not (checkout / "data").is_dir():
+        raise ValueError(f"no data/ folder beside the installed package (in {str(checkout)!r}): "
+                         f"the paper's data/, figures/ and report live in a checkout of the "
+                         f"repository; run from one, or set REPLICATION_ROOT to a folder to "
+                         f"hold them")
+    return checkout
 
 
 def data_dir(quick: bool = False) -> Path:

@@ -39,7 +39,7 @@ message per row, ``log_time = sequence = row index``.
 
 Metadata records (string maps):
 
-* ``params``: the run parameters (:meth:`Result.params`) plus the caller's
+* ``params``: the run parameters (:meth:`~replication.engine.integrate.Result.params`) plus the caller's
   ``meta``, nested dicts flattened to dotted keys (``control.gamma``), every
   value JSON-encoded (``"1.0"``, ``"\\"Total\\""``, ``"null"``).
 * ``provenance``: ``package``, ``version``, ``library``, ``mcap`` (writer
@@ -61,12 +61,21 @@ Writes go through :func:`replication.engine.files.atomic_write` (temporary
 file, fsync, rename): an interrupted write never leaves a file at ``path``, the
 next write removes the partial files of writers that were killed, a symbolic
 link is kept (its target is replaced) and a device or FIFO is refused.
+
+:data:`FOXGLOVE_LAYOUT` is a Foxglove layout for these topics (a 3D panel on
+``/agents`` and ``/arrows``, a Plot of ``log10 X`` and ``log10 V``), shipped with the
+package: **Layout > Import from file...** in Foxglove.
 """
+from pathlib import Path
+
 from .container import (FileIndex, LogError, OBSERVABLES_SCHEMA, POINTCLOUD_SCHEMA,  # noqa: F401
                         RUN_FORMAT, SCENE_SCHEMA, SWEEP_FORMAT, SWEEP_SCHEMA, config_sha256,
                         read_index, validate)
 from .runs import RunLog, load_run, load_run_from, write_run  # noqa: F401
 from .sweeps import load_sweep, load_sweep_from, write_sweep  # noqa: F401
 
+#: the Foxglove layout file (JSON) for a single run's topics, installed with the package
+FOXGLOVE_LAYOUT: Path = Path(__file__).with_name("foxglove-layout.json")
+
 __all__ = ["LogError", "RunLog", "write_run", "load_run", "write_sweep", "load_sweep",
-           "validate", "read_index", "config_sha256", "RUN_FORMAT", "SWEEP_FORMAT"]
+           "validate", "read_index", "config_sha256", "RUN_FORMAT", "SWEEP_FORMAT", "FOXGLOVE_LAYOUT"]
