@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test test-thorough bench figures data verify clean clean-cache
+.PHONY: setup test test-thorough bench figures data verify docs clean clean-cache
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,12 +31,22 @@ figures: $(STAMP)
 data: $(STAMP)
 	$(PY) -m replication data
 
+# the HTML API reference in docs/api/ (git-ignored), from the docstrings; fails on a
+# reference or link that does not resolve (docs/build.py)
+DOCS_STAMP := $(VENV)/.docs-installed
+$(DOCS_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[docs]'
+	touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
+	$(PY) docs/build.py
+
 # recompute a seeded sample of every recorded log and compare it with data/ (a few minutes)
 verify: $(STAMP)
 	$(PY) -m replication verify
 
 clean:
-	rm -rf $(VENV) .pytest_cache .hypothesis
+	rm -rf $(VENV) .pytest_cache .hypothesis docs/api
 
 # the compiled integrators and guarantee audits (rebuilt on demand); REPLICATION_CACHE_DIR moves it
 CACHE_DIR ?= $(or $(REPLICATION_CACHE_DIR),$(or $(XDG_CACHE_HOME),$(HOME)/.cache)/replication/rk4)

@@ -10,7 +10,7 @@ The names users already type keep working: ``replication.simulate``,
 ``replication.controls``, ``replication.logs.load_run``, ``replication.theory``,
 ``from replication.experiments import regions``...  Each such module is the
 engine's or the paper's module itself (one object under two names), found by
-:class:`_Moved` on first import.
+``_Moved`` on first import.
 """
 import importlib
 import importlib.abc

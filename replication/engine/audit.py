@@ -186,8 +186,8 @@ def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120) 
     """Audit every guarantee ``control`` declares (module docstring) at ``states`` seeded
     states, N from 2 to 7 and d from 1 to 3, with ``kernel`` (default CuckerSmale(1)).
 
-    Returns an :class:`Audit`; ``audit.raise_if_failed()`` raises
-    :class:`GuaranteeError` naming the failed guarantee and the state that broke it.
+    Returns an :class:`~replication.engine.audit.Audit`; ``audit.raise_if_failed()`` raises
+    :class:`~replication.engine.audit.GuaranteeError` naming the failed guarantee and the state that broke it.
     """
     from . import validate as _validate
     kernel = _kernels.CuckerSmale(1.0) if kernel is None else kernel
@@ -219,7 +219,7 @@ _memo: dict = {}
 
 
 def _key(control, kernel, seed, states) -> Optional[str]:
-    """The cache key of a verdict (:func:`keys.reuse_key`): the control and kernel, the
+    """The cache key of a verdict (:func:`~replication.engine.keys.reuse_key`): the control and kernel, the
     audit's settings, and the code of all that runs (their modules and this audit,
     transitively); None for code without a source file (a notebook, an ``exec``)."""
     from . import keys
@@ -238,7 +238,7 @@ def _cache_file(key: str):
 
 
 def audit_once(control, kernel, *, seed: int = 0, states: int = 120) -> Audit:
-    """:func:`check_guarantees`, with passing verdicts cached under :func:`_key` (a
+    """:func:`check_guarantees`, with passing verdicts cached under ``_key`` (a
     failure is recomputed, so its message always carries the state)."""
     key = _key(control, kernel, seed, states)
     if key is not None and key in _memo:

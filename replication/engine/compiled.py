@@ -5,7 +5,7 @@ numba cannot cache a function that receives other compiled functions as
 arguments or closes over them (it recompiles in every process, seconds per
 combination), so the specialisation is done in source: the hook imports of
 the template are rewritten and the module is written to a cache folder under
-its reuse key (:func:`keys.reuse_key`): the generated source, and the content
+its reuse key (:func:`~replication.engine.keys.reuse_key`): the generated source, and the content
 of every module that the hooks' modules and this one import, transitively,
 with the numba version.  Editing a control's module, or a helper module its
 hook calls, therefore compiles afresh instead of reusing a stale integrator.
@@ -13,7 +13,7 @@ Hooks that cannot be imported by name (defined in a notebook, an ``exec`` or
 a function body) are bound directly into an uncached module: same code,
 compiled once per process.
 
-Override the cache folder with ``REPLICATION_CACHE_DIR``.  :func:`warm` (run by
+Override the cache folder with ``REPLICATION_CACHE_DIR``.  :func:`~replication.engine.warm.warm` (run by
 ``make setup``) fills it, and numba's cache, with the built-ins for d = 1, 2, 3.
 """
 from __future__ import annotations

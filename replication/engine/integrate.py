@@ -35,7 +35,7 @@ class Result:
     ``t`` (T,) in time units; ``x``, ``v`` (B, T, N, d) or (T, N, d), or None when
     only observables were kept; ``X``, ``V`` (B, T) or (T,); ``vbar`` mean velocity
     (B, T, d) or (T, d); ``x_final``, ``v_final`` the state at ``t[-1]``;
-    ``cost`` the running-cost integrals over [0, t_end] (:class:`Cost`) when
+    ``cost`` the running-cost integrals over [0, t_end] (:class:`~replication.engine.cost.Cost`) when
     ``simulate(..., cost=True)``, else None.
     """
 
@@ -337,14 +337,14 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     """Integrate eq. (cuckersmale) with RK4 at fixed step ``dt`` up to ``t_end``.
 
     (Longer than 80 lines because every argument is checked, naming it, before any
-    array is allocated or code compiled; the integration itself is :func:`_slices`.)
+    array is allocated or code compiled; the integration itself is ``_slices``.)
 
     Parameters
     ----------
     x0, v0 : array (N, d) or (B, N, d)
         Initial positions and velocities (float64), d = 1, 2 or 3, N >= 2.
-    control : a control from :mod:`replication.controls` (default Uncontrolled).
-    kernel : a kernel from :mod:`replication.kernels` (default CuckerSmale(1)).
+    control : a control from :mod:`replication.engine.controls` (default Uncontrolled).
+    kernel : a kernel from :mod:`replication.engine.kernels` (default CuckerSmale(1)).
     dt : step (time units), > 0.  ``t_end`` must be a multiple of it.
     save_every : save the state every this many steps (``t_end/dt`` must be a
         multiple of it).
@@ -353,14 +353,14 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     backend : ``"auto"`` (compiled when available), ``"numba"`` or ``"numpy"``.
     progress : show a progress bar (default: only for long runs on a terminal).
     cost : also integrate the running costs ``V(t)``, ``(1/N) sum_i |u_i|^2`` and
-        ``(1/N) sum_i |u_i|`` over [0, t_end] (``Result.cost``, a :class:`Cost`),
+        ``(1/N) sum_i |u_i|`` over [0, t_end] (``Result.cost``, a :class:`~replication.engine.cost.Cost`),
         inside the RK4 stages; ``u_i`` is the control's part of dv_i/dt.
 
-    Runs in compiled slices of about :data:`SLICE_SECONDS` (the same steps, the same
+    Runs in compiled slices of about :data:`~replication.engine.integrate.SLICE_SECONDS` (the same steps, the same
     bits), so Ctrl-C raises ``KeyboardInterrupt`` within a slice and nothing is returned.
 
     Raises ``ValueError`` on bad input or when the result would not fit in the
-    available memory (giving both numbers), :class:`HookError` (naming the kernel or
+    available memory (giving both numbers), :class:`~replication.engine.integrate.HookError` (naming the kernel or
     control and the hook) when a hook raises, and :class:`NonFiniteStateError` (naming
     ``dt`` or the piece that returned NaN or inf) if the state blows up.
     """

@@ -23,7 +23,7 @@ system is autonomous:
     we require ``sqrt(2N) s <= R``.  Controls declaring a ``decay_rate`` (total,
     leader, farthest-agent feedback) use it instead.  The theorem is read from
     the control's ``chi_ball`` declaration and the kernel's ``cucker_smale_delta``.
-    Second form, in diameters (:func:`_flock_certified`): ``D_v + int_{D_x(t)}^{D_x} k``
+    Second form, in diameters (``_flock_certified``): ``D_v + int_{D_x(t)}^{D_x} k``
     never grows, so ``D_v(T) <= D_v exp(-k(r*) (T - t))`` with ``int_{D_x}^{r*} k = D_v``;
     it needs no ball condition (``k`` counts the control only while ``D_x <= R``).
 ``separated`` Two groups A (behind), B (ahead) split by a gap ``g > R`` along a
@@ -31,11 +31,11 @@ system is autonomous:
     the gap only the kernel acts, so ``c' >= -a(g) P`` and ``g' >= c``, with ``P`` the
     difference of the group means along e for symmetric pair forces and the velocity
     spread along e otherwise.  Then ``c^2 - 2 P int_{g(t)}^{g} a`` never decreases,
-    which bounds ``c(T)`` (and ``P(T)``) from below (:func:`_separated`); the run is
+    which bounds ``c(T)`` (and ``P(T)``) from below (``_separated``); the run is
     labelled no-consensus when ``V(T) >= |A||B|/N^2 P(T)^2`` is above the threshold.
 ``horizon``   Otherwise the run is integrated to T and labelled by ``V(T)``.
 
-Which rules apply is read from the control's :class:`~replication.controls.Guarantees`;
+Which rules apply is read from the control's :class:`~replication.engine.controls.Guarantees`;
 a control that declares nothing gets only ``horizon`` (:func:`early_rules`).
 """
 from __future__ import annotations
@@ -206,7 +206,7 @@ def _separated(control, kernel, x, v, threshold, t_left=math.inf):
 
 def _separated_rows(control, kernel, px, pv, R, delta, threshold, t_left):
     """Indices of the rows (one direction e each) of the projections ``px, pv``
-    (rows, N) along which :func:`_separated` proves no consensus."""
+    (rows, N) along which ``_separated`` proves no consensus."""
     N = px.shape[1]
     order = np.argsort(px, axis=-1)
     # agents on the leading axis: the scans below then run over contiguous rows

@@ -1,6 +1,6 @@
 """Receding-horizon (model-predictive) control of eq. (cuckersmale), issue 17.
 
-At every decision time ``t_k = k tau`` the open-loop problem of :mod:`optimal`
+At every decision time ``t_k = k tau`` the open-loop problem of :mod:`replication.engine.optimal`
 (cost ``int [V + nu L(u)]`` on ``[t_k, t_k + H]``, step grid) is solved from the
 current state, warm-started from the previous plan shifted by ``tau``, and its
 first ``tau`` is applied.  The applied control is piecewise constant on the RK4
@@ -55,10 +55,10 @@ from . import optimal as _opt
 class RecedingHorizon:
     """Settings of a receding-horizon control.
 
-    nu, cost, M, kernel  as in :class:`optimal.Problem`; H horizon and tau
+    nu, cost, M, kernel  as in :class:`~replication.engine.optimal.Problem`; H horizon and tau
     decision period (time units, whole multiples of dt, tau <= H); R: None for
     the centralised controller, else the sensing radius (length units) of the
-    decentralised one; iterations, tol: per solve (see :func:`optimal.solve`).
+    decentralised one; iterations, tol: per solve (see :func:`~replication.engine.optimal.solve`).
     """
 
     nu: float
@@ -101,7 +101,7 @@ class RecedingHorizon:
 class MPCResult:
     """A receding-horizon run.  Batch axis first for batched input.  ``t`` (K + 1,);
     ``x``, ``v`` (B, K + 1, N, d); ``V`` (B, K + 1); ``u`` the applied control
-    (B, K, N, d); ``JV``, ``u2``, ``u1``, ``J`` (B,) as in :class:`optimal.Trajectory`."""
+    (B, K, N, d); ``JV``, ``u2``, ``u1``, ``J`` (B,) as in :class:`~replication.engine.optimal.Trajectory`."""
 
     t: np.ndarray
     x: np.ndarray

@@ -12,8 +12,8 @@ integrator per (kernel, control, flags, d) with the hooks inlined into the pair 
 Numerics.  The state is component-major, ``(d, N)``; ``dim`` is a tuple of
 length d, a compile-time constant that resolves the component branches.  Every
 agent's pair sum is accumulated in the order j = 0, 1, ..., N-1 in each layout
-(:func:`_pairs_by_partner`, :func:`_pairs_halved`) and whichever threads own
-which agents (:func:`_pairs_split`), so results depend neither on the thread
+(``_pairs_by_partner``, ``_pairs_halved``) and whichever threads own
+which agents (``_pairs_split``), so results depend neither on the thread
 count nor on whether a run is alone or in a batch.  No fastmath flag is set:
 reassociation and FMA contraction (chosen per host CPU) and ``arcp`` (``x / y``
 as ``x * (1/y)``, two roundings) change results, and ``nnan``/``ninf``/``nsz``

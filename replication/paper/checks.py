@@ -6,7 +6,7 @@ returns a :class:`Verdict`: ``status`` is ``"reproduced"``, ``"partial"`` or
 ``"not reproduced"``, ``measured`` holds the numbers the status was decided from,
 and ``check`` states the rule in words (the report prints it).
 
-Inputs are what :func:`replication.experiments.load` returns: for trajectory
+Inputs are what :func:`replication.paper.experiments.load` returns: for trajectory
 experiments a dict ``label -> RunLog`` (anything with ``t``, ``V`` and, where
 needed, ``x``, ``v``, ``x_final``, ``v_final``) plus the parameter each label
 stands for.  The verdicts of one figure live with its declaration

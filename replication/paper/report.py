@@ -1,6 +1,6 @@
 """The replication report, ``REPLICATION.md``: a generic renderer over the claims registry.
 
-``write(quick)`` evaluates every check of :mod:`replication.claims` on the
+``write(quick)`` evaluates every check of :mod:`replication.paper.claims` on the
 recorded logs (never simulates) and writes the markdown to
 ``paths.report_path(quick)``; for the paper settings it also refreshes the
 status block of ``README.md`` (between ``<!-- status:start -->`` and

@@ -130,7 +130,7 @@ def load_sweep(path):
     """Read a sweep log: a DataFrame with the written columns, dtypes and row order.
 
     ``df.attrs["params"]`` holds the writer's ``meta``, ``df.attrs["provenance"]``
-    the provenance record.  Raises :class:`LogError`.
+    the provenance record.  Raises :class:`~replication.engine.logs.LogError`.
     """
     return load_sweep_from(validate(path))
 
@@ -176,7 +176,7 @@ def _decode_column(path, name, dtype, kind, values):
 
 
 def load_sweep_from(info: FileIndex):
-    """The sweep log of an already validated :class:`FileIndex` (``inspect --validate``
+    """The sweep log of an already validated :class:`~replication.engine.logs.container.FileIndex` (``inspect --validate``
     validates once, then loads)."""
     import pandas as pd
 

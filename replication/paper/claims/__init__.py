@@ -5,7 +5,7 @@ declaration module.  It may define any of
 
 ``FIGURE``  a :class:`Figure`: its number and paper label, the experiment(s)
     whose recorded logs it draws and the further experiments its checks read
-    (``evidence``; :class:`replication.experiments.Experiment` objects, the one
+    (``evidence``; :class:`replication.paper.experiments.Experiment` objects, the one
     place the experiment-to-figure map is declared), the :class:`Check` objects
     that decide its status, its key number and its prose;
 ``CHECKS``  a tuple of :class:`Check`: a name, a title, ``run(ctx) ->
@@ -49,7 +49,7 @@ report, the README status block and ``python -m replication.figures`` pick the
 new figure up; nothing else is edited.  A check shared by two figures is
 declared once and named (as the same object) in both figures' ``checks``.
 
-The report (:mod:`replication.report`) is a generic renderer over
+The report (:mod:`replication.paper.report`) is a generic renderer over
 :func:`evaluate`'s :class:`Results`; measured values are a tidy table
 ``(check, quantity, panel, value)`` (:meth:`Results.measured`).
 """
@@ -79,7 +79,7 @@ def _objects(owner: str, field_name: str, values, kind: type) -> tuple:
 
 @dataclass(frozen=True)
 class Check:
-    """One verdict: ``run(ctx)`` returns a :class:`replication.checks.Verdict`."""
+    """One verdict: ``run(ctx)`` returns a :class:`replication.paper.checks.Verdict`."""
 
     name: str
     title: str
@@ -98,7 +98,7 @@ class Check:
 class Figure:
     """A figure of the paper.  ``experiments``: drawn by its script (the first one
     is :attr:`experiment`); ``evidence``: further experiments only its checks read
-    (ensembles, studies); both :class:`replication.experiments.Experiment`
+    (ensembles, studies); both :class:`replication.paper.experiments.Experiment`
     objects.  ``checks`` (:class:`Check` objects) decide its status (in display
     order); ``shown`` are reported in its section without deciding it.
     ``prose`` (str or ``(results) -> str``) precedes the verdicts;
@@ -235,7 +235,7 @@ class Context:
     """Lazy access to the recorded data and verdicts of one preset (``quick``).
 
     ``cfg(experiment)``/``data(experiment)``/``files(experiment)``: config, loaded
-    logs and log paths of an :class:`~replication.experiments.Experiment` (loaded
+    logs and log paths of an :class:`~replication.paper.experiments.Experiment` (loaded
     once); ``verdict(check)``: the verdict of a registered :class:`Check`
     (computed once; a check may use another's verdict).
     """

@@ -1,6 +1,6 @@
 """Command line: ``python -m replication <command> ...``.
 
-Commands are registered in :data:`COMMANDS`, a dict ``name -> register`` where
+Commands are registered in :data:`~replication.paper.cli.base.COMMANDS`, a dict ``name -> register`` where
 ``register(subparsers)`` adds the command's subparser and sets
 ``func=<callable(args) -> int exit code>`` on it.  Add a command with::
 

@@ -12,7 +12,7 @@ data_dir, *, force, ...)`` and ``load(config, data_dir)``; ``run`` may also take
 ``checkpoint_dir``, ``dask_address`` and ``progress`` (``ensure`` passes those it
 accepts).  ``verify`` (``python -m replication verify``) recomputes a whole
 experiment and compares every log, unless the entry names a cheaper sampled
-check (``Experiment.verify``, see :mod:`replication.experiments.verify`).
+check (``Experiment.verify``, see :mod:`replication.paper.experiments.verify`).
 """
 from __future__ import annotations
 

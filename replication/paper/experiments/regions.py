@@ -65,7 +65,7 @@ class RegionConfig:
         return replace(self, seed=seed)
 
     def panels(self):
-        """(form, R, SweepSpec) for every panel; seeds follow :data:`PANEL`."""
+        """(form, R, SweepSpec) for every panel; seeds follow ``PANEL``."""
         out = []
         for form in self.forms:
             for k, R in enumerate(self.radii):

@@ -1,7 +1,7 @@
 """The paper's figures, one module per figure (published numbering, NOTES.md).
 
 Which figures exist, and which experiment each draws, is declared once, in the
-claims registry (:mod:`replication.claims`): ``figureN.py`` is the script of
+claims registry (:mod:`replication.paper.claims`): ``figureN.py`` is the script of
 ``claims/figNN.py``'s ``FIGURE`` (``Figure.script``) and takes its experiment
 from it (``EXPERIMENT = FIGURE.experiment``).  Every figure module has ``NAME =
 "figureN"`` and ``main(quick=False) -> list[Path]``: it loads the recorded logs
