@@ -1,7 +1,7 @@
 """Build the HTML API reference from the docstrings (``make docs``), strictly.
 
-pdoc renders every public module of the package into ``docs/api/`` (git-ignored).  pdoc has no strict
-mode: a cross-reference it cannot resolve is rendered as plain code and the build
+pdoc renders every public module of the package into ``docs/api/`` (git-ignored).  pdoc has
+no strict mode: a cross-reference it cannot resolve is rendered as plain code and the build
 passes.  So this script fails (exit code 1, one line per problem) when
 
 * an explicit reference role of a docstring (``:func:`simulate```, ``:class:``,

@@ -95,10 +95,10 @@ def test_build_gives_an_sdist_and_a_wheel_with_licence_and_layout(dist):
 
 def test_the_wheel_imports_from_its_own_environment(fresh):
     python, _, work = fresh
-    out = _run([python, "-c", "import json, replication.engine, replication.logs as L; "
-                              "print(replication.engine.__file__); "
-                              "print(L.FOXGLOVE_LAYOUT); json.loads(L.FOXGLOVE_LAYOUT.read_text())"],
-               cwd=work).stdout.split()
+    code = ("import json, replication.engine, replication.logs as L; "
+            "print(replication.engine.__file__); print(L.FOXGLOVE_LAYOUT); "
+            "json.loads(L.FOXGLOVE_LAYOUT.read_text())")
+    out = _run([python, "-c", code], cwd=work).stdout.split()
     venv = python.parent.parent
     assert all(venv in Path(p).parents for p in out), out
 

@@ -187,7 +187,8 @@ def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120) 
     states, N from 2 to 7 and d from 1 to 3, with ``kernel`` (default CuckerSmale(1)).
 
     Returns an :class:`~replication.engine.audit.Audit`; ``audit.raise_if_failed()`` raises
-    :class:`~replication.engine.audit.GuaranteeError` naming the failed guarantee and the state that broke it.
+    :class:`~replication.engine.audit.GuaranteeError` naming the failed guarantee and the
+    state that broke it.
     """
     from . import validate as _validate
     kernel = _kernels.CuckerSmale(1.0) if kernel is None else kernel
@@ -219,9 +220,9 @@ _memo: dict = {}
 
 
 def _key(control, kernel, seed, states) -> Optional[str]:
-    """The cache key of a verdict (:func:`~replication.engine.keys.reuse_key`): the control and kernel, the
-    audit's settings, and the code of all that runs (their modules and this audit,
-    transitively); None for code without a source file (a notebook, an ``exec``)."""
+    """The cache key of a verdict (:func:`~replication.engine.keys.reuse_key`): the control
+    and kernel, the audit's settings, and the code of all that runs (their modules and this
+    audit, transitively); None for code without a source file (a notebook, an ``exec``)."""
     from . import keys
     params = {"control": control.describe(), "kernel": kernel.describe(),
               "classes": [type(control).__qualname__, type(kernel).__qualname__],

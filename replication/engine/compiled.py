@@ -13,8 +13,8 @@ Hooks that cannot be imported by name (defined in a notebook, an ``exec`` or
 a function body) are bound directly into an uncached module: same code,
 compiled once per process.
 
-Override the cache folder with ``REPLICATION_CACHE_DIR``.  :func:`~replication.engine.warm.warm` (run by
-``make setup``) fills it, and numba's cache, with the built-ins for d = 1, 2, 3.
+Override the cache folder with ``REPLICATION_CACHE_DIR``.  :func:`~replication.engine.warm.warm`
+(run by ``make setup``) fills it, and numba's cache, with the built-ins for d = 1, 2, 3.
 """
 from __future__ import annotations
 

@@ -35,8 +35,8 @@ class Result:
     ``t`` (T,) in time units; ``x``, ``v`` (B, T, N, d) or (T, N, d), or None when
     only observables were kept; ``X``, ``V`` (B, T) or (T,); ``vbar`` mean velocity
     (B, T, d) or (T, d); ``x_final``, ``v_final`` the state at ``t[-1]``;
-    ``cost`` the running-cost integrals over [0, t_end] (:class:`~replication.engine.cost.Cost`) when
-    ``simulate(..., cost=True)``, else None.
+    ``cost`` the running-cost integrals over [0, t_end]
+    (:class:`~replication.engine.cost.Cost`) when ``simulate(..., cost=True)``, else None.
     """
 
     t: np.ndarray
@@ -353,16 +353,19 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     backend : ``"auto"`` (compiled when available), ``"numba"`` or ``"numpy"``.
     progress : show a progress bar (default: only for long runs on a terminal).
     cost : also integrate the running costs ``V(t)``, ``(1/N) sum_i |u_i|^2`` and
-        ``(1/N) sum_i |u_i|`` over [0, t_end] (``Result.cost``, a :class:`~replication.engine.cost.Cost`),
+        ``(1/N) sum_i |u_i|`` over [0, t_end] (``Result.cost``, a
+        :class:`~replication.engine.cost.Cost`),
         inside the RK4 stages; ``u_i`` is the control's part of dv_i/dt.
 
-    Runs in compiled slices of about :data:`~replication.engine.integrate.SLICE_SECONDS` (the same steps, the same
-    bits), so Ctrl-C raises ``KeyboardInterrupt`` within a slice and nothing is returned.
+    Runs in compiled slices of about :data:`~replication.engine.integrate.SLICE_SECONDS`
+    (the same steps, the same bits), so Ctrl-C raises ``KeyboardInterrupt`` within a slice
+    and nothing is returned.
 
     Raises ``ValueError`` on bad input or when the result would not fit in the
-    available memory (giving both numbers), :class:`~replication.engine.integrate.HookError` (naming the kernel or
-    control and the hook) when a hook raises, and :class:`NonFiniteStateError` (naming
-    ``dt`` or the piece that returned NaN or inf) if the state blows up.
+    available memory (giving both numbers), :class:`~replication.engine.integrate.HookError`
+    (naming the kernel or control and the hook) when a hook raises, and
+    :class:`NonFiniteStateError` (naming ``dt`` or the piece that returned NaN or inf) if
+    the state blows up.
     """
     control = _controls.Uncontrolled() if control is None else control
     kernel = _kernels.CuckerSmale(1.0) if kernel is None else kernel

@@ -101,7 +101,8 @@ class RecedingHorizon:
 class MPCResult:
     """A receding-horizon run.  Batch axis first for batched input.  ``t`` (K + 1,);
     ``x``, ``v`` (B, K + 1, N, d); ``V`` (B, K + 1); ``u`` the applied control
-    (B, K, N, d); ``JV``, ``u2``, ``u1``, ``J`` (B,) as in :class:`~replication.engine.optimal.Trajectory`."""
+    (B, K, N, d); ``JV``, ``u2``, ``u1``, ``J`` (B,) as in
+    :class:`~replication.engine.optimal.Trajectory`."""
 
     t: np.ndarray
     x: np.ndarray

@@ -137,8 +137,9 @@ class SweepSpec:
                 "code": self.code_key()}
 
     def code_key(self):
-        """:func:`~replication.engine.keys.code_key` of what runs: this module (the integrate-and-label loop),
-        the control and the kernel; None for code without a source file (a notebook)."""
+        """:func:`~replication.engine.keys.code_key` of what runs: this module (the
+        integrate-and-label loop), the control and the kernel; None for code without a
+        source file (a notebook)."""
         try:
             return keys.code_key(__name__, self.control, self.kernel)
         except keys.NoKeyError:

@@ -39,8 +39,8 @@ message per row, ``log_time = sequence = row index``.
 
 Metadata records (string maps):
 
-* ``params``: the run parameters (:meth:`~replication.engine.integrate.Result.params`) plus the caller's
-  ``meta``, nested dicts flattened to dotted keys (``control.gamma``), every
+* ``params``: the run parameters (:meth:`~replication.engine.integrate.Result.params`) plus
+  the caller's ``meta``, nested dicts flattened to dotted keys (``control.gamma``), every
   value JSON-encoded (``"1.0"``, ``"\\"Total\\""``, ``"null"``).
 * ``provenance``: ``package``, ``version``, ``library``, ``mcap`` (writer
   library version), ``format`` and ``config_sha256`` = SHA-256 of the canonical
@@ -78,4 +78,5 @@ from .sweeps import load_sweep, load_sweep_from, write_sweep  # noqa: F401
 FOXGLOVE_LAYOUT: Path = Path(__file__).with_name("foxglove-layout.json")
 
 __all__ = ["LogError", "RunLog", "write_run", "load_run", "write_sweep", "load_sweep",
-           "validate", "read_index", "config_sha256", "RUN_FORMAT", "SWEEP_FORMAT", "FOXGLOVE_LAYOUT"]
+           "validate", "read_index", "config_sha256", "RUN_FORMAT", "SWEEP_FORMAT",
+           "FOXGLOVE_LAYOUT"]

@@ -332,13 +332,15 @@ def read_index(path) -> FileIndex:
 
 
 def validate(path) -> FileIndex:
-    """Read and check the whole MCAP file ``path``; return its :class:`~replication.engine.logs.container.FileIndex`.
+    """Read and check the whole MCAP file ``path``; return its
+    :class:`~replication.engine.logs.container.FileIndex`.
 
     Checks the magic, footer, summary CRC, every chunk CRC, the data-section
     CRC, that the summary repeats the data section's schemas and channels, and
     that the summary statistics match the messages, chunks and metadata actually
     present.  Layout-level checks (every step present, decodable) are done by
-    :func:`~replication.engine.logs.load_run` / :func:`~replication.engine.logs.load_sweep`.  Raises :class:`LogError`.
+    :func:`~replication.engine.logs.load_run` / :func:`~replication.engine.logs.load_sweep`.
+    Raises :class:`LogError`.
     """
     path = os.fspath(path)
     raw = _read_bytes(path)

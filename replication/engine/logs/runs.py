@@ -350,14 +350,15 @@ def _check_scenes(path, topic, msgs, N):
 def load_run(path) -> RunLog:
     """Read a log written by :func:`write_run`, checking everything; see :class:`RunLog`.
 
-    Raises :class:`~replication.engine.logs.LogError` (naming the file and the problem) for a file that is
-    not such a log, is truncated or corrupt (any CRC), or lacks any step.
+    Raises :class:`~replication.engine.logs.LogError` (naming the file and the problem) for
+    a file that is not such a log, is truncated or corrupt (any CRC), or lacks any step.
     """
     return load_run_from(validate(path))
 
 
 def load_run_from(info: FileIndex) -> RunLog:
-    """The run log of an already validated :class:`~replication.engine.logs.container.FileIndex` (``inspect --validate``
+    """The run log of an already validated
+    :class:`~replication.engine.logs.container.FileIndex` (``inspect --validate``
     validates once, then loads)."""
     path = info.path
     layout = _layout(info, RUN_FORMAT)

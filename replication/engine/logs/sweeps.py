@@ -176,7 +176,8 @@ def _decode_column(path, name, dtype, kind, values):
 
 
 def load_sweep_from(info: FileIndex):
-    """The sweep log of an already validated :class:`~replication.engine.logs.container.FileIndex` (``inspect --validate``
+    """The sweep log of an already validated
+    :class:`~replication.engine.logs.container.FileIndex` (``inspect --validate``
     validates once, then loads)."""
     import pandas as pd
 

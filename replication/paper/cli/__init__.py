@@ -1,7 +1,7 @@
 """Command line: ``python -m replication <command> ...``.
 
-Commands are registered in :data:`~replication.paper.cli.base.COMMANDS`, a dict ``name -> register`` where
-``register(subparsers)`` adds the command's subparser and sets
+Commands are registered in :data:`~replication.paper.cli.base.COMMANDS`, a dict
+``name -> register`` where ``register(subparsers)`` adds the command's subparser and sets
 ``func=<callable(args) -> int exit code>`` on it.  Add a command with::
 
     from replication import cli

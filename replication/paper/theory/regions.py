@@ -316,8 +316,9 @@ def boundary_curve(kind: str, X0_grid, N, **params):
     (:func:`local_v0_max`; ``R``, ``gamma``, ``delta``), ``"psi_eps"``
     (:func:`psi_eps_v0_max`; ``eps``, ``gamma``, ``delta``), ``"psi_R_theta"``
     (:func:`psi_R_theta_v0_max`; ``R``, ``theta``, ``gamma``, ``delta``),
-    ``"two_agent_worst"`` (:func:`~replication.paper.theory.two_agents.two_agent_v0_max_worst`, requires ``N = 2``;
-    ``R``, ``gamma``, ``delta``).  The region below the curve is certified.
+    ``"two_agent_worst"``
+    (:func:`~replication.paper.theory.two_agents.two_agent_v0_max_worst`, requires
+    ``N = 2``; ``R``, ``gamma``, ``delta``).  The region below the curve is certified.
     """
     if kind == "hhk":
         return hhk_v0_max(X0_grid, N, **params)

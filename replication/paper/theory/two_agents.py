@@ -107,8 +107,8 @@ def two_agent_v0_max_worst(X0, R=0.0, gamma=1.0, delta=1.0):
     The exact criterion with ``v_rel`` parallel to ``x_rel`` (separating), where
     ``|x_rel + s e| = |x_rel| + s`` is largest and the line integral smallest:
     ``2 sqrt(V0) <= int_{|x_rel|}^inf (a(u) + gamma chi_[0,R](u)) du``,
-    ``|x_rel| = 2 sqrt(X0)``.  Equals :func:`~replication.paper.theory.regions.local_v0_max` with ``N = 2``
-    (Theorem th:HaHaKimExtended is sharp for two agents in this direction).
+    ``|x_rel| = 2 sqrt(X0)``.  Equals :func:`~replication.paper.theory.regions.local_v0_max`
+    with ``N = 2`` (Theorem th:HaHaKimExtended is sharp for two agents in this direction).
     Units: velocity^2.
     """
     X0 = array("X0", X0)
