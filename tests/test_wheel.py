@@ -13,6 +13,7 @@ tools too).  pip takes the dependencies from its cache where it has them.
 """
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tarfile
@@ -73,7 +74,8 @@ def fresh(dist, tmp_path_factory):
           "--disable-pip-version-check", wheel], cwd=home)
     work = home / "work"
     work.mkdir()
-    return python, venv / "bin" / "replication", work
+    yield python, venv / "bin" / "replication", work
+    shutil.rmtree(venv)   # about 700 MB; pytest keeps the temporary folders of 3 sessions
 
 
 def test_build_gives_an_sdist_and_a_wheel_with_licence_and_layout(dist):
