@@ -325,8 +325,8 @@ def run_batch(integ, x, v, dt, nsteps, save_every, kernel_params, weight_params,
     ``numba.get_num_threads()`` threads: runs in contiguous slices, one slice per
     thread (``rk4_batch`` releases the GIL), or, with fewer runs than threads and at
     least :data:`SPLIT_MIN_AGENTS` agents, each run's agents in blocks over the
-    threads whose cores are free now (:func:`cores.free`; a thread that another
-    process holds off its core stalls the others at every stage).  Every agent's pair
+    threads whose cores are free now (:func:`~replication.engine.cores.free`; a thread
+    that another process holds off its core stalls the others at every stage).  Every agent's pair
     sum keeps its order, so none of these choices changes any number.  ``cost``
     (B, 3) accumulates the running costs (an integrator compiled with ``cost=True``);
     ``blocks`` forces that many blocks per run instead (``make bench`` compares)."""
