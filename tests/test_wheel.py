@@ -69,7 +69,9 @@ def fresh(dist, tmp_path_factory):
     _run([sys.executable, "-m", "venv", venv], cwd=home)
     python = venv / "bin" / "python"
     (wheel,) = dist.glob("*.whl")
-    # --no-compile: byte-compiling every dependency took most of the install's CPU time
+    # --no-compile: nothing needs the .pyc files ahead of time, and writing them for every
+    # dependency was most of the install (measured at load average ~20: about 4 min
+    # without, about 14 with)
     _run([python, "-m", "pip", "install", "--quiet", "--no-compile",
           "--disable-pip-version-check", wheel], cwd=home)
     work = home / "work"
