@@ -288,8 +288,9 @@ def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120,
     states, N from 2 to 7 and d from 1 to 3, with ``kernel`` (default CuckerSmale(1)),
     and, given ``dt``, one RK4 step of that size from each state.
 
-    Returns an :class:`Audit`; ``audit.raise_if_failed()`` raises
-    :class:`GuaranteeError` naming the failed guarantee and the state that broke it.
+    Returns an :class:`~replication.engine.audit.Audit`; ``audit.raise_if_failed()`` raises
+    :class:`~replication.engine.audit.GuaranteeError` naming the failed guarantee and the
+    state that broke it.
     A hook that raises (``--param k=0`` dividing by ``k``) is a
     :class:`~replication.engine.integrate.HookError` naming the hook and the parameters,
     as in :func:`~replication.engine.integrate.simulate`; a control or kernel that is

@@ -14,10 +14,10 @@ instead of reusing a stale integrator.  Hooks that cannot be imported by name
 on disk after it was imported (:class:`keys.StaleModuleWarning`), are bound
 directly into an uncached module: same code, compiled once per process.
 
-The cache folder is :func:`cache.folder` (``REPLICATION_CACHE_DIR`` moves it); where
-it cannot be written, every integrator is built the uncached way, with one warning
-(``cache.py``).  :func:`warm` (run by ``make setup``) fills it, and numba's cache, with
-the built-ins for d = 1, 2, 3.
+The cache folder is :func:`~replication.engine.cache.folder` (``REPLICATION_CACHE_DIR``
+moves it); where it cannot be written, every integrator is built the uncached way, with one
+warning (``cache.py``).  :func:`~replication.engine.warm.warm` (run by ``make setup``) fills
+it, and numba's cache, with the built-ins for d = 1, 2, 3.
 """
 from __future__ import annotations
 
@@ -225,8 +225,8 @@ def run_batch(integ, x, v, dt, nsteps, save_every, kernel_params, weight_params,
     ``numba.get_num_threads()`` threads: runs in contiguous slices, one slice per
     thread (``rk4_batch`` releases the GIL), or, with fewer runs than threads and at
     least :data:`SPLIT_MIN_AGENTS` agents, each run's agents in blocks over the
-    threads whose cores are free now (:func:`cores.free`; a thread that another
-    process holds off its core stalls the others at every stage).  Every agent's pair
+    threads whose cores are free now (:func:`~replication.engine.cores.free`; a thread
+    that another process holds off its core stalls the others at every stage).  Every agent's pair
     sum keeps its order, so none of these choices changes any number.  ``cost``
     (B, 3) accumulates the running costs (an integrator compiled with ``cost=True``);
     ``blocks`` forces that many blocks per run instead (``make bench`` compares)."""
