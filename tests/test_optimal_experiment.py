@@ -51,15 +51,19 @@ def test_checks_pass_on_the_quick_data(tmp_path):
     assert fig12.sparse_few(runs).status == checks.REPRODUCED
 
 
-def _frame(opt_q=0.5, opt_s=0.3, mpc=0.7, share_s=0.05, V_T_mpc=1e-9):
-    """Two members, two feedbacks (J 1 and 2), MPC, two optima; known answers."""
+def _frame(opt_q=0.5, opt_s=0.3, mpc=0.7, share_s=0.05, V_T_mpc=1e-9, mpc_local=None,
+           V_T_mpc_local=1e-9, V_T_local=1e-9):
+    """Two members, three feedbacks (J 1, 2 and, local at R = 1, 1.5), MPC, two optima;
+    known answers."""
     rows = []
+    mpc_local = mpc if mpc_local is None else mpc_local
     for b in range(2):
         for s, kind, Jq, Js, share, V_T in (
                 ("total", "feedback", 1.0, 1.0, 1.0, 1e-9), ("farthest", "feedback", 2.0, 2.0,
                                                               0.1, 1e-3),
+                ("local_mean_R1", "feedback", 1.5, 1.5, 1.0, V_T_local),
                 ("mpc", "mpc", mpc, mpc, 1.0, V_T_mpc),
-                ("mpc_local", "mpc", mpc, mpc, 1.0, 1e-9),
+                ("mpc_local", "mpc", mpc_local, mpc_local, 1.0, V_T_mpc_local),
                 ("opt_quadratic", "optimum", opt_q, 0.9, 1.0, 1e-9),
                 ("opt_sparse", "optimum", 0.9, opt_s, share_s, 1e-9)):
             rows.append({"strategy": s, "kind": kind, "member": b, "J_quadratic": Jq,
@@ -82,18 +86,41 @@ def test_optimum_check_fails_when_a_feedback_is_cheaper():
 
 
 def test_mpc_check_reports_which_side_is_crossed():
-    assert fig11.mpc_between(_frame()).status == checks.REPRODUCED
-    v = fig11.mpc_between(_frame(mpc=1.2))
+    assert fig11.mpc_between(_frame(), 1.0).status == checks.REPRODUCED
+    v = fig11.mpc_between(_frame(mpc=1.6), 1.0)
     assert v.status == checks.NOT_REPRODUCED
     assert v.measured["members above the best feedback", "mpc"] == 2
-    v = fig11.mpc_between(_frame(mpc=0.4))
+    assert v.measured["members above the best feedback", "mpc_local"] == 2
+    v = fig11.mpc_between(_frame(mpc=0.4), 1.0)
     assert v.measured["members below the optimum", "mpc_local"] == 2
 
 
+def test_mpc_check_compares_at_equal_information():
+    # decentralised MPC above the centralised total feedback (J 1) but below the local
+    # feedback of its radius (J 1.5): between, at equal information
+    v = fig11.mpc_between(_frame(mpc=0.7, mpc_local=1.2), 1.0)
+    assert v.status == checks.REPRODUCED
+    # centralised MPC at 1.2 is above total feedback: it fails
+    v = fig11.mpc_between(_frame(mpc=1.2, mpc_local=1.2), 1.0)
+    assert v.measured["members above the best feedback", "mpc"] == 2
+    assert v.measured["members between", "mpc_local"] == 2
+    # another radius: no local feedback of radius 2 among the rivals, so nothing bounds it
+    assert fig11.rivals("mpc_local", 2.0, ["total", "local_mean_R1"]) == []
+    assert fig11.rivals("mpc", 1.0, ["total", "local_mean_R1"]) == ["total"]
+
+
 def test_consensus_check_reports_a_new_strategy_failing_where_a_feedback_succeeds():
-    assert fig11.consensus(_frame(), 1e-5).status == checks.REPRODUCED
-    v = fig11.consensus(_frame(V_T_mpc=1e-3), 1e-5)
-    assert v.status == checks.PARTIAL and v.measured["fails where a feedback succeeds", "mpc"] == 2
+    key = "fails where a feedback of equal information succeeds"
+    assert fig11.consensus(_frame(), 1e-5, 1.0).status == checks.REPRODUCED
+    v = fig11.consensus(_frame(V_T_mpc=1e-3), 1e-5, 1.0)
+    assert v.status == checks.PARTIAL and v.measured[key, "mpc"] == 2
+    # decentralised MPC failing where only the centralised total feedback succeeds is not
+    # a failure at equal information; failing where the local feedback of its radius
+    # succeeds is
+    v = fig11.consensus(_frame(V_T_mpc_local=1e-3, V_T_local=1e-3), 1e-5, 1.0)
+    assert v.status == checks.REPRODUCED and v.measured[key, "mpc_local"] == 0
+    v = fig11.consensus(_frame(V_T_mpc_local=1e-3), 1e-5, 1.0)
+    assert v.status == checks.PARTIAL and v.measured[key, "mpc_local"] == 2
 
 
 def test_sparsity_check_fails_for_a_dense_sparse_optimum():

@@ -59,13 +59,26 @@ def optimum_below(runs: pd.DataFrame, M) -> checks.Verdict:
                       f"the feedbacks admissible for it, up to {ROUNDOFF:g} relative round-off")
 
 
-def mpc_between(runs: pd.DataFrame) -> checks.Verdict:
-    """Receding horizon (quadratic cost) between the quadratic optimum and the best feedback."""
+def rivals(strategy: str, R_mpc: float, feedbacks) -> list:
+    """The feedbacks with the same information as ``strategy`` (issue 23): the local
+    feedbacks of radius ``R_mpc`` for the decentralised receding horizon, the
+    centralised feedbacks (every feedback that is not local) for the others."""
+    local = [f for f in feedbacks if f.startswith("local_")]
+    if strategy == "mpc_local":
+        return [f for f in local if f.endswith(f"_R{R_mpc:g}")]
+    return [f for f in feedbacks if f not in local]
+
+
+def mpc_between(runs: pd.DataFrame, R_mpc: float) -> checks.Verdict:
+    """Receding horizon (quadratic cost) between the quadratic optimum and the best
+    feedback of the same information (:func:`rivals`)."""
     m, ok, total = checks.Measured(), 0, 0
     opt = runs[runs.strategy == "opt_quadratic"].set_index("member").J_quadratic
-    best = _best_feedback(runs, "quadratic", None).reindex(opt.index)
+    Jw = _wide(runs, "J_quadratic").reindex(opt.index)
+    fb = list(runs[runs.kind == "feedback"].strategy.unique())
     for label in ("mpc", "mpc_local"):
-        J = runs[runs.strategy == label].set_index("member").J_quadratic.reindex(opt.index)
+        best = Jw[rivals(label, R_mpc, fb)].min(axis=1)
+        J = Jw[label]
         below, above = J < opt * (1 - ROUNDOFF), J > best * (1 + ROUNDOFF)
         good = ~below & ~above
         ok, total = ok + int(good.sum()), total + len(J)
@@ -75,27 +88,29 @@ def mpc_between(runs: pd.DataFrame) -> checks.Verdict:
         m["median (J - J_opt) / (J_best - J_opt)", label] = float(
             ((J - opt) / (best - opt)).median())
     return checks.Verdict(checks.status_of(ok, total), m,
-                      "on every member, J_opt <= J_mpc <= min over feedbacks of J (quadratic "
-                      "cost), for the centralised and the decentralised receding horizon")
+                      "on every member, J_opt <= J_mpc <= min J of the feedbacks with the same "
+                      "information (quadratic cost): centralised feedbacks for `mpc`, the "
+                      f"local feedbacks of radius {R_mpc:g} for `mpc_local`")
 
 
-def consensus(runs: pd.DataFrame, threshold: float) -> checks.Verdict:
+def consensus(runs: pd.DataFrame, threshold: float, R_mpc: float) -> checks.Verdict:
     """Consensus share per strategy; the members where a new strategy fails although a
-    feedback of the paper succeeds (reported, not tuned away)."""
+    feedback of the same information (:func:`rivals`) succeeds (reported, not tuned away)."""
     m = checks.Measured()
     reached = _wide(runs, "V_T") <= threshold
-    fb = runs[runs.kind == "feedback"].strategy.unique()
-    any_fb = reached[list(fb)].any(axis=1)
+    fb = list(runs[runs.kind == "feedback"].strategy.unique())
     worse = 0
     for s in reached.columns:
         m["consensus share", s] = float(reached[s].mean())
         if s not in fb:
-            n = int((any_fb & ~reached[s]).sum())
-            m["fails where a feedback succeeds", s] = n
+            n = int((reached[rivals(s, R_mpc, fb)].any(axis=1) & ~reached[s]).sum())
+            m["fails where a feedback of equal information succeeds", s] = n
             worse += n
     return checks.Verdict(checks.REPRODUCED if worse == 0 else checks.PARTIAL, m,
                       f"V(T) <= {threshold:g} per strategy and member; the MPC and optimal "
-                      "strategies should reach consensus wherever a feedback does")
+                      "strategies should reach consensus wherever a feedback with the same "
+                      "information does (centralised feedbacks for the centralised ones, the "
+                      f"local feedbacks of radius {R_mpc:g} for `mpc_local`)")
 
 
 OPTIMUM_BELOW = Check(
@@ -106,13 +121,15 @@ OPTIMUM_BELOW = Check(
         "exceeds that feedback's J; started from the cheapest one, it is below all")
 MPC_BETWEEN = Check(
     "mpc_between", "Receding horizon costs between the optimum and the best feedback",
-    run=lambda ctx: mpc_between(ctx.data(experiments.OPTIMAL)["runs"]),
+    run=lambda ctx: mpc_between(ctx.data(experiments.OPTIMAL)["runs"],
+                                ctx.cfg(experiments.OPTIMAL).R_mpc),
     why="issue 17: MPC's cost should lie between the optimum and the best feedback, "
         "or the report says that it does not")
 OPTIMAL_CONSENSUS = Check(
     "optimal_consensus", "Which strategies reach consensus",
     run=lambda ctx: consensus(ctx.data(experiments.OPTIMAL)["runs"],
-                              checks.THRESHOLDS["consensus_V"]),
+                              checks.THRESHOLDS["consensus_V"],
+                              ctx.cfg(experiments.OPTIMAL).R_mpc),
     thresholds=("consensus_V",),
     why="a strategy that fails where a feedback succeeds must be reported")
 
@@ -122,10 +139,13 @@ CHECKS = (OPTIMUM_BELOW, MPC_BETWEEN, OPTIMAL_CONSENSUS)
 def _key(res) -> str:
     m = res.verdict(OPTIMUM_BELOW).measured
     b = res.verdict(MPC_BETWEEN).measured
+    n = fmt(m['members', 'quadratic'])
     return (f"optimum below every feedback on {fmt(m['members', 'quadratic'] - m['violations', 'quadratic'])}"
-            f"/{fmt(m['members', 'quadratic'])} members (quadratic), median saving "
-            f"{pct(m['median relative saving', 'quadratic'])}; MPC between optimum and best "
-            f"feedback on {fmt(b['members between', 'mpc'])}/{fmt(m['members', 'quadratic'])}")
+            f"/{n} members (quadratic), median saving "
+            f"{pct(m['median relative saving', 'quadratic'])}; MPC between the optimum and the "
+            f"best feedback of equal information on {fmt(b['members between', 'mpc'])}/{n} "
+            f"(centralised), {fmt(b['members between', 'mpc_local'])}/{n} (decentralised, "
+            f"against the local feedbacks of its radius)")
 
 
 FIGURE = Figure(
@@ -169,7 +189,8 @@ def _beyond(res) -> str:
     mb = res.verdict(MPC_BETWEEN).measured
     cs = res.verdict(OPTIMAL_CONSENSUS).measured
     sp = res.verdict(fig12.SPARSE_FEW).measured
-    fails = [(s, v) for s, v in cs.series("fails where a feedback succeeds") if v]
+    fails = [(s, v) for s, v in cs.series("fails where a feedback of equal information succeeds")
+             if v]
     between = all(mb["members below the optimum", s] == 0
                   and mb["members above the best feedback", s] == 0 for s in ("mpc", "mpc_local"))
     head = (f"The paper's second open question (concluding remarks): consensus under a control "
@@ -196,9 +217,11 @@ def _beyond(res) -> str:
                        f"above the best feedback on "
                        f"{fmt(mb['members above the best feedback', s])} members"
                        for s in ("mpc", "mpc_local")) + ". ")
-        + (("Strategies failing to reach consensus by T where some feedback succeeds: "
+        + (("Strategies failing to reach consensus by T where a feedback of the same "
+            "information succeeds: "
             + ", ".join(f"`{s}` on {fmt(v)} member(s)" for s, v in fails) + ". ")
-           if fails else "Every MPC and optimal run reaches consensus wherever a feedback does. ")
+           if fails else "Every MPC and optimal run reaches consensus wherever a feedback of "
+           "the same information does. ")
         + f"The sparse optimum controls on average {pct(sp['mean controlled share', 'opt_sparse'])} "
         f"of the agent-time (quadratic optimum: {pct(sp['mean controlled share', 'opt_quadratic'])}), "
         f"{'but' if sp['share while active', 'opt_sparse'] > fig12.SPARSE_SHARE else 'and'} "

@@ -22,8 +22,8 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from .. import paths as _paths
-from . import (convergence, cover, ensembles, growth, leader, local, optimal, perturbed,
-               perturbed_strong, regions, trajectories, worstcase)
+from . import (convergence, cover, ensembles, fair, fair_regions, growth, leader, local, optimal,
+               perturbed, perturbed_strong, regions, trajectories, worstcase)
 from . import verify as _verify
 
 
@@ -66,11 +66,13 @@ CONVERGENCE = Experiment("convergence", convergence, convergence.CONVERGENCE, co
 WORSTCASE = Experiment("worstcase", worstcase, worstcase.CONFIG, worstcase.QUICK)
 GROWTH = Experiment("growth", growth, growth.CONFIG, growth.QUICK)
 OPTIMAL = Experiment("optimal", optimal, optimal.CONFIG, optimal.QUICK)
+FAIR = Experiment("fair", fair, fair.CONFIG, fair.QUICK)
+FAIR_REGIONS = Experiment("fair_regions", fair_regions, fair_regions.CONFIG, fair_regions.QUICK)
 
 #: name -> experiment, in the order the command line and the report list them
 EXPERIMENTS = {e.name: e for e in (LEADER, PERTURBED, LOCAL, REGIONS2, REGIONS20, LEADER_ENSEMBLE,
                                    LOCAL_ENSEMBLE, COVER, PERTURBED_STRONG, CONVERGENCE,
-                                   WORSTCASE, GROWTH, OPTIMAL)}
+                                   WORSTCASE, GROWTH, OPTIMAL, FAIR, FAIR_REGIONS)}
 
 
 def _run_options(name: str) -> set:

@@ -1,0 +1,307 @@
+"""The paper's second open question at equal information (issue 23): decentralised
+control from an optimality principle against the local feedbacks of the same radius,
+and every feedback at its cost-optimal gain.
+
+Ensembles (``cohorts``): N = 20 with 100 members and N = 100 with 20, each drawn as
+figure 11's ensemble (``optimal.members``: X0 log-uniform in ``X0_range``, the first
+half *inside* the region Theorem thm:hhk certifies without control at
+``inside_factor`` times its bound, the second half at ``V0_outside``), each from its
+own seed.  CuckerSmale(1) kernel, RK4, dt = 0.05, T = 10, cost
+``J = int_0^T [V + nu (1/N) sum |u_i|^2] dt`` with nu = 1/4 (figure 11's price).
+
+Strategies, grouped by the information they use:
+
+* centralised: total, leader (q = 1/2), perturbed (beta = 10, eps = 1e-5, section
+  6), SDRE (``controls.SDRE(nu)``), receding horizon (MPC, H = 2, tau = 1/2) and the
+  open-loop optimum (quadratic cost, stage grid, started from the cheapest
+  centralised feedback of the member, so it is below all of them);
+* decentralised at radius R in ``radii``: local feedback, both forms, SDRE-local
+  (``controls.SDRE(nu, R)``) and MPC-local (H = 2, tau = 1).
+
+Every constant-gain feedback runs at the paper's gain 1 (``gain = "paper"``) and at
+its cost-optimal gain gamma* (``"tuned"``; alpha for the perturbed feedback): the gain
+minimising the median J over the members of the cohort's *tuning* ensemble (same
+recipe, another seed), found by a coarse log-spaced scan of ``scan`` gains in
+``gain_range`` followed by a bounded Brent search (scipy ``minimize_scalar``,
+``xatol``) between the neighbours of the best scanned gain.  Every evaluation of the
+search is recorded in ``data/fair-tuning.mcap`` (a gain searched on the members it
+is judged on would flatter it).
+
+Receding horizon solves one (centralised) or up to N (decentralised) optimal
+control problems per decision: it runs on a documented subset of each cohort,
+``mpc_members`` per cohort (half of them inside, half outside the certified
+region: the first members of each half), because all 100 members at three radii
+would not fit the 15-minute budget of `make data` on 2 cores.  The verdicts that
+use MPC compare it with the other strategies on the same members.
+
+Feedbacks and SDRE run as one batch of the compiled integrator (numba's threads
+spread the members); MPC and the optimum are one Python loop per member and are
+spread over processes or Dask (``engine/ensemble.py``), same bytes either way.
+
+Measures per (cohort, strategy, member), one row of ``data/fair.mcap``: ``JV``,
+``u2``, ``J``, ``V_T``, the first step time with ``V <= threshold`` (inf if never),
+and the strategy's ``info`` (central / local), ``R``, ``family``, ``gain_kind``
+and ``gain``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import minimize_scalar
+
+from ...engine import controls as C, kernels as K, logs, mpc as _mpc, optimal as _opt
+from ...engine.ensemble import map_members
+from ...engine.integrate import simulate
+from ._common import log_meta, up_to_date
+from .optimal import members as _members
+
+CENTRAL, LOCAL = "central", "local"
+PAPER, TUNED = "paper", "tuned"
+
+
+@dataclass(frozen=True)
+class Cohort:
+    """An ensemble drawn as figure 11's (``optimal.members``): ``size`` members of N
+    agents in d dimensions from ``seed``; ``tune_size`` members from ``tune_seed``
+    tune the gains; ``mpc_members`` of them (half inside) run receding horizon."""
+
+    N: int
+    size: int
+    seed: int
+    tune_seed: int
+    tune_size: int
+    mpc_members: int
+    d: int = 2
+    X0_range: tuple = (0.1, 1.0)
+    inside_factor: float = 0.5
+    V0_outside: float = 1.0
+
+    def __post_init__(self):
+        if self.size < 2 or self.size % 2 or self.mpc_members % 2 or not (
+                0 <= self.mpc_members <= self.size):
+            raise ValueError(f"size must be even and >= 2 and mpc_members even in [0, size], "
+                             f"got size={self.size!r}, mpc_members={self.mpc_members!r}")
+
+    def tuning(self) -> "Cohort":
+        return replace(self, size=self.tune_size, seed=self.tune_seed)
+
+    def mpc_subset(self) -> np.ndarray:
+        """Members running receding horizon: the first ``mpc_members / 2`` of each half."""
+        half, k = self.size // 2, self.mpc_members // 2
+        return np.r_[np.arange(k), half + np.arange(k)]
+
+
+@dataclass(frozen=True)
+class FairConfig:
+    """Times in time units; gains in 1/time."""
+
+    name: str = "fair"
+    cohorts: tuple = (Cohort(20, 100, 231, 232, 20, 12), Cohort(100, 20, 233, 234, 8, 2))
+    radii: tuple = (0.5, 1.0, 2.0)
+    dt: float = 0.05
+    t_end: float = 10.0
+    nu: float = 0.25
+    threshold: float = 1e-5
+    gain_range: tuple = (0.1, 10.0)
+    scan: int = 9
+    xatol: float = 1e-3
+    iterations: int = 150
+    H: float = 2.0
+    tau: float = 0.5
+    tau_local: float = 1.0
+    mpc_iterations: int = 30
+
+    def with_seed(self, seed: int) -> "FairConfig":
+        """Every cohort and tuning seed derived from ``seed`` (spawn keys (k, 0), (k, 1))."""
+        def derive(*key):
+            return int(np.random.SeedSequence(seed, spawn_key=key).generate_state(1)[0])
+        return replace(self, cohorts=tuple(replace(c, seed=derive(k, 0), tune_seed=derive(k, 1))
+                                           for k, c in enumerate(self.cohorts)))
+
+    def families(self) -> tuple:
+        """(family, info, R, gain -> control) of the constant-gain feedbacks."""
+        central = (("total", lambda g: C.Total(g)), ("leader", lambda g: C.Leader(0.5, g)),
+                   ("perturbed", lambda g: C.Perturbed(alpha=g, beta=10.0, eps=1e-5)))
+        out = [(f, CENTRAL, math.nan, make) for f, make in central]
+        for R in self.radii:
+            for form in ("mean", "symmetric"):
+                out.append((f"local_{form}", LOCAL, R,
+                            lambda g, R=R, form=form: C.Local(R=R, gamma=g, form=form)))
+        return tuple(out)
+
+    def sdre(self) -> tuple:
+        """(family, info, R, control) of the SDRE feedbacks (``controls.SDRE``)."""
+        return (("sdre", CENTRAL, math.nan, C.SDRE(nu=self.nu)),
+                *(("sdre_local", LOCAL, R, C.SDRE(nu=self.nu, R=R)) for R in self.radii))
+
+    def receding(self) -> tuple:
+        """(family, info, R, RecedingHorizon) of the receding-horizon controllers."""
+        base = _mpc.RecedingHorizon(nu=self.nu, H=self.H, tau=self.tau, dt=self.dt,
+                                    iterations=self.mpc_iterations)
+        return (("mpc", CENTRAL, math.nan, base),
+                *(("mpc_local", LOCAL, R, replace(base, R=R, tau=self.tau_local))
+                  for R in self.radii))
+
+    def problem(self) -> _opt.Problem:
+        return _opt.Problem(nu=self.nu, t_end=self.t_end, dt=self.dt, grid="stage",
+                            kernel=K.CuckerSmale(1.0))
+
+
+def label(family: str, R: float, gain_kind: str = "") -> str:
+    """Strategy label: family, radius for the decentralised ones, gain kind."""
+    s = family if math.isnan(R) else f"{family}_R{R:g}"
+    return f"{s}_{gain_kind}" if gain_kind else s
+
+
+def paths(c: FairConfig, data_dir: Path) -> list[Path]:
+    return [Path(data_dir) / f"{c.name}.mcap", Path(data_dir) / f"{c.name}-tuning.mcap"]
+
+
+def _feedback_runs(c: FairConfig, control, x0, v0):
+    """(V (B, K + 1), JV, u2) of a compiled feedback on the batch."""
+    res = simulate(x0, v0, control, kernel=K.CuckerSmale(1.0), dt=c.dt, t_end=c.t_end,
+                   store="observables", progress=False, cost=True)
+    return res.V, np.asarray(res.cost.V), np.asarray(res.cost.u2)
+
+
+def _median_J(c, make, x0, v0, gain) -> float:
+    _, JV, u2 = _feedback_runs(c, make(float(gain)), x0, v0)
+    return float(np.median(JV + c.nu * u2))
+
+
+def tune(objective, lo: float, hi: float, scan: int, xatol: float):
+    """The gain in [lo, hi] minimising ``objective`` (scan on a log grid, then bounded
+    Brent between the neighbours of the best scanned gain); returns (gain, value,
+    history of (gain, value) in evaluation order).  The result is never worse than the
+    best scanned gain."""
+    history = []
+
+    def f(g):
+        value = float(objective(float(g)))
+        history.append((float(g), value))
+        return value
+
+    grid = np.geomspace(lo, hi, scan)
+    values = [f(g) for g in grid]
+    k = int(np.argmin(values))
+    a, b = grid[max(k - 1, 0)], grid[min(k + 1, scan - 1)]
+    minimize_scalar(f, bounds=(a, b), method="bounded", options={"xatol": xatol})
+    best = min(range(len(history)), key=lambda i: (history[i][1], i))
+    return history[best][0], history[best][1], history
+
+
+def _cohort_tuning(c: FairConfig, cohort: Cohort):
+    """{(family, R): gamma*} and the tuning rows of one cohort."""
+    x, v, *_ = _members(cohort.tuning())
+    gains, rows = {}, []
+    for family, info, R, make in c.families():
+        g, value, hist = tune(lambda g: _median_J(c, make, x, v, g), *c.gain_range, c.scan,
+                              c.xatol)
+        gains[family, R] = g
+        rows += [{"N": cohort.N, "family": family, "info": info, "R": R, "evaluation": k,
+                  "gain": gk, "median_J": Jk, "chosen": gk == g and Jk == value}
+                 for k, (gk, Jk) in enumerate(hist)]
+    return gains, rows
+
+
+def _row(c, cohort, family, info, R, gain_kind, gain, b, V, JV, u2):
+    hit = np.flatnonzero(np.asarray(V) <= c.threshold)
+    return {"N": cohort.N, "strategy": label(family, R, gain_kind), "family": family,
+            "info": info, "R": R, "gain_kind": gain_kind, "gain": gain, "member": b,
+            "JV": float(JV), "u2": float(u2), "J": float(JV + c.nu * u2),
+            "V_T": float(V[-1]), "t_consensus": float(hit[0] * c.dt) if hit.size else math.inf}
+
+
+def _mpc_member(args):
+    controller, x0, v0, t_end = args
+    res = _mpc.receding_horizon(x0, v0, controller, t_end=t_end)
+    return res.V, res.JV, res.u2
+
+
+def _opt_member(args):
+    problem, x0, v0, start, iterations = args
+    sol = _opt.solve(problem, x0, v0, start, iterations=iterations, tol=1e-9)
+    tr = sol.trajectory
+    return tr.V, tr.JV, tr.u2, float(sol.history[0])
+
+
+def _cohort_runs(c, cohort, gains, dask_address, progress):
+    """Every strategy on the members of one cohort: the table rows."""
+    x0, v0, X0, V0, inside = _members(cohort)
+    rows, best = [], {}  # best: member -> (J, control) among centralised feedbacks
+    fixed = [(f, i, R, kind, g, make(g)) for f, i, R, make in c.families()
+             for kind, g in ((PAPER, 1.0), (TUNED, gains[f, R]))]
+    fixed += [(f, i, R, "", math.nan, ctl) for f, i, R, ctl in c.sdre()]
+    for family, info, R, kind, g, control in fixed:
+        V, JV, u2 = _feedback_runs(c, control, x0, v0)
+        for b in range(cohort.size):
+            rows.append(_row(c, cohort, family, info, R, kind, g, b, V[b], JV[b], u2[b]))
+            J = JV[b] + c.nu * u2[b]
+            if info == CENTRAL and J < best.get(b, (math.inf,))[0]:
+                best[b] = (J, control)
+    sub = cohort.mpc_subset()
+    for family, info, R, controller in c.receding():
+        out = map_members(_mpc_member, [(controller, x0[b], v0[b], c.t_end) for b in sub],
+                          dask_address=dask_address, progress=progress,
+                          desc=f"{label(family, R)} N={cohort.N}")
+        rows += [_row(c, cohort, family, info, R, "", math.nan, b, *res)
+                 for b, res in zip(sub, out)]
+    out = map_members(_opt_member, [(c.problem(), x0[b], v0[b], best[b][1], c.iterations)
+                                    for b in range(cohort.size)],
+                      dask_address=dask_address, progress=progress, desc=f"optimum N={cohort.N}")
+    for b, (V, JV, u2, J_start) in enumerate(out):
+        rows.append({**_row(c, cohort, "optimum", CENTRAL, math.nan, "", math.nan, b, V, JV,
+                            u2), "J_start": J_start})
+    for r in rows:
+        b = r["member"]
+        r.update({"X0": float(X0[b]), "V0": float(V0[b]), "inside": bool(inside[b])})
+    return rows
+
+
+def run(c: FairConfig, data_dir: Path, *, force: bool = False, dask_address: str | None = None,
+        progress: bool | None = None) -> list[Path]:
+    """Tune, run every strategy on every cohort (unless the logs are current), write both logs."""
+    out = paths(c, data_dir)
+    if not force and up_to_date(out, c):
+        return out
+    Path(data_dir).mkdir(parents=True, exist_ok=True)
+    rows, tuning = [], []
+    for cohort in c.cohorts:
+        gains, trows = _cohort_tuning(c, cohort)
+        tuning += trows
+        rows += _cohort_runs(c, cohort, gains, dask_address, progress)
+    frame = pd.DataFrame(rows)
+    frame["J_start"] = frame.get("J_start", pd.Series(math.nan, index=frame.index))
+    meta = {"experiment": c.name, **log_meta(c)}
+    logs.write_sweep(str(out[0]), frame, meta=meta)
+    logs.write_sweep(str(out[1]), pd.DataFrame(tuning), meta=meta)
+    return out
+
+
+def load(c: FairConfig, data_dir: Path) -> dict:
+    """``runs``: one row per (cohort N, strategy, member); ``tuning``: every evaluation
+    of the gain searches."""
+    a, b = paths(c, data_dir)
+    return {"runs": logs.load_sweep(str(a)), "tuning": logs.load_sweep(str(b))}
+
+
+def describe_params(c: FairConfig) -> str:
+    """One line for the report."""
+    cohorts = "; ".join(
+        f"N = {k.N}: {k.size} members (seed {k.seed}), gains tuned on {k.tune_size} members "
+        f"(seed {k.tune_seed}), receding horizon on {k.mpc_members}" for k in c.cohorts)
+    return (f"{cohorts}; radii {', '.join(f'{R:g}' for R in c.radii)}; dt = {c.dt:g}, T = "
+            f"{c.t_end:g}, nu = {c.nu:g}, threshold V(T) <= {c.threshold:g}; gains searched "
+            f"in [{c.gain_range[0]:g}, {c.gain_range[1]:g}] ({c.scan} scanned, then Brent to "
+            f"{c.xatol:g}); optimum {c.iterations} iterations; MPC H = {c.H:g}, tau = "
+            f"{c.tau:g} (decentralised tau = {c.tau_local:g}), {c.mpc_iterations} iterations "
+            f"per decision.")
+
+
+CONFIG = FairConfig()
+QUICK = replace(CONFIG, cohorts=(Cohort(6, 4, 231, 232, 2, 2),), radii=(1.0,), t_end=2.0,
+                scan=4, xatol=0.05, iterations=10, H=1.0, mpc_iterations=5)

@@ -1,0 +1,213 @@
+"""Issue 23: the comparisons at equal information (verdicts on constructed tables with
+known answers), the gain search, and the member-parallel map."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from replication.engine import ensemble, optimal as opt
+from replication.paper import checks
+from replication.paper.claims import fig13
+from replication.paper.claims._fair import gap_share, wide
+from replication.paper.experiments import fair
+
+R_, P_, N_ = checks.REPRODUCED, checks.PARTIAL, checks.NOT_REPRODUCED
+REACHED, MISSED = 1e-9, 1e-2
+
+
+def _runs(J=None, V_T=None, members=4):
+    """One cohort (N = 20), radius 1: both local forms at both gains, SDRE-local,
+    MPC-local on members 0 and 1, centralised total (both gains), SDRE, MPC, optimum.
+    ``J`` / ``V_T``: {strategy: value or per-member list} overriding the defaults."""
+    base = {  # strategy: (family, info, R, J)
+        "local_mean_R1_paper": ("local_mean", "local", 1.0, 3.0),
+        "local_mean_R1_tuned": ("local_mean", "local", 1.0, 2.5),
+        "local_symmetric_R1_paper": ("local_symmetric", "local", 1.0, 3.2),
+        "local_symmetric_R1_tuned": ("local_symmetric", "local", 1.0, 2.0),
+        "sdre_local_R1": ("sdre_local", "local", 1.0, 1.5),
+        "mpc_local_R1": ("mpc_local", "local", 1.0, 1.8),
+        "total_paper": ("total", "central", math.nan, 1.4),
+        "total_tuned": ("total", "central", math.nan, 1.2),
+        "sdre": ("sdre", "central", math.nan, 1.1),
+        "mpc": ("mpc", "central", math.nan, 1.05),
+        "optimum": ("optimum", "central", math.nan, 1.0),
+    }
+    rows = []
+    for s, (family, info, R, J0) in base.items():
+        for b in range(members):
+            if family.startswith("mpc") and b >= 2:
+                continue  # receding horizon on a subset
+
+            def pick(table, default):
+                v = (table or {}).get(s, default)
+                return v[b] if isinstance(v, (list, tuple)) else v
+            rows.append({"N": 20, "strategy": s, "family": family, "info": info, "R": R,
+                         "gain": 1.0, "member": b, "J": pick(J, J0),
+                         "V_T": pick(V_T, REACHED)})
+    return pd.DataFrame(rows)
+
+
+def test_comparisons_group_strategies_by_information():
+    groups = {(R if not math.isnan(R) else "c", cand): rivals
+              for _, R, cand, rivals, _ in fig13.comparisons(_runs())}
+    local = ["local_mean_R1_paper", "local_mean_R1_tuned", "local_symmetric_R1_paper",
+             "local_symmetric_R1_tuned"]
+    assert groups[1.0, "sdre_local_R1"] == local and groups[1.0, "mpc_local_R1"] == local
+    assert groups["c", "sdre"] == ["total_paper", "total_tuned"]
+    assert groups["c", "mpc"] == ["total_paper", "total_tuned"]
+
+
+def test_consensus_verdict_fails_where_a_same_radius_feedback_succeeds():
+    assert fig13.equal_consensus(_runs(), 1e-5).status == R_
+    # everybody misses member 3: no rival reaches it, so no failure
+    v = fig13.equal_consensus(_runs(V_T={s: [REACHED] * 3 + [MISSED] for s in (
+        "local_mean_R1_paper", "local_mean_R1_tuned", "local_symmetric_R1_paper",
+        "local_symmetric_R1_tuned", "sdre_local_R1")}), 1e-5)
+    assert v.status == R_ and v.measured["members a rival reaches", "sdre_local,R=1,N=20"] == 3
+    # SDRE-local misses member 2, which only the tuned symmetric feedback reaches
+    miss = [MISSED, MISSED, MISSED, REACHED]
+    v = fig13.equal_consensus(_runs(V_T={
+        "sdre_local_R1": [REACHED, REACHED, MISSED, REACHED],
+        "local_mean_R1_paper": miss, "local_mean_R1_tuned": miss,
+        "local_symmetric_R1_paper": miss}), 1e-5)
+    assert v.measured["misses where a rival reaches", "sdre_local,R=1,N=20"] == 1
+    assert v.measured["misses where a rival reaches", "mpc_local,R=1,N=20"] == 0
+    assert v.status == P_
+    # a centralised control is not judged against the local feedbacks ...
+    v = fig13.equal_consensus(_runs(V_T={"sdre": MISSED, "total_paper": MISSED,
+                                         "total_tuned": MISSED}), 1e-5, central=True)
+    assert v.measured["misses where a rival reaches", "sdre,N=20"] == 0
+    # ... but against the centralised ones
+    v = fig13.equal_consensus(_runs(V_T={"sdre": MISSED}), 1e-5, central=True)
+    assert v.measured["misses where a rival reaches", "sdre,N=20"] == 4 and v.status == P_
+
+
+def test_cost_verdict_needs_the_median_and_every_member():
+    assert fig13.equal_cost(_runs()).status == R_
+    # cheaper on the median, but above the tuned symmetric feedback on one member
+    v = fig13.equal_cost(_runs(J={"sdre_local_R1": [1.5, 1.5, 1.5, 2.1]}))
+    m = v.measured
+    assert m["median below every rival", "sdre_local,R=1,N=20"]
+    assert m["members below the cheapest rival", "sdre_local,R=1,N=20"] == 3
+    assert v.status == P_
+    # above a rival's median: fails even if ... both candidates fail -> not reproduced
+    v = fig13.equal_cost(_runs(J={"sdre_local_R1": 2.2, "mpc_local_R1": 2.2}))
+    assert v.status == N_
+    assert not v.measured["median below every rival", "sdre_local,R=1,N=20"]
+    # MPC is compared on its members only (0 and 1): expensive elsewhere does not count
+    v = fig13.equal_cost(_runs(J={"local_symmetric_R1_tuned": [2.0, 2.0, 1.0, 1.0],
+                                  "sdre_local_R1": [1.5, 1.5, 0.9, 0.9]}))
+    assert v.measured["members", "mpc_local,R=1,N=20"] == 2 and v.status == R_
+
+
+def test_gap_share_is_the_closed_fraction():
+    runs = _runs(J={"sdre_local_R1": [1.5, 2.0, 1.0, 2.5]})
+    # best local rival 2.0 (tuned symmetric), optimum 1.0
+    share = gap_share(wide(runs, "J"), "sdre_local_R1",
+                      ["local_mean_R1_tuned", "local_symmetric_R1_tuned"], "optimum")
+    np.testing.assert_allclose(share.to_numpy(), [0.5, 0.0, 1.0, -0.5])
+    v = fig13.gap_closed(runs)
+    assert v.measured["median share of the gap closed", "sdre_local,R=1,N=20"] == \
+        pytest.approx(0.25)
+    assert v.status == R_
+    v = fig13.gap_closed(_runs(J={"sdre_local_R1": 2.5, "mpc_local_R1": 2.0}))
+    assert v.status == N_
+
+
+def test_optimum_verdict_counts_a_cheaper_centralised_feedback():
+    assert fig13.optimum_below(_runs()).status == R_
+    v = fig13.optimum_below(_runs(J={"total_tuned": [0.5, 1.2, 1.2, 1.2]}))
+    assert v.measured["violations", "N=20"] == 1 and v.status == P_
+
+
+def _map(p_of, n=6, per=10, X0_max=1.0, V0_max=1.0):
+    """A sweep frame whose probability at (X0, V0) is ``p_of(X0, V0)`` (rounded to runs)."""
+    rows = []
+    X0 = np.linspace(X0_max / n, X0_max, n)
+    V0 = np.linspace(V0_max / n, V0_max, n)
+    for i, x in enumerate(X0):
+        for j, v in enumerate(V0):
+            k = int(round(per * p_of(x, v)))
+            rows += [{"ix": i, "iv": j, "rep": r, "X0": x, "V0": v, "consensus": r < k}
+                     for r in range(per)]
+    return pd.DataFrame(rows)
+
+
+def test_region_verdict_compares_the_80_percent_contours():
+    low = _map(lambda x, v: 1.0 if v < 0.3 else 0.0)
+    high = _map(lambda x, v: 1.0 if v < 0.6 else 0.0)
+    frames = {("mean", 1.0): low, ("symmetric", 1.0): low, ("sdre", 1.0): high}
+    v = fig13.region_enlarged(frames, 0.8)
+    assert v.status == R_
+    ratio = v.measured["area ratio", "sdre/mean,R=1"]
+    # grid V0 = k/6: the 80 % crossings interpolate to 1/6 + 0.2/6 = 0.2 and
+    # 3/6 + 0.2/6 = 0.5333 in every column
+    assert ratio == pytest.approx(0.5333333 / 0.2, rel=1e-6)
+    mid = _map(lambda x, v: 1.0 if v < 0.45 else 0.0)
+    v = fig13.region_enlarged({("mean", 1.0): high, ("symmetric", 1.0): low,
+                               ("sdre", 1.0): mid}, 0.8)
+    assert v.status == P_
+    assert v.measured["verdict", "sdre/mean,R=1"] == "decrease"
+    assert v.measured["verdict", "sdre/symmetric,R=1"] == "increase"
+    # an equal region is not an enlarged one
+    v = fig13.region_enlarged({("mean", 1.0): low, ("symmetric", 1.0): low,
+                               ("sdre", 1.0): low}, 0.8)
+    assert v.status == N_
+    v = fig13.region_enlarged({("mean", 1.0): high, ("symmetric", 1.0): high,
+                               ("sdre", 1.0): low}, 0.8)
+    assert v.status == N_ and v.measured["area ratio", "sdre/mean,R=1"] < 1
+
+
+def test_gain_search_finds_a_known_minimum_and_records_every_evaluation():
+    calls = []
+
+    def f(g):
+        calls.append(g)
+        return (math.log(g) - math.log(2.5)) ** 2
+    g, value, history = fair.tune(f, 0.1, 10.0, 9, 1e-5)
+    assert g == pytest.approx(2.5, rel=1e-3)
+    assert [h[0] for h in history] == calls and value == min(h[1] for h in history)
+    # a minimum at the bound is found too, and never beaten by a scanned gain
+    g, value, _ = fair.tune(lambda g: g, 0.1, 10.0, 9, 1e-5)
+    assert g == pytest.approx(0.1, abs=1e-3) and value <= 0.1
+
+
+def test_cohort_subsets_hold_both_halves():
+    c = fair.Cohort(20, 10, 1, 2, 4, 4)
+    np.testing.assert_array_equal(c.mpc_subset(), [0, 1, 5, 6])
+    with pytest.raises(ValueError, match="mpc_members"):
+        fair.Cohort(20, 10, 1, 2, 4, 3)
+
+
+def _problem_items():
+    p = opt.Problem(nu=0.25, t_end=0.5, dt=0.05, grid="stage")
+    x, v = np.random.default_rng(0).uniform(-1, 1, (2, 3, 4, 2))
+    from replication.engine.controls import Total
+    return [(p, x[b], v[b], Total(1.0), 3) for b in range(3)]
+
+
+def test_members_map_gives_the_same_bits_in_processes_and_in_order():
+    items = _problem_items()
+    here = ensemble.map_members(fair._opt_member, items, workers=1, progress=False)
+    there = ensemble.map_members(fair._opt_member, items, workers=2, progress=False)
+    for a, b in zip(here, there):
+        for p, q in zip(a, b):
+            assert np.asarray(p).tobytes() == np.asarray(q).tobytes()
+    direct = [fair._opt_member(it) for it in items]
+    assert [float(r[3]) for r in here] == [float(r[3]) for r in direct]
+    with pytest.raises(ValueError, match="workers"):
+        ensemble.map_members(fair._opt_member, items, workers=0)
+
+
+def test_members_map_on_dask_gives_the_same_bits():
+    distributed = pytest.importorskip("distributed")
+    items = _problem_items()[:2]
+    here = ensemble.map_members(fair._opt_member, items, workers=1, progress=False)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as c:
+        there = ensemble.map_members(fair._opt_member, items, dask_address=c.scheduler_address,
+                                     progress=False)
+    for a, b in zip(here, there):
+        assert np.asarray(a[0]).tobytes() == np.asarray(b[0]).tobytes()
