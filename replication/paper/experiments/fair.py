@@ -67,7 +67,8 @@ PAPER, TUNED = "paper", "tuned"
 class Cohort:
     """An ensemble drawn as figure 11's (``optimal.members``): ``size`` members of N
     agents in d dimensions from ``seed``; ``tune_size`` members from ``tune_seed``
-    tune the gains; ``mpc_members`` of them (half inside) run receding horizon."""
+    tune the gains; ``mpc_members`` of them (half inside) run the centralised receding
+    horizon, ``mpc_local_members`` the decentralised one."""
 
     N: int
     size: int
@@ -75,23 +76,29 @@ class Cohort:
     tune_seed: int
     tune_size: int
     mpc_members: int
+    mpc_local_members: int
     d: int = 2
     X0_range: tuple = (0.1, 1.0)
     inside_factor: float = 0.5
     V0_outside: float = 1.0
 
     def __post_init__(self):
-        if self.size < 2 or self.size % 2 or self.mpc_members % 2 or not (
-                0 <= self.mpc_members <= self.size):
-            raise ValueError(f"size must be even and >= 2 and mpc_members even in [0, size], "
-                             f"got size={self.size!r}, mpc_members={self.mpc_members!r}")
+        if self.size < 2 or self.size % 2:
+            raise ValueError(f"size must be even and >= 2, got {self.size!r}")
+        for name in ("mpc_members", "mpc_local_members"):
+            k = getattr(self, name)
+            if k % 2 or not 0 <= k <= self.size:
+                raise ValueError(f"{name} must be even and in [0, size = {self.size}], "
+                                 f"got {k!r}")
 
     def tuning(self) -> "Cohort":
         return replace(self, size=self.tune_size, seed=self.tune_seed)
 
-    def mpc_subset(self) -> np.ndarray:
-        """Members running receding horizon: the first ``mpc_members / 2`` of each half."""
-        half, k = self.size // 2, self.mpc_members // 2
+    def mpc_subset(self, local: bool = False) -> np.ndarray:
+        """Members running receding horizon: the first ``mpc_members / 2`` (centralised)
+        or ``mpc_local_members / 2`` (decentralised) of each half."""
+        half = self.size // 2
+        k = (self.mpc_local_members if local else self.mpc_members) // 2
         return np.r_[np.arange(k), half + np.arange(k)]
 
 
@@ -100,7 +107,7 @@ class FairConfig:
     """Times in time units; gains in 1/time."""
 
     name: str = "fair"
-    cohorts: tuple = (Cohort(20, 100, 231, 232, 20, 12), Cohort(100, 20, 233, 234, 8, 2))
+    cohorts: tuple = (Cohort(20, 100, 231, 232, 20, 12, 12), Cohort(100, 20, 233, 234, 8, 2, 0))
     radii: tuple = (0.5, 1.0, 2.0)
     dt: float = 0.05
     t_end: float = 10.0
@@ -243,8 +250,10 @@ def _cohort_runs(c, cohort, gains, dask_address, progress):
             J = JV[b] + c.nu * u2[b]
             if info == CENTRAL and J < best.get(b, (math.inf,))[0]:
                 best[b] = (J, control)
-    sub = cohort.mpc_subset()
     for family, info, R, controller in c.receding():
+        sub = cohort.mpc_subset(local=info == LOCAL)
+        if not sub.size:
+            continue
         out = map_members(_mpc_member, [(controller, x0[b], v0[b], c.t_end) for b in sub],
                           dask_address=dask_address, progress=progress,
                           desc=f"{label(family, R)} N={cohort.N}")
@@ -293,7 +302,8 @@ def describe_params(c: FairConfig) -> str:
     """One line for the report."""
     cohorts = "; ".join(
         f"N = {k.N}: {k.size} members (seed {k.seed}), gains tuned on {k.tune_size} members "
-        f"(seed {k.tune_seed}), receding horizon on {k.mpc_members}" for k in c.cohorts)
+        f"(seed {k.tune_seed}), receding horizon on {k.mpc_members} (centralised) and "
+        f"{k.mpc_local_members} (decentralised)" for k in c.cohorts)
     return (f"{cohorts}; radii {', '.join(f'{R:g}' for R in c.radii)}; dt = {c.dt:g}, T = "
             f"{c.t_end:g}, nu = {c.nu:g}, threshold V(T) <= {c.threshold:g}; gains searched "
             f"in [{c.gain_range[0]:g}, {c.gain_range[1]:g}] ({c.scan} scanned, then Brent to "
@@ -303,5 +313,5 @@ def describe_params(c: FairConfig) -> str:
 
 
 CONFIG = FairConfig()
-QUICK = replace(CONFIG, cohorts=(Cohort(6, 4, 231, 232, 2, 2),), radii=(1.0,), t_end=2.0,
+QUICK = replace(CONFIG, cohorts=(Cohort(6, 4, 231, 232, 2, 2, 2),), radii=(1.0,), t_end=2.0,
                 scan=4, xatol=0.05, iterations=10, H=1.0, mpc_iterations=5)
