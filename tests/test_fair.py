@@ -175,13 +175,13 @@ def test_gain_search_finds_a_known_minimum_and_records_every_evaluation():
 
 
 def test_cohort_subsets_hold_both_halves():
-    c = fair.Cohort(20, 10, 1, 2, 4, 4, 2)
-    np.testing.assert_array_equal(c.mpc_subset(), [0, 1, 5, 6])
-    np.testing.assert_array_equal(c.mpc_subset(local=True), [0, 5])
+    c = fair.Cohort(20, 10, 1, 2, 4, 4, 2, 10, 10)
+    np.testing.assert_array_equal(c.subset(4), [0, 1, 5, 6])
+    np.testing.assert_array_equal(c.subset(2), [0, 5])
     with pytest.raises(ValueError, match="mpc_members"):
-        fair.Cohort(20, 10, 1, 2, 4, 3, 2)
+        fair.Cohort(20, 10, 1, 2, 4, 3, 2, 10, 10)
     with pytest.raises(ValueError, match="mpc_local_members"):
-        fair.Cohort(20, 10, 1, 2, 4, 2, 12)
+        fair.Cohort(20, 10, 1, 2, 4, 2, 12, 10, 10)
 
 
 def _problem_items():

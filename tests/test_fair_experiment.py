@@ -33,6 +33,7 @@ def test_quick_fair_logs_are_byte_identical_on_rerun_and_reused(tmp_path):
     assert per[f"sdre_local_R{R:g}"] == cohort.size
     assert per["mpc"] == cohort.mpc_members
     assert per[f"mpc_local_R{R:g}"] == cohort.mpc_local_members
+    assert per["optimum"] == cohort.opt_members
     np.testing.assert_allclose(runs.J, runs.JV + c.nu * runs.u2, rtol=1e-14)
     # every gain search is recorded, its chosen gain is its best evaluation and is the
     # gain the tuned strategy ran with

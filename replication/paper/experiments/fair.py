@@ -27,12 +27,17 @@ recipe, another seed), found by a coarse log-spaced scan of ``scan`` gains in
 search is recorded in ``data/fair-tuning.mcap`` (a gain searched on the members it
 is judged on would flatter it).
 
-Receding horizon solves one (centralised) or up to N (decentralised) optimal
-control problems per decision: it runs on a documented subset of each cohort,
-``mpc_members`` per cohort (half of them inside, half outside the certified
-region: the first members of each half), because all 100 members at three radii
-would not fit the 15-minute budget of `make data` on 2 cores.  The verdicts that
-use MPC compare it with the other strategies on the same members.
+Subsets (each the first members of both halves, inside and outside the certified
+region), because the 15-minute budget of `make data` on 2 cores does not hold the
+whole ensembles: the decentralised receding horizon solves up to N problems per
+decision (3 to 7 s of CPU per member and radius at N = 20, 7 to 40 s at N = 100), so it
+runs on ``mpc_local_members`` = 12 members at N = 20 and on none at N = 100; the
+optimum (150 L-BFGS iterations, about 3 s per member at N = 20 and 25 times that at N
+= 100) runs on all members at N = 20 and on ``opt_members`` = 4 at N = 100.  The
+centralised receding horizon runs on every member.  A verdict that uses a subset
+compares the strategies on those members only.  The optimum starts from the cheapest
+constant-gain centralised feedback (SDRE's realised control would cost an
+eigendecomposition per agent and stage in numpy).
 
 Feedbacks and SDRE run as one batch of the compiled integrator (numba's threads
 spread the members); MPC and the optimum are one Python loop per member and are
@@ -68,7 +73,8 @@ class Cohort:
     """An ensemble drawn as figure 11's (``optimal.members``): ``size`` members of N
     agents in d dimensions from ``seed``; ``tune_size`` members from ``tune_seed``
     tune the gains; ``mpc_members`` of them (half inside) run the centralised receding
-    horizon, ``mpc_local_members`` the decentralised one."""
+    horizon, ``mpc_local_members`` the decentralised one, ``opt_members`` the optimum,
+    ``sdre_local_members`` SDRE-local (every other strategy runs on all members)."""
 
     N: int
     size: int
@@ -77,6 +83,8 @@ class Cohort:
     tune_size: int
     mpc_members: int
     mpc_local_members: int
+    opt_members: int
+    sdre_local_members: int
     d: int = 2
     X0_range: tuple = (0.1, 1.0)
     inside_factor: float = 0.5
@@ -85,20 +93,20 @@ class Cohort:
     def __post_init__(self):
         if self.size < 2 or self.size % 2:
             raise ValueError(f"size must be even and >= 2, got {self.size!r}")
-        for name in ("mpc_members", "mpc_local_members"):
+        for name in ("mpc_members", "mpc_local_members", "opt_members", "sdre_local_members"):
             k = getattr(self, name)
             if k % 2 or not 0 <= k <= self.size:
                 raise ValueError(f"{name} must be even and in [0, size = {self.size}], "
                                  f"got {k!r}")
 
     def tuning(self) -> "Cohort":
-        return replace(self, size=self.tune_size, seed=self.tune_seed)
+        """The tuning ensemble (its members run only the constant-gain feedbacks)."""
+        return replace(self, size=self.tune_size, seed=self.tune_seed, mpc_members=0,
+                       mpc_local_members=0, opt_members=0, sdre_local_members=0)
 
-    def mpc_subset(self, local: bool = False) -> np.ndarray:
-        """Members running receding horizon: the first ``mpc_members / 2`` (centralised)
-        or ``mpc_local_members / 2`` (decentralised) of each half."""
-        half = self.size // 2
-        k = (self.mpc_local_members if local else self.mpc_members) // 2
+    def subset(self, count: int) -> np.ndarray:
+        """The first ``count / 2`` members of each half (inside, outside)."""
+        half, k = self.size // 2, count // 2
         return np.r_[np.arange(k), half + np.arange(k)]
 
 
@@ -107,7 +115,8 @@ class FairConfig:
     """Times in time units; gains in 1/time."""
 
     name: str = "fair"
-    cohorts: tuple = (Cohort(20, 100, 231, 232, 20, 12, 12), Cohort(100, 20, 233, 234, 8, 2, 0))
+    cohorts: tuple = (Cohort(20, 100, 231, 232, 20, 100, 8, 100, 100),
+                      Cohort(100, 20, 233, 234, 8, 20, 0, 2, 4))
     radii: tuple = (0.5, 1.0, 2.0)
     dt: float = 0.05
     t_end: float = 10.0
@@ -244,14 +253,18 @@ def _cohort_runs(c, cohort, gains, dask_address, progress):
              for kind, g in ((PAPER, 1.0), (TUNED, gains[f, R]))]
     fixed += [(f, i, R, "", math.nan, ctl) for f, i, R, ctl in c.sdre()]
     for family, info, R, kind, g, control in fixed:
-        V, JV, u2 = _feedback_runs(c, control, x0, v0)
-        for b in range(cohort.size):
-            rows.append(_row(c, cohort, family, info, R, kind, g, b, V[b], JV[b], u2[b]))
-            J = JV[b] + c.nu * u2[b]
-            if info == CENTRAL and J < best.get(b, (math.inf,))[0]:
+        sub = cohort.subset(cohort.sdre_local_members) if family == "sdre_local" else \
+            np.arange(cohort.size)
+        V, JV, u2 = _feedback_runs(c, control, x0[sub], v0[sub])
+        for k, b in enumerate(sub):
+            rows.append(_row(c, cohort, family, info, R, kind, g, b, V[k], JV[k], u2[k]))
+            J = JV[k] + c.nu * u2[k]
+            # the optimum starts from the cheapest constant-gain centralised feedback
+            # (SDRE's realised control costs an eigendecomposition per agent and stage)
+            if info == CENTRAL and kind and J < best.get(b, (math.inf,))[0]:
                 best[b] = (J, control)
     for family, info, R, controller in c.receding():
-        sub = cohort.mpc_subset(local=info == LOCAL)
+        sub = cohort.subset(cohort.mpc_local_members if info == LOCAL else cohort.mpc_members)
         if not sub.size:
             continue
         out = map_members(_mpc_member, [(controller, x0[b], v0[b], c.t_end) for b in sub],
@@ -259,10 +272,11 @@ def _cohort_runs(c, cohort, gains, dask_address, progress):
                           desc=f"{label(family, R)} N={cohort.N}")
         rows += [_row(c, cohort, family, info, R, "", math.nan, b, *res)
                  for b, res in zip(sub, out)]
+    sub = cohort.subset(cohort.opt_members)
     out = map_members(_opt_member, [(c.problem(), x0[b], v0[b], best[b][1], c.iterations)
-                                    for b in range(cohort.size)],
+                                    for b in sub],
                       dask_address=dask_address, progress=progress, desc=f"optimum N={cohort.N}")
-    for b, (V, JV, u2, J_start) in enumerate(out):
+    for b, (V, JV, u2, J_start) in zip(sub, out):
         rows.append({**_row(c, cohort, "optimum", CENTRAL, math.nan, "", math.nan, b, V, JV,
                             u2), "J_start": J_start})
     for r in rows:
@@ -303,7 +317,8 @@ def describe_params(c: FairConfig) -> str:
     cohorts = "; ".join(
         f"N = {k.N}: {k.size} members (seed {k.seed}), gains tuned on {k.tune_size} members "
         f"(seed {k.tune_seed}), receding horizon on {k.mpc_members} (centralised) and "
-        f"{k.mpc_local_members} (decentralised)" for k in c.cohorts)
+        f"{k.mpc_local_members} (decentralised), the optimum on {k.opt_members}, "
+        f"SDRE-local on {k.sdre_local_members}" for k in c.cohorts)
     return (f"{cohorts}; radii {', '.join(f'{R:g}' for R in c.radii)}; dt = {c.dt:g}, T = "
             f"{c.t_end:g}, nu = {c.nu:g}, threshold V(T) <= {c.threshold:g}; gains searched "
             f"in [{c.gain_range[0]:g}, {c.gain_range[1]:g}] ({c.scan} scanned, then Brent to "
@@ -313,5 +328,5 @@ def describe_params(c: FairConfig) -> str:
 
 
 CONFIG = FairConfig()
-QUICK = replace(CONFIG, cohorts=(Cohort(6, 4, 231, 232, 2, 2, 2),), radii=(1.0,), t_end=2.0,
+QUICK = replace(CONFIG, cohorts=(Cohort(6, 4, 231, 232, 2, 2, 2, 4, 4),), radii=(1.0,), t_end=2.0,
                 scan=4, xatol=0.05, iterations=10, H=1.0, mpc_iterations=5)

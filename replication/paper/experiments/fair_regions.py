@@ -14,11 +14,17 @@ Choices, and why:
   against 20 x 20 x 20): an SDRE-local step costs one eigendecomposition per distinct
   ball, hundreds of times a local-feedback step, and the map must fit the budget of
   `make data` on 2 cores.
-* The horizon is ``t_end`` for every controller (figure 8: 2000).  The early labels
-  of ``labels.py`` are proofs and apply to the local feedbacks as declared; SDRE-local
-  gets only those ``check_guarantees`` confirms for it, so its runs go (mostly) to the
-  horizon, and a horizon of 2000 would cost hours.  The same T for all three keeps the
-  comparison fair: every label answers "V(T) <= 1e-5" for the same T.
+* The horizon is T = 10 for every controller (figure 8: 2000), the horizon of the
+  ensembles of ``fair`` and of figure 11.  The early labels of ``labels.py`` are proofs
+  and apply to the local feedbacks as declared; SDRE-local declares nothing
+  (``check_guarantees`` has nothing to confirm), so all its runs go to the horizon, at
+  0.1 to 0.4 ms of CPU per step at N = 20 (an eigendecomposition per distinct ball and
+  stage): T = 2000 would cost hours, T = 10 fits the budget of `make data` on 2 cores.
+  The same T for all three keeps the comparison fair in one sense, every label answers
+  "V(10) <= 1e-5", but it also rewards speed: a run that merges slowly counts as no
+  consensus, and SDRE-local pulls an isolated ball at gain 2, the local feedback at 1.
+  So these maps are consensus-within-10 regions, smaller than figure 8's for the local
+  feedbacks, and the verdict is about them.
 * nu = 1/4, figure 11's price: SDRE-local then pulls an agent whose ball holds no
   interaction at gain 1/sqrt(nu) = 2 (issue 23), the local feedbacks at gain 1.
 """
@@ -29,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...engine import controls as C, kernels, logs
+from ...engine import controls as C, kernels, labels, logs
 from ...engine.sweep import SweepSpec, clear_checkpoint, run_sweep
 from ._common import log_meta, up_to_date
 from .regions import MANY, RegionData
@@ -50,7 +56,7 @@ class FairRegionConfig:
     gamma: float = 1.0
     nu: float = 0.25
     dt: float = 0.05
-    t_end: float = 50.0
+    t_end: float = 10.0
     threshold: float = 1e-5
 
     def with_seed(self, seed: int) -> "FairRegionConfig":
@@ -74,8 +80,11 @@ class FairRegionConfig:
             X0 = np.linspace(X0_max / self.n_X, X0_max, self.n_X)
             V0 = np.linspace(V0_max / self.n_V, V0_max, self.n_V)
             for form in self.forms:
+                control = self.control(form, R)
+                # a control that declares nothing is integrated to T (no warning)
+                early = bool(labels.early_rules(control, kernels.CuckerSmale(1.0)))
                 out.append((form, R, SweepSpec(
-                    self.control(form, R), N=self.N, X0=X0.tolist(), V0=V0.tolist(),
+                    control, N=self.N, early_stop=early, X0=X0.tolist(), V0=V0.tolist(),
                     kernel=kernels.CuckerSmale(1.0), per_point=self.per_point,
                     seed=self.seed, spawn_key=(0, k), dt=self.dt, t_end=self.t_end,
                     threshold=self.threshold)))
