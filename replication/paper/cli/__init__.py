@@ -158,13 +158,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 0
     except OSError as e:  # e.g. disk full or a folder that became read-only
         where = f"{e.filename}: " if getattr(e, "filename", None) else ""
-        print(f"{PROG} {args.command}: error: {where}{e.strerror or e}; finished work is "
-              f"kept, rerun the same command to resume", file=sys.stderr)
+        print(f"{PROG} {args.command}: error: {where}{e.strerror or e}{_kept(args)}",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"{PROG} {args.command}: interrupted; finished work is kept, rerun the same "
-              f"command to resume", file=sys.stderr)
+        print(f"{PROG} {args.command}: interrupted{_kept(args)}", file=sys.stderr)
         return 130
+
+
+def _kept(args) -> str:
+    """What an interrupted or failed command leaves: only the commands that record their
+    finished work (``set_defaults(resumes=True)``) can be resumed by running them again."""
+    if getattr(args, "resumes", False):
+        return "; finished work is kept, rerun the same command to resume"
+    return " (nothing was written)"
 
 
 # --------------------------------------------------------------------------- experiments
@@ -187,7 +194,7 @@ def _register_run(sub) -> None:
     p.add_argument("--force", action="store_true", help="recompute even if the logs are current")
     p.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="run sweep chunks on this Dask scheduler (region experiments)")
-    p.set_defaults(func=run_experiment)
+    p.set_defaults(func=run_experiment, resumes=True)
 
 
 def run_experiment(args) -> int:
@@ -209,9 +216,10 @@ def _register_figures(sub) -> None:
     p = sub.add_parser("figures", help="make every figure and REPLICATION.md",
                        description="For each experiment reuse the recorded logs while their "
                                    "config hash matches (recompute otherwise), then render "
-                                   "figures 1-10 and write the replication report.")
+                                   "figures 1-12 (1-8 as published, 9-12 beyond the paper) "
+                                   "and write the replication report.")
     p.add_argument("--quick", action="store_true", help="small presets (tests)")
-    p.set_defaults(func=run_figures, force=False)
+    p.set_defaults(func=run_figures, force=False, resumes=True)
 
 
 @command("data")
@@ -220,7 +228,7 @@ def _register_data(sub) -> None:
     p.add_argument("--quick", action="store_true", help="small presets (tests)")
     p.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="run sweep chunks on this Dask scheduler")
-    p.set_defaults(func=run_data)
+    p.set_defaults(func=run_data, resumes=True)
 
 
 def run_data(args) -> int:
@@ -287,10 +295,34 @@ def run_animate(args) -> int:
     try:
         written = animate.animate(args.log, str(out), run=args.run, every=args.every,
                                   fps=args.fps)
-    except ValueError as e:
-        raise UsageError(str(e).replace("run must", "--run must").replace(
-            "fps must", "--fps must")) from None
+    except animate.OptionError as e:
+        raise UsageError(f"--{e.name} {e.rule}") from None
     print(written)
+    return 0
+
+
+# --------------------------------------------------------------------------- cache
+
+@command("cache")
+def _register_cache(sub) -> None:
+    p = sub.add_parser("cache", help="show the folder of compiled integrators and audits",
+                       description="Show the folder where the compiled integrators and the "
+                                   "passing guarantee audits are kept between processes "
+                                   "(REPLICATION_CACHE_DIR moves it; make clean-cache "
+                                   "removes it, and everything is rebuilt on demand).")
+    p.add_argument("--path", action="store_true", help="print only the folder")
+    p.set_defaults(func=run_cache)
+
+
+def run_cache(args) -> int:
+    from ...engine.cache import folder
+    path = folder()
+    if args.path:
+        print(path)
+        return 0
+    files = [f for f in path.rglob("*") if f.is_file()] if path.is_dir() else []
+    size = sum(f.stat().st_size for f in files)
+    print(f"{path}: {len(files)} files, {size / 2**20:.1f} MiB")
     return 0
 
 
