@@ -169,9 +169,11 @@ def test_blow_up_raises_non_finite_state_error(backend):
 def test_blow_up_in_one_run_of_a_batch_is_reported():
     x0, v0 = initial_conditions(1, 3, 4, 2, 1.0, 1.0)
     v0 = v0.copy()
-    v0[1] *= 1e308          # only run 1 overflows (2 v in the RK4 sums is inf)
+    # gamma dt = 10: |R(-10)| = 291 a step, so run 1 (from 1e149, the largest accepted
+    # magnitude being 1e150) overflows within a few steps, run 0 reaches only ~1e123
+    v0[1] *= 1e149
     with pytest.raises(NonFiniteStateError) as exc:
-        simulate(x0, v0, C.Total(gamma=1.0), dt=0.1, t_end=5.0)
+        simulate(x0, v0, C.Total(gamma=100.0), dt=0.1, t_end=5.0)
     msg = str(exc.value)
     assert "dt" in msg and "0.1" in msg and "run 1" in msg, msg
 
