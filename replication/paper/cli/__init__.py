@@ -232,7 +232,8 @@ def _register_data(sub) -> None:
 
 
 def run_data(args) -> int:
-    from .. import experiments
+    from .. import experiments, paths
+    paths.root()   # no checkout: one line before any "[data]" line
     for name in experiments.EXPERIMENTS:
         print(f"[data] {name}", file=sys.stderr)
         experiments.ensure(name, quick=args.quick, force=True,
