@@ -204,8 +204,12 @@ class SDRE(Control):
     def guarantees(self):
         if self.R is not None:
             return Guarantees()
+        # pull: S_ii <= lambda_max(S) = max_l sqrt(l^2 + 1/nu) - l <= 1/sqrt(nu); with
+        # dt (pull + a(0)) <= 1 the spectrum of dt (L + S) lies in [dt/sqrt(nu), 2], where
+        # RK4's factor R(-z) is at most R(-dt/sqrt(nu)) (labels.py, "Discrete time")
         return Guarantees(v_nonincreasing=True, mean_conserved=True,
-                          decay_rate=1.0 / math.sqrt(self.nu), symmetric_pairs=True)
+                          decay_rate=1.0 / math.sqrt(self.nu), symmetric_pairs=True,
+                          pull=1.0 / math.sqrt(self.nu))
 
     def params(self):
         return _params.named(nu=self.nu, R2=math.inf if self.R is None else self.R * self.R)
