@@ -197,7 +197,7 @@ def _violations(control, kernel, g: Guarantees, x, v, kind, dt=None):
         if asym > 1e-6 * (1.0 + float(np.abs(J).max())):
             fail("symmetric_pairs", "max |du_i/dv_j - du_j/dv_i|", asym, 0.0)
     if g.pull is not None:
-        pull = _pull(control, x, v)
+        pull = _pull(control, kernel, x, v)
         if pull > g.pull + 1e-6 * (1.0 + g.pull):
             fail("pull", "max_i -du_i/dv_i", pull, g.pull)
     if dt is not None:
@@ -205,7 +205,7 @@ def _violations(control, kernel, g: Guarantees, x, v, kind, dt=None):
     return out
 
 
-def _pull(control, x, v) -> float:
+def _pull(control, kernel, x, v) -> float:
     """``max_i -du_i/dv_i`` over agents and components (central differences, exact for
     a ``u`` linear in v).  A control that switches (the farthest agent, ties at N = 2)
     jumps inside the difference: its quotient doubles when the step is halved, and such
@@ -219,7 +219,8 @@ def _pull(control, x, v) -> float:
                 vp, vm = v.copy(), v.copy()
                 vp[i, c] += step
                 vm[i, c] -= step
-                q.append(-(_u(control, x, vp)[i, c] - _u(control, x, vm)[i, c]) / (2 * step))
+                q.append(-(_u(control, kernel, x, vp)[i, c] - _u(control, kernel, x, vm)[i, c])
+                          / (2 * step))
             if abs(q[0] - q[1]) <= 1e-4 * (1.0 + abs(q[0])):
                 best = max(best, q[0], q[1])
     return best
