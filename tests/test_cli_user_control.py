@@ -40,7 +40,10 @@ MODULE = textwrap.dedent('''
     class Aligned(controls.Control):
         gamma: float = 1.0
         apply = controls.Total.apply
-        guarantees = controls.Total(1.0).guarantees
+
+        @property
+        def guarantees(self):  # total feedback's, at this gain (its pull is the gain)
+            return controls.Total(self.gamma).guarantees
 ''')
 
 

@@ -38,8 +38,9 @@ MODULE = textwrap.dedent('''
     @dataclass(frozen=True)
     class Claimed(Scaled):
         """Scaled, declaring what it guarantees: the audit runs its hooks before a sweep."""
+        # pull 1 holds for k >= 1 (gain 1/k): the audit runs, and at k = 0 its hooks divide
         guarantees = controls.Guarantees(convex=True, v_nonincreasing=True,
-                                         mean_conserved=True)
+                                         mean_conserved=True, pull=1.0)
 
     class Plain(controls.Control):
         """Scaled's hooks on a class that is not a dataclass."""

@@ -75,13 +75,18 @@ def test_a_log_writer_edit_changes_only_file_keys(before, monkeypatch):
     assert _integrator_keys() == before[1]
 
 
+#: the experiments that run receding-horizon control (figure 11's and the equal-information
+#: comparison's MPC and MPC-local): the only ones an mpc.py edit may stale
+RECEDING_HORIZON = ["fair", "optimal"]
+
+
 def test_an_mpc_edit_stales_only_the_optimal_control_logs(before, monkeypatch):
     _edit(monkeypatch, MPC)
     after = _log_keys()
     changed = sorted({name for (name, _), keys_ in after.items()
                       if keys_[0] != before[0][(name, _)][0]})
-    assert changed == ["optimal"]
-    assert all(after[k][1] != before[0][k][1] for k in after if k[0] == "optimal")
+    assert changed == RECEDING_HORIZON
+    assert all(after[k][1] != before[0][k][1] for k in after if k[0] in RECEDING_HORIZON)
     assert _integrator_keys() == before[1]
 
 
