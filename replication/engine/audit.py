@@ -335,7 +335,7 @@ _memo: dict = {}
 
 
 def _key(control, kernel, seed, states, dt) -> Optional[str]:
-    """The cache key of a verdict (:func:`keys.numbers_key`): the control and kernel, the
+    """The cache key of a verdict (:func:`~replication.engine.keys.numbers_key`): the control and kernel, the
     audit's settings, and the code of all that runs (their modules and this audit,
     transitively, as loaded); None for code without a source file (a notebook, an
     ``exec``) or changed on disk since it was imported."""
@@ -358,7 +358,7 @@ def _cache_file(key: str):
 
 def audit_once(control, kernel, *, seed: int = 0, states: int = 120,
                dt: Optional[float] = None) -> Audit:
-    """:func:`check_guarantees`, with passing verdicts cached under :func:`_key` (a
+    """:func:`check_guarantees`, with passing verdicts cached under ``_key`` (a
     failure is recomputed, so its message always carries the state)."""
     key = _key(control, kernel, seed, states, dt)
     if key is not None and key in _memo:

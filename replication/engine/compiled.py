@@ -5,13 +5,13 @@ numba cannot cache a function that receives other compiled functions as
 arguments or closes over them (it recompiles in every process, seconds per
 combination), so the specialisation is done in source: the hook imports of
 the template are rewritten and the module is written to a cache folder under
-its numbers key (:func:`keys.numbers_key`): the generated source, and the
+its numbers key (:func:`~replication.engine.keys.numbers_key`): the generated source, and the
 code, as loaded in this process, of every module that the hooks' modules and
 this one take code from, transitively, with the numba version.  Editing a
 control's module, or a helper module its hook calls, therefore compiles afresh
 instead of reusing a stale integrator.  Hooks that cannot be imported by name
 (defined in a notebook, an ``exec`` or a function body), or whose module changed
-on disk after it was imported (:class:`keys.StaleModuleWarning`), are bound
+on disk after it was imported (:class:`~replication.engine.keys.StaleModuleWarning`), are bound
 directly into an uncached module: same code, compiled once per process.
 
 The cache folder is :func:`~replication.engine.cache.folder` (``REPLICATION_CACHE_DIR``

@@ -56,7 +56,7 @@ class Guarantees:
     mean_conserved  ``sum_i u_i = 0``: vbar is constant;
     decay_rate      ``V(t) <= V(s) exp(-2 rate (t - s))`` (1/time), a number or a
                     function of N;
-    chi_ball        the :class:`ChiBall` of Theorem th:HaHaKimExtended that certifies it;
+    chi_ball        the :class:`~replication.engine.controls.ChiBall` of Theorem th:HaHaKimExtended that certifies it;
     symmetric_pairs ``u_i = sum_j w_ij (v_j - v_i)`` with ``w_ij = w_ji``: the pair forces
                     cancel inside any group, so a group's mean velocity moves only through
                     forces from outside it (used by the ``separated`` label);

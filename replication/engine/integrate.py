@@ -352,7 +352,7 @@ def _outputs(B, N, d, nsave, keep):
 
 
 def _run(slices, B, nsteps, progress) -> None:
-    """Exhaust the generator :func:`_slices`, with a tqdm bar when ``progress``."""
+    """Exhaust the generator ``_slices``, with a tqdm bar when ``progress``."""
     bar = None
     if progress:
         from tqdm import tqdm
@@ -373,7 +373,7 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
 
     Every argument is checked, naming it, before any array is allocated or code
     compiled (``validate.model``, ``validate.run_options``, ``validate.state``); the
-    integration itself is :func:`_slices`.
+    integration itself is ``_slices``.
 
     Parameters
     ----------

@@ -3,7 +3,7 @@
 scipy's L-BFGS-B takes its inner products from BLAS, whose order of summation
 OpenBLAS chooses by CPU, and an unconverged optimum amplifies that last bit
 (1e-3 in a logged cost between two machines).  Here every inner product is
-:func:`portable.dot` and every update elementwise, so the iterates are the same
+:func:`~replication.engine.portable.dot` and every update elementwise, so the iterates are the same
 bits on every CPU.
 
 The method is the textbook one (Nocedal and Wright, Algorithms 7.4 and 7.5):

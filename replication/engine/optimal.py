@@ -25,7 +25,7 @@ of the stage grid is weighted ``h b_s`` (RK4 weights ``b = (1, 2, 2, 1)/6``).
 
 Solvers (all monotone: the returned ``history`` never increases)
 -----------------------------------------------------------------
-* quadratic, no bound: L-BFGS (:mod:`lbfgs`, fixed-order arithmetic), in the variables
+* quadratic, no bound: L-BFGS (:mod:`~replication.engine.lbfgs`, fixed-order arithmetic), in the variables
   ``sqrt(w) u`` (``w`` the quadrature weight of each value) so the metric is the
   L2(0, T) one and the iteration count does not grow as ``h -> 0``;
 * quadratic with ``|u_i| <= M``: projected gradient onto the Euclidean ball of
@@ -36,7 +36,7 @@ Solvers (all monotone: the returned ``history`` never increases)
   ``l1 + ball indicator``, both radial).  Backtracking accepts a step only if
   the composite cost decreases, so ``J`` never increases.
 
-Every inner product and sum of the solvers is :mod:`portable`'s fixed-order one
+Every inner product and sum of the solvers is :mod:`~replication.engine.portable`'s fixed-order one
 and the compiled sweeps add in a fixed order, so a solve gives the same bits on
 every CPU (no BLAS, no SIMD-dispatched libm call for delta in {0, 1}).
 

@@ -137,7 +137,7 @@ class SweepSpec:
                 "code": self.code_key()}
 
     def code_key(self):
-        """:func:`keys.code_key` of what runs: this module (the integrate-and-label loop),
+        """:func:`~replication.engine.keys.code_key` of what runs: this module (the integrate-and-label loop),
         the control and the kernel; None for code without a source file (a notebook) or
         changed on disk since it was imported (no checkpoint is kept under it)."""
         try:

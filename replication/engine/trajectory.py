@@ -18,7 +18,7 @@ class Trajectory:
     ``t`` (T,) in time units; ``x``, ``v`` (B, T, N, d) or (T, N, d), or None when
     only observables were kept; ``X``, ``V`` (B, T) or (T,); ``vbar`` mean velocity
     (B, T, d) or (T, d); ``x_final``, ``v_final`` the state at ``t[-1]``; ``cost``
-    the running-cost integrals over [0, t_end] (:class:`Cost`) when the run
+    the running-cost integrals over [0, t_end] (:class:`~replication.engine.cost.Cost`) when the run
     accumulated them, else None (keyword-only, so subclasses add fields before it).
     """
 

@@ -40,7 +40,7 @@ def describe(obj):
 
 
 def code_version(config) -> str:
-    """:func:`keys.code_key` of the config's module and the code it takes, transitively."""
+    """:func:`~replication.engine.keys.code_key` of the config's module and the code it takes, transitively."""
     return keys.code_key(type(config))
 
 

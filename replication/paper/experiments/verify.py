@@ -269,7 +269,7 @@ def _compare_optima(old: pd.DataFrame, new: pd.DataFrame):
 def compare_solver_logs(recorded: Path, recomputed: Path, libm=None):
     """:func:`compare_files` for the logs of an experiment with iterative optima
     (``optimal``): bytes; else every other row by the usual rule, the rows of the
-    solvers by :func:`_compare_optima` (receding-horizon rows within :data:`RTOL`)."""
+    solvers by ``_compare_optima`` (receding-horizon rows within :data:`RTOL`)."""
     check, result, detail = compare_files(recorded, recomputed, libm)
     if result == "identical" or "rows" not in check:
         return check, result, detail
