@@ -159,8 +159,9 @@ def test_damaged_or_edited_chunk_is_recomputed(tmp_path, monkeypatch, full, how)
 
 
 def test_chunks_bound_the_work_between_interruption_points(monkeypatch):
-    """Ctrl-C is handled between compiled calls: by default no call gets more than 100 runs
-    (so it takes effect within about a second, and drops at most that much work)."""
+    """A chunk is the work Ctrl-C can drop: by default no call gets more than
+    ``default_runs_per_chunk(N)`` runs (runs x N^2 at most ``CHUNK_WORK``), and at least
+    two chunks here, so a checkpoint is written before the end."""
     spec = small_spec(X0=np.linspace(0.1, 1, 5).tolist(), V0=np.linspace(0.1, 1, 12).tolist(),
                       per_point=20, t_end=20.0)
     sizes = []
@@ -168,7 +169,9 @@ def test_chunks_bound_the_work_between_interruption_points(monkeypatch):
     monkeypatch.setattr(sweep, "run_points",
                         lambda s, pts: sizes.append(len(pts) * s.per_point) or real(s, pts))
     sweep.run_sweep(spec, progress=False)
-    assert sum(sizes) == spec.runs and max(sizes) <= 100
+    most = sweep.default_runs_per_chunk(spec.N)
+    assert spec.runs > most and most * spec.N ** 2 <= sweep.CHUNK_WORK
+    assert sum(sizes) == spec.runs and max(sizes) <= most and len(sizes) >= 2
 
 
 def test_progress_bar_of_a_resumed_sweep_starts_at_the_finished_count(tmp_path, monkeypatch,

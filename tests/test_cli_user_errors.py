@@ -164,12 +164,13 @@ def test_sweep_too_large_for_memory_is_refused_with_the_number(tmp_path, capsys,
         raise AssertionError("a run was computed before the memory estimate")
     monkeypatch.setattr(sweep, "run_points", boom)
     monkeypatch.setattr(integrate, "available_memory", lambda: 16 * 2**30)
-    err = _one_line(capsys, ["sweep", "--N", "1000000", "--out", str(tmp_path / "x.mcap")],
-                    "memory", "N = 1000000", "16.0 GiB available")
+    err = _one_line(capsys, ["sweep", "--N", "100000000", "--out", str(tmp_path / "x.mcap")],
+                    "memory", "N = 100000000", "16.0 GiB available")
+    # a default chunk at this N is one grid point, 20 runs (sweep.default_runs_per_chunk);
     # linear in N: per run 10 N d (integrator) + 4 N d (states) + (6 d + 4) N (labels)
-    # floats, d = 2, 100 runs: 4.4e9 floats = 32.8 GiB, plus four label blocks of 2^23
-    # floats (0.25 GiB); the former (2 d + 4) N^2 per run was 5.7 PiB
-    assert "about 33.0 GiB" in err
+    # floats, d = 2: 4.4e9 floats = 32.78 GiB, 20 runs 655.6 GiB, plus four label blocks
+    # of 2^23 floats (0.25 GiB); the former (2 d + 4) N^2 per run was 5.7 EiB
+    assert "20 runs" in err and "about 655.9 GiB" in err
 
 
 def test_simulate_too_large_for_memory_is_refused(monkeypatch):

@@ -77,6 +77,16 @@ def test_results_do_not_depend_on_chunking():
     a = sweep.run_sweep(spec, runs_per_chunk=4, progress=False)
     b = sweep.run_sweep(spec, runs_per_chunk=1000, progress=False)
     pd.testing.assert_frame_equal(a, b)
+    # the default chunk, sized by work (one chunk here), is a chunking like any other
+    assert sweep.default_runs_per_chunk(spec.N) >= spec.runs
+    pd.testing.assert_frame_equal(a, sweep.run_sweep(spec, progress=False))
+
+
+def test_default_chunk_is_bounded_by_work():
+    for N in (1, 2, 20, 100, 1000, 20_000):
+        k = sweep.default_runs_per_chunk(N)
+        assert 1 <= k <= sweep.CHUNK_RUNS_MAX
+        assert k * N * N <= sweep.CHUNK_WORK or k == 1
 
 
 def test_resume_after_interruption_counts_nothing_twice(tmp_path, monkeypatch):

@@ -250,6 +250,22 @@ def chunk_bytes(spec: SweepSpec, runs: int) -> float:
     return result_bytes(runs, spec.N, spec.d, 0, 2) + 8.0 * (4 * runs * spec.N * spec.d + early)
 
 
+#: the work of a default chunk, in runs x agents^2: 1000 runs at N = 20, 40 at N = 100,
+#: one at N = 1000.  Big enough that the runs still undecided late in a chunk keep both
+#: cores busy and the early labels see arrays, not a few rows (each ``labels.decide``
+#: call costs numpy's per-call overhead some hundred times); small enough that Ctrl-C
+#: drops seconds of work at N = 20 and T = 2000.
+CHUNK_WORK = 400_000
+#: and never more runs than this in one chunk (memory and progress steps at small N)
+CHUNK_RUNS_MAX = 1000
+
+
+def default_runs_per_chunk(N: int) -> int:
+    """The default ``runs_per_chunk`` of :func:`run_sweep` for flocks of ``N`` agents
+    (:data:`CHUNK_WORK`); the chunking never changes a result (seeds follow grid indices)."""
+    return max(1, min(CHUNK_RUNS_MAX, CHUNK_WORK // (int(N) * int(N))))
+
+
 def _chunks(spec: SweepSpec, runs_per_chunk: int):
     per = max(1, runs_per_chunk // spec.per_point)
     pts = spec.points
@@ -319,7 +335,8 @@ def clear_checkpoint(spec: SweepSpec, checkpoint_dir) -> None:
 def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
               out: Optional[str] = None, meta: Optional[dict] = None,
               dask_address: Optional[str] = None, dask_timeout: float = 30.0,
-              runs_per_chunk: int = 100, progress: Optional[bool] = None) -> pd.DataFrame:
+              runs_per_chunk: Optional[int] = None,
+              progress: Optional[bool] = None) -> pd.DataFrame:
     """Run (or resume) a sweep; returns one row per run, ordered by (ix, iv, rep).
 
     ``checkpoint_dir``: where finished chunks are kept (in a folder named by the
@@ -332,10 +349,12 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
     Dask scheduler (needs the ``dask`` extra), waiting at most ``dask_timeout``
     seconds for a worker.  ``runs_per_chunk`` bounds the work between two
     checkpoints (and so the work Ctrl-C drops; the interrupt itself acts within a
-    compiled slice of :func:`~replication.engine.integrate.simulate`).  ``progress``:
+    compiled slice of :func:`~replication.engine.integrate.simulate`); by default
+    :func:`default_runs_per_chunk` of the spec's N.  ``progress``:
     a tqdm bar (default: on a terminal).
     """
-    runs_per_chunk = _validate.integer("runs_per_chunk", runs_per_chunk, low=1)
+    runs_per_chunk = (default_runs_per_chunk(spec.N) if runs_per_chunk is None else
+                      _validate.integer("runs_per_chunk", runs_per_chunk, low=1))
     dask_timeout = _validate.number("dask_timeout", dask_timeout, low=0.0, low_open=True)
     if spec.early_stop and not labels.early_rules(spec.control, spec.kernel):
         warnings.warn(NoEarlyLabels(
