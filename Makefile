@@ -29,7 +29,7 @@ figures: $(STAMP)
 	$(PY) -m replication figures
 
 data: $(STAMP)
-	$(PY) -m replication data
+	$(PY) -m replication data --jobs 2
 
 # the HTML API reference in docs/api/ (git-ignored), from the docstrings; fails on a
 # reference or link that does not resolve (docs/build.py)

@@ -17,6 +17,7 @@ Errors: bad usage and bad files print ONE line on stderr and exit with code 2
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 from pathlib import Path
@@ -234,19 +235,27 @@ def _register_data(sub) -> None:
     p.add_argument("--force", action="store_true", help="recompute every log")
     p.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="run sweep chunks on this Dask scheduler")
+    p.add_argument("--jobs", type=_int_from(1), default=1, metavar="J",
+                   help="experiments run at once, each in its own process (make data: 2); "
+                        "the same bytes for any J")
     p.set_defaults(func=run_data, resumes=True)
 
 
 def run_data(args) -> int:
     from .. import experiments, paths
     paths.root()   # no checkout: one line before any "[data]" line
-    for name in experiments.EXPERIMENTS:
-        print(f"[data] {name}", file=sys.stderr)
-        if not args.force:
-            _say_stale(experiments, name, args.quick)
-        experiments.ensure(name, quick=args.quick, force=args.force,
-                           dask_address=getattr(args, "dask", None))
+    experiments.ensure_all(
+        list(experiments.EXPERIMENTS), jobs=args.jobs, quick=args.quick, force=args.force,
+        dask_address=getattr(args, "dask", None),
+        say=lambda line: print(line, file=sys.stderr, flush=True),
+        say_stale=None if args.force else functools.partial(_report_stale, quick=args.quick))
     return 0
+
+
+def _report_stale(name, quick):
+    """:func:`_say_stale` for experiment ``name`` (module-level: a worker process runs it)."""
+    from .. import experiments
+    _say_stale(experiments, name, quick)
 
 
 def _shown(path) -> str:

@@ -18,9 +18,14 @@ check (``Experiment.verify``, see :mod:`replication.paper.experiments.verify`).
 from __future__ import annotations
 
 import inspect
+import multiprocessing
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
+
+from ...engine import validate as _validate
 
 from .. import paths as _paths
 from . import (convergence, cover, ensembles, fair, fair_regions, growth, leader, local, optimal,
@@ -36,6 +41,8 @@ class Experiment:
     quick: object
     #: sampled check for ``verify`` (None: recompute every log and compare)
     verify: Optional[Callable] = None
+    #: experiments whose recorded logs this one reads (``ensure_all`` runs them first)
+    after: tuple = ()
 
     def pick(self, quick: bool = False, seed: int | None = None):
         cfg = self.quick if quick else self.config
@@ -63,7 +70,8 @@ LOCAL_ENSEMBLE = Experiment("local_ensemble", ensembles, ensembles.LOCAL, ensemb
 COVER = Experiment("cover", cover, cover.COVER, cover.QUICK)
 PERTURBED_STRONG = Experiment("perturbed_strong", trajectories, perturbed_strong.CONFIG,
                               perturbed_strong.QUICK)
-CONVERGENCE = Experiment("convergence", convergence, convergence.CONVERGENCE, convergence.QUICK)
+CONVERGENCE = Experiment("convergence", convergence, convergence.CONVERGENCE, convergence.QUICK,
+                         after=("regions2", "regions20"))
 WORSTCASE = Experiment("worstcase", worstcase, worstcase.CONFIG, worstcase.QUICK)
 GROWTH = Experiment("growth", growth, growth.CONFIG, growth.QUICK)
 OPTIMAL = Experiment("optimal", optimal, optimal.CONFIG, optimal.QUICK,
@@ -101,6 +109,61 @@ def ensure(name: str, *, quick: bool = False, seed: int | None = None, force: bo
         reencode(name, quick=quick, seed=seed)
     return exp.module.run(cfg, data, force=force,
                           **{k: v for k, v in wanted.items() if k in takes})
+
+
+def _ensure_quietly(name, quick, force, dask_address, say_stale):
+    """:func:`ensure` in a worker of :func:`ensure_all` (no progress bar: two would
+    overwrite each other on one terminal)."""
+    if say_stale is not None:
+        say_stale(name)
+    ensure(name, quick=quick, force=force, dask_address=dask_address, progress=False)
+    return name
+
+
+def ensure_all(names: Sequence[str], *, jobs: int = 1, quick: bool = False,
+               force: bool = False, dask_address: str | None = None,
+               say: Callable[[str], None] = lambda line: None,
+               say_stale: Optional[Callable[[str], None]] = None) -> None:
+    """:func:`ensure` every experiment of ``names``, ``jobs`` at a time.
+
+    ``jobs`` > 1 runs experiments in that many processes (``spawn``), an experiment
+    only once those it reads (``Experiment.after``) are done, in the order of
+    ``names`` otherwise.  An experiment's logs are a function of its config and code
+    alone, so they get the same bytes whatever runs beside them; what parallel
+    experiments buy is the cores one leaves idle (its Python-side labels, the last
+    runs of a sweep chunk, the serial parts of an ensemble).  ``say`` gets one line as
+    each experiment starts and as each finishes; ``say_stale(name)`` (module-level, so
+    that a worker can run it) reports what is reused or recomputed, before the run.
+    """
+    jobs = _validate.integer("jobs", jobs, low=1)
+    names = list(names)
+    if jobs == 1:
+        for name in names:
+            say(f"[data] {name}")
+            if say_stale is not None:
+                say_stale(name)
+            ensure(name, quick=quick, force=force, dask_address=dask_address)
+        return
+    pending, running, done = list(names), {}, set()
+    pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
+    try:
+        while pending or running:
+            unfinished = set(pending) | {n for n, _ in running.values()}
+            for name in [n for n in pending if not set(EXPERIMENTS[n].after) & unfinished]:
+                if len(running) >= jobs:
+                    break
+                pending.remove(name)
+                say(f"[data] {name}")
+                running[pool.submit(_ensure_quietly, name, quick, force, dask_address,
+                                    say_stale)] = (name, time.monotonic())
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                name, start = running.pop(fut)
+                fut.result()   # a worker's error, raised here
+                done.add(name)
+                say(f"[data] {name} done ({time.monotonic() - start:.0f} s)")
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def reencode(name: str, *, quick: bool = False, seed: int | None = None) -> list[Path]:
