@@ -28,6 +28,7 @@ bench: $(STAMP)
 figures: $(STAMP)
 	$(PY) -m replication figures
 
+# two experiments at once: the cores one leaves idle (13 min 41 s for every log on 2 cores)
 data: $(STAMP)
 	$(PY) -m replication data --jobs 2
 
@@ -41,7 +42,8 @@ $(DOCS_STAMP): $(STAMP)
 docs: $(DOCS_STAMP)
 	$(PY) docs/build.py
 
-# recompute a seeded sample of every recorded log and compare it with data/ (a few minutes)
+# recompute a seeded sample of every recorded log and compare it with the committed data/
+# (8 min 25 s on 2 quiet cores)
 verify: $(STAMP)
 	$(PY) -m replication verify
 
