@@ -49,7 +49,8 @@ def main(quick: bool = False) -> list[Path]:
             panels.level_lines(ax, xc, vc, P, [LEVEL], color=color, ls=ls, lw=2.0,
                                outline="white", min_cells=1.5)
             areas[form] = _area(maps[form, R])
-        ratios = ", ".join(f"{style.fmt(areas['sdre'] / areas[f])} ({f})"
+        # a measured ratio, two decimals (the report gives four significant digits)
+        ratios = ", ".join(f"{areas['sdre'] / areas[f]:.2f} ({f})"
                            for f in ("mean", "symmetric")
                            if f in areas and "sdre" in areas and areas[f] > 0)
         ax.set_title(f"{style.radius_label(R)}\narea ratio SDRE / local: {ratios}", fontsize=8)
