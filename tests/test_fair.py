@@ -2,6 +2,7 @@
 known answers), the gain search, and the member-parallel map."""
 
 import math
+import os
 
 import numpy as np
 import pandas as pd
@@ -214,3 +215,13 @@ def test_members_map_on_dask_gives_the_same_bits():
                                      progress=False)
     for a, b in zip(here, there):
         assert np.asarray(a[0]).tobytes() == np.asarray(b[0]).tobytes()
+
+
+def _pid(_):
+    return os.getpid()
+
+
+def test_few_members_run_in_this_process_by_default():
+    # fewer than MEMBERS_PER_PROCESS members per core: no pool (its start costs seconds)
+    few = ensemble.MEMBERS_PER_PROCESS * ensemble.workers_default() - 1
+    assert ensemble.map_members(_pid, range(few), progress=False) == [os.getpid()] * few

@@ -22,6 +22,12 @@ from typing import Callable, Optional, Sequence
 from . import validate as _validate
 
 
+#: by default, processes are started only when each gets at least this many members: a
+#: spawned worker is a fresh interpreter that imports numpy, numba and the package (about
+#: 2 s of CPU); a quick ensemble of 2 members took 11.8 s in a pool and 0.4 s in process
+MEMBERS_PER_PROCESS = 2
+
+
 def workers_default() -> int:
     """The cores this process may use."""
     try:
@@ -36,13 +42,18 @@ def map_members(fn: Callable, items: Sequence, *, workers: Optional[int] = None,
     """``[fn(item) for item in items]``, computed in parallel.
 
     ``fn`` must be importable by name (a module-level function) and ``items``
-    picklable.  ``workers``: processes (default: the usable cores; 1 runs in this
-    process, without a pool); ``dask_address``: a Dask scheduler instead (needs the
+    picklable.  ``workers``: processes (default: the usable cores, or this process alone
+    when there are fewer than :data:`MEMBERS_PER_PROCESS` members per core; 1 runs in
+    this process, without a pool); ``dask_address``: a Dask scheduler instead (needs the
     ``dask`` extra).  ``progress``: a tqdm bar (default: on a terminal).
     """
     items = list(items)
-    workers = workers_default() if workers is None else _validate.integer(
-        "workers", workers, low=1)
+    if workers is None:
+        workers = workers_default()
+        if len(items) < MEMBERS_PER_PROCESS * workers:
+            workers = 1
+    else:
+        workers = _validate.integer("workers", workers, low=1)
     from tqdm import tqdm
     out: list = [None] * len(items)
     with tqdm(total=len(items), unit="member", desc=desc,
