@@ -12,6 +12,8 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	@echo "compiling the built-in integrators into the cache (once, a few minutes) ..."
 	$(PY) -c "from replication.engine.warm import warm; warm()"
+	@echo "... and every experiment's at its quick preset (data/quick/, git-ignored)"
+	$(PY) -m replication data --quick --jobs 2
 	touch $(STAMP)
 
 setup: $(STAMP)

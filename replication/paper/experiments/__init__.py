@@ -111,13 +111,12 @@ def ensure(name: str, *, quick: bool = False, seed: int | None = None, force: bo
                           **{k: v for k, v in wanted.items() if k in takes})
 
 
-def _ensure_quietly(name, quick, force, dask_address, say_stale):
-    """:func:`ensure` in a worker of :func:`ensure_all` (no progress bar: two would
-    overwrite each other on one terminal)."""
+def _ensure_one(name, quick, force, dask_address, say_stale, progress=None):
+    """:func:`ensure`, after ``say_stale(name)``; in a worker of :func:`ensure_all` with
+    ``progress=False`` (two bars would overwrite each other on one terminal)."""
     if say_stale is not None:
         say_stale(name)
-    ensure(name, quick=quick, force=force, dask_address=dask_address, progress=False)
-    return name
+    ensure(name, quick=quick, force=force, dask_address=dask_address, progress=progress)
 
 
 def ensure_all(names: Sequence[str], *, jobs: int = 1, quick: bool = False,
@@ -132,19 +131,16 @@ def ensure_all(names: Sequence[str], *, jobs: int = 1, quick: bool = False,
     alone, so they get the same bytes whatever runs beside them; what parallel
     experiments buy is the cores one leaves idle (its Python-side labels, the last
     runs of a sweep chunk, the serial parts of an ensemble).  ``say`` gets one line as
-    each experiment starts and as each finishes; ``say_stale(name)`` (module-level, so
-    that a worker can run it) reports what is reused or recomputed, before the run.
+    each experiment starts and, with ``jobs`` > 1, as each finishes; ``say_stale(name)``
+    (module-level, so that a worker can run it) reports what is reused or recomputed.
     """
     jobs = _validate.integer("jobs", jobs, low=1)
-    names = list(names)
+    pending, running = list(names), {}
     if jobs == 1:
-        for name in names:
+        for name in pending:
             say(f"[data] {name}")
-            if say_stale is not None:
-                say_stale(name)
-            ensure(name, quick=quick, force=force, dask_address=dask_address)
+            _ensure_one(name, quick, force, dask_address, say_stale)
         return
-    pending, running, done = list(names), {}, set()
     pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
     try:
         while pending or running:
@@ -154,13 +150,15 @@ def ensure_all(names: Sequence[str], *, jobs: int = 1, quick: bool = False,
                     break
                 pending.remove(name)
                 say(f"[data] {name}")
-                running[pool.submit(_ensure_quietly, name, quick, force, dask_address,
-                                    say_stale)] = (name, time.monotonic())
+                running[pool.submit(_ensure_one, name, quick, force, dask_address, say_stale,
+                                    False)] = (name, time.monotonic())
+            if not running:
+                raise ValueError(f"experiments {', '.join(pending)} wait for each other "
+                                 f"(Experiment.after is circular)")
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
             for fut in finished:
                 name, start = running.pop(fut)
                 fut.result()   # a worker's error, raised here
-                done.add(name)
                 say(f"[data] {name} done ({time.monotonic() - start:.0f} s)")
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
