@@ -41,16 +41,25 @@ different balls do not cancel (vbar moves), and no sign of dV/dt holds in genera
 ``dV/dt <= -2 sqrt(a(D_x)^2 + 1/nu) V`` there; the guarantees have no field for a rate
 that holds only inside the ball.)
 
-Numerics.  ``S v = Pi (sqrt(L^2 + I/nu) - L) Pi v`` exactly (``L`` commutes with ``Pi``):
-one symmetric eigendecomposition of ``L`` (``symeig``), ``g(l) = sqrt(l^2 + 1/nu) - l``
-computed as ``(1/nu) / (sqrt(l^2 + 1/nu) + l)`` (no cancellation), between two
-subtractions of a mean.  The zero mode is removed by the projections, not by an
-eigenvalue threshold: ``S 1`` is exactly 0 and ``sum_i u_i`` is round-off, with no
-``sqrtm`` noise.  Agents whose balls hold the same members share one decomposition
-(as ``mpc._decide`` shares its solves); the result does not depend on the sharing.
-Only ``+ - * /`` and ``sqrt`` run (``symeig`` is not LAPACK): the same bits on every
-x86-64 CPU and thread count.  Cost: one O(n^3) decomposition per distinct ball and
-stage (``make bench``, section "sdre").
+Numerics.  ``S v = Pi g(L) Pi v`` exactly (``L`` commutes with ``Pi``), with ``g(l) =
+sqrt(l^2 + 1/nu) - l``: one matrix function applied to the deviations ``Pi v``.  It is
+evaluated without an eigendecomposition (issue 30, ``sdre_chebyshev``): a Chebyshev
+interpolant of ``g`` on the Gershgorin enclosure ``[0, 2 max_i L_ii]`` of the spectrum,
+of the least degree whose truncation error the Bernstein-ellipse bound proves below
+``1e-13`` relative, applied by Clenshaw's recurrence (``K`` products with ``L``).
+Where every agent of a ball applies its row (centralised) the result is projected
+again, so ``S 1 = 0`` holds exactly and ``sum_i u_i`` is round-off; where fewer agents
+than spatial components own a ball, only their rows are formed (``r = p(L) e_i``,
+then ``u_i = -r^T Pi v``).  The balls of one stage share their interpolants (the
+enclosures are rounded up to a grid ``2^(j/4)``) and one set of work arrays; agents
+whose balls hold the same members are solved once (as ``mpc._decide`` shares its
+solves); the result does not depend on the sharing.  Where the degree would make
+Clenshaw dearer than an eigendecomposition (weak controls, ``nu`` large against
+``1/b^2``; tiny balls) the ball takes ``symeig``'s decomposition instead, with ``g``
+computed as ``(1/nu) / (sqrt(l^2 + 1/nu) + l)`` (no cancellation).  Only ``+ - * /``
+and ``sqrt`` run: the same bits on every x86-64 CPU and thread count.  Cost: ``K n^2
+d`` per distinct ball and stage, ``K`` from 5 to 25 at ``nu = 1/4`` (``make bench``,
+section "sdre"); ``gain_matrix`` (LAPACK) is the tests' oracle.
 """
 from __future__ import annotations
 
@@ -64,6 +73,7 @@ from numba import njit
 from . import params as _params, validate as _validate
 from .rk4_steps import squared_distance
 from .controls import Control, Guarantees
+from . import sdre_chebyshev as _cheb
 from .symeig import eigh_rows
 
 _JIT = dict(cache=True)
@@ -100,60 +110,145 @@ def _balls(x, R2):
 
 
 @njit(**_JIT)
-def _ball_feedback(v, A, members, owners, inv_n, inv_nu, acc):
-    """Add ``u = -S v`` of the ball ``members`` to ``acc`` for the agents ``owners[a]``."""
+def _workspace(N, D):
+    """The arrays of one hook call, sized for the largest ball: the coefficient cache,
+    a flat ``N^2`` buffer (the scaled matrix of a ball), the diagonal, and six flat
+    ``D N`` buffers (``W``, ``y``, Clenshaw's three, and one more for ``_owner_rows``).  Flat, so that a ball's arrays
+    are contiguous reshaped prefixes (the compiled loops then vectorise)."""
+    return _cheb.new_cache(), np.empty(N * N), np.empty(N), np.empty((6, D * N))
+
+
+@njit(**_JIT)
+def _ball_feedback(v, A, members, owners, inv_n, inv_nu, acc, work):
+    """Add ``u = -S v`` of the ball ``members`` to ``acc`` for the agents ``owners[a]``:
+    ``y = g(L) Pi v`` by Chebyshev interpolation (``sdre_chebyshev``), or by the
+    eigendecomposition where that costs fewer operations (weak controls, tiny balls)."""
+    cache, flat, diag_all, vectors = work
     D = v.shape[0]
     n = members.shape[0]
-    L = np.empty((n, n))
-    for a in range(n):
-        diag = 0.0
-        for b in range(n):
-            if b != a:
-                w = A[members[a], members[b]] * inv_n
-                L[a, b] = -w
-                diag += w
-        L[a, a] = diag
-    lam, Z = eigh_rows(L)   # L = Z^T diag(lam) Z
-    w, y = np.empty(n), np.empty(n)
+    diag = diag_all[:n]
+    W, y = vectors[0, :D * n].reshape((D, n)), vectors[1, :D * n].reshape((D, n))
+    # the off-diagonal of -L (kernel values / N, L symmetric: stored as rows of L^T)
+    # and its row sums, the diagonal of L, in one pass over the ball's kernel values
+    M = flat[:n * n].reshape((n, n))
+    top = 0.0
+    for e in range(n):
+        s = 0.0
+        row = members[e]
+        for a in range(n):
+            w = A[members[a], row] * inv_n
+            M[e, a] = w
+            if a != e:
+                s += w
+        diag[e] = s
+        top = max(top, s)
     for c in range(D):
         mean = 0.0
         for a in range(n):
             mean += v[c, members[a]]
         mean /= n
         for a in range(n):
-            w[a] = v[c, members[a]] - mean
-            y[a] = 0.0
-        for k in range(n):
-            s = 0.0
+            W[c, a] = v[c, members[a]] - mean
+    if top == 0.0:   # L = 0 (every kernel value below the smallest normal): g(L) = g(0) I
+        for c in range(D):
             for a in range(n):
-                s += Z[k, a] * w[a]
-            s *= inv_nu / (math.sqrt(lam[k] * lam[k] + inv_nu) + lam[k])
+                y[c, a] = _cheb.g_of(0.0, inv_nu) * W[c, a]
+    else:
+        b, K, coef = _cheb.lookup(cache, _cheb.widened(top), inv_nu)
+        if _cheb.cheaper_than_eigh(K, n, D):
+            # M becomes ((2/b) L - I)^T in place: L_ae = -A_ae / N off the diagonal
+            scale = 2.0 / b
+            for e in range(n):
+                for a in range(n):
+                    M[e, a] = scale * -M[e, a]
+                M[e, e] = scale * diag[e] - 1.0
+            owned = 0
             for a in range(n):
-                y[a] += s * Z[k, a]
+                owned += owners[a]
+            if owned < D:   # one row of p(L) per owner: D times fewer products
+                _owner_rows(M, W, coef, owners, members, acc, vectors)
+                return
+            _cheb.apply_scaled(M, W, coef, y, vectors[2, :D * n].reshape((D, n)),
+                               vectors[3, :D * n].reshape((D, n)),
+                               vectors[4, :D * n].reshape((D, n)))
+        else:
+            for a in range(n):   # M becomes L (symmetric)
+                for e in range(n):
+                    M[a, e] = -M[a, e]
+                M[a, a] = diag[a]
+            _eigh_apply(M, W, inv_nu, y)
+    for c in range(D):
         ybar = 0.0
         for a in range(n):
-            ybar += y[a]
+            ybar += y[c, a]
         ybar /= n
         for a in range(n):
             if owners[a]:
-                acc[c, members[a]] -= y[a] - ybar
+                acc[c, members[a]] -= y[c, a] - ybar
+
+
+@njit(**_JIT)
+def _owner_rows(Tt, W, coef, owners, members, acc, vectors):
+    """``u_a = -(p_K(L) W)_a`` for the owners ``a`` alone, each as ``r^T W`` with ``r =
+    p_K(L) e_a`` (``L`` symmetric): one vector through Clenshaw's recurrence instead
+    of ``D``.  The ball's mean of ``y`` is not subtracted: ``1^T p_K(L) W = p_K(0)
+    1^T W = 0`` (``L 1 = 0``, ``W`` has mean 0), so it is round-off, and only the
+    centralised control (every agent an owner) relies on the exact projection."""
+    D, n = W.shape
+    e, r = vectors[1, :n].reshape((1, n)), vectors[2, :n].reshape((1, n))
+    b1, b2, tb = (vectors[3, :n].reshape((1, n)), vectors[4, :n].reshape((1, n)),
+                  vectors[5, :n].reshape((1, n)))
+    for a in range(n):
+        if not owners[a]:
+            continue
+        e[:] = 0.0
+        e[0, a] = 1.0
+        _cheb.apply_scaled(Tt, e, coef, r, b1, b2, tb)
+        for c in range(D):
+            s = 0.0
+            for k in range(n):
+                s += r[0, k] * W[c, k]
+            acc[c, members[a]] -= s
+
+
+@njit(**_JIT)
+def _eigh_apply(L, W, inv_nu, out):
+    """``out = g(L) W`` through ``L = Z^T diag(lam) Z`` (``symeig``)."""
+    D, n = W.shape
+    lam, Z = eigh_rows(L)
+    for c in range(D):
+        for a in range(n):
+            out[c, a] = 0.0
+        for k in range(n):
+            s = 0.0
+            for a in range(n):
+                s += Z[k, a] * W[c, a]
+            s *= _cheb.g_of(lam[k], inv_nu)
+            for a in range(n):
+                out[c, a] += s * Z[k, a]
 
 
 @njit(**_JIT)
 def _sdre_apply(x, v, A, rows, acc, p):
     """``u_i = -(S_i v)_i`` of every agent (module docstring); ``A`` the kernel matrix."""
-    N = v.shape[1]
+    D, N = v.shape
+    work = _workspace(N, D)
+    if p.R2 == math.inf:   # one ball of everyone: no distances needed
+        _ball_feedback(v, A, np.arange(N), np.ones(N, np.bool_), 1.0 / N, 1.0 / p.nu, acc,
+                       work)
+        return
     near, rep = _balls(x, p.R2)
+    owners = np.empty(N, np.bool_)
     for i in range(N):
         if rep[i] != i:
             continue
         members = np.flatnonzero(near[i])
-        if members.shape[0] < 2:
+        n = members.shape[0]
+        if n < 2:
             continue  # alone: S_i = 0
-        owners = np.empty(members.shape[0], np.bool_)
-        for a in range(members.shape[0]):
+        for a in range(n):
             owners[a] = rep[members[a]] == i
-        _ball_feedback(v, A, members, owners, 1.0 / N, 1.0 / p.nu, acc)
+        _ball_feedback(v, A, members, owners[:n], 1.0 / N, 1.0 / p.nu, acc, work)
 
 
 def gain_matrix(L: np.ndarray, nu: float) -> np.ndarray:
