@@ -166,7 +166,7 @@ class Control:
 
 
 #: controls in their own module, ``controls.NAME``; no other control's key reads their code
-ELSEWHERE = {"SDRE": "sdre"}
+ELSEWHERE = {"SDRE": "sdre", "PairwiseLocal": "pairwise"}
 
 
 def __getattr__(name):

@@ -47,7 +47,8 @@ CONTROL_OPTIONS = {"none": {}, "total": {"gamma": 1.0}, "leader": {"q": 0.5, "ga
                    "local": {"R": 1.0, "gamma": 1.0}, "local-symmetric": {"R": 1.0, "gamma": 1.0},
                    "farthest": {"gamma": 1.0}}
 #: built-in controls given by their class, whose fields are given with --param
-CONTROL_CLASSES = {"sdre": "replication.engine.sdre:SDRE"}
+CONTROL_CLASSES = {"sdre": "replication.engine.sdre:SDRE",
+                   "learned": "replication.paper.experiments.learned:Learned"}
 CONTROL_CHOICES = tuple(CONTROL_OPTIONS) + tuple(CONTROL_CLASSES)
 #: the options of the built-in controls, with their help
 CONTROL_FIELDS = {"gamma": "feedback gain (1/time), >= 0",
@@ -79,9 +80,11 @@ def _register_sweep(sub) -> None:
                         f"imported from the current folder or the Python path)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="a field of a MODULE:CLASS control, e.g. --param k=3, or of "
-                        f"{', '.join(CONTROL_CLASSES)} (state-dependent Riccati feedback: "
+                        f"{', '.join(CONTROL_CLASSES)} (sdre, state-dependent Riccati feedback: "
                         "--param nu=0.25 the control price, default 0.25; --param R=1 the "
-                        "sensing radius, default none: centralised) (repeatable)")
+                        "sensing radius, default none: centralised; learned, the feedback "
+                        "fitted to SDRE in data/learned.mcap: --param R=1 one of its radii "
+                        "0.5, 1, 2, --param gain=1) (repeatable)")
     for opt, unit in CONTROL_FIELDS.items():
         defaults = sorted({str(CONTROL_OPTIONS[c][opt]) for c in CONTROL_OPTIONS
                            if opt in CONTROL_OPTIONS[c]})
