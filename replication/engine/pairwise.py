@@ -1,36 +1,43 @@
 """A local feedback with a distance-dependent pair weight: ``controls.PairwiseLocal``.
 
-    u_i = (gain / N) sum_{j in Lambda_R(i)} phi(r_ij) (v_j - v_i),
+    u_i = (gain / n_i) sum_{j in Lambda_R(i)} phi(r_ij) (v_j - v_i),
     Lambda_R(i) = {j : r_ij <= R}  (section 5; the self pair adds nothing),
 
 with ``phi`` piecewise linear on the uniform grid ``r_k = k R / (K - 1)``,
 ``k = 0, ..., K - 1``, of ``[0, R]``: ``phi(r_k) = c_k`` (hat functions; ``K = 1`` is the
 constant ``c_0``), ``1 <= K <= 12`` coefficients.  Beyond ``R`` the agent senses
-nothing.  The weights depend only on what agent i senses, the distances and velocities
-in its ball; the factor ``1/N`` is the model's own (eq. cuckersmale), so with the kernel
-the pair force is ``(1/N) (a(r_ij) + gain phi(r_ij)) (v_j - v_i)``, and ``phi`` keeps
-its meaning (a rate, 1/time) whatever N.  (A division by the ball's size ``#Lambda_R(i)``
-instead, as the local mean of eq. truncated_perturbation, would make ``w_ij != w_ji``
-where two balls differ, and cost the symmetric pairs and the conserved mean below.)
+nothing.  ``phi`` is a rate (1/time).  Two normalisations ``n_i``:
 
-Closed forms: ``phi = c`` constant is ``Local(R, gamma, "symmetric")`` with
-``gamma / eta_R = gain c / N``, i.e. ``gamma = gain c eta_R / N``; for a flock inside
-every ball (``eta_R = N``) it is ``Total(gain c)``.  ``R = 0`` is :class:`Uncontrolled`
-(the grid of ``[0, 0]`` is one point, and the control is defined as zero there: the
-ball then holds only agents at the same position).
+* ``normalise="flock"``: ``n_i = N``, the model's own factor (eq. cuckersmale): with the
+  kernel the pair force is ``(1/N) (a(r_ij) + gain phi(r_ij)) (v_j - v_i)``, the weights
+  are symmetric, and ``phi`` keeps its meaning whatever N;
+* ``normalise="ball"``: ``n_i = #Lambda_R(i)`` (self included), the local mean's factor of
+  eq. truncated_perturbation: an agent that senses few others is pulled as hard toward
+  their mean as one in a crowd.  This is the ball-size dependence the centralised
+  optimum has: far apart (kernel negligible) SDRE pulls every agent toward the mean at
+  the same rate ``1/sqrt(nu)``, however many agents are near it (``engine/sdre.py``),
+  which the ``flock`` form can only imitate by a phi that grows as balls shrink.  The
+  price: ``w_ij = phi_ij / n_i != w_ji`` where two balls differ.
 
-Guarantees, by Lemma bigv_growth with eq. maintrick (``w_ij = a_ij + gain phi_ij``
-symmetric):
+Closed forms: ``phi = c`` constant is, with ``flock``, ``Local(R, gamma, "symmetric")``
+with ``gamma / eta_R = gain c / N``, i.e. ``gamma = gain c eta_R / N``, and with
+``ball`` ``Local(R, gain c, "mean")``; for a flock inside every ball both are
+``Total(gain c)``.  ``R = 0`` is :class:`~replication.engine.controls.Uncontrolled` (the
+grid of ``[0, 0]`` is one point, and the control is defined as zero there: the ball then
+holds only agents at the same position).
 
-* any coefficients: ``w_ij = w_ji`` (symmetric pairs), so ``sum_i u_i = 0`` (vbar
-  conserved); the pull ``-du_i/dv_i = (gain/N) sum_{j != i in Lambda_R(i)} phi(r_ij)
-  <= gain max(0, max_k c_k) (N - 1)/N``: hats attain their maximum at a node;
-* every ``c_k >= 0`` (so ``phi >= 0``: a hat combination lies between its extreme
-  coefficients): convex, ``dV/dt = -(1/N^2) sum_ij w_ij |v_i - v_j|^2 <= 0``, and
-  Theorem th:HaHaKimExtended with ``gamma = gain min_k c_k``: while the position
-  diameter ``D_x <= R`` every pair is in every ball, ``w_ij >= a(D_x) + gamma``, so
-  ``dV/dt <= -2 (a(D_x) + gamma) V``; beyond, the control only adds ``<= 0`` and the
-  kernel gives ``a(D_x)``.  Nothing crosses a gap wider than R (the ``separated`` label).
+Guarantees (Lemma bigv_growth with eq. maintrick).  Any coefficients: the pull
+``-du_i/dv_i = (gain/n_i) sum_{j != i in Lambda_R(i)} phi(r_ij) <= gain max(0, max_k c_k)``
+(hats attain their maximum at a node, and at most ``n_i - 1`` terms).  Every ``c_k >= 0``
+(so ``phi >= 0``: a hat combination lies between its extreme coefficients): convex, and
+Theorem th:HaHaKimExtended with ``gamma = gain min_k c_k``: while the position diameter
+``D_x <= R`` every pair is in every ball (``n_i = N``), the pair weights are
+``w_ij >= a(D_x) + gamma``, so ``dV/dt <= -2 (a(D_x) + gamma) V``.  With ``flock``, also
+at any coefficients symmetric pairs and vbar conserved, and with ``c_k >= 0`` V
+non-increasing (``dV/dt = -(1/N^2) sum_ij w_ij |v_i - v_j|^2``) and the theorem at every
+state (beyond the ball the control only adds ``<= 0``); with ``ball`` the theorem only
+while the flock fits in the ball, as for the local mean.  Nothing crosses a gap wider
+than R (the ``separated`` label).
 """
 from __future__ import annotations
 
@@ -42,10 +49,13 @@ from numba import njit
 
 from . import params as _params, validate as _validate
 from .controls import ChiBall, Control, Guarantees
+from .rk4_steps import squared_distance
 
 _JIT = dict(cache=True)
 #: the most coefficients ``phi`` may have
 MAX_COEFFICIENTS = 12
+#: the values of ``PairwiseLocal.normalise``
+NORMALISATIONS = ("flock", "ball")
 
 
 @njit(**_JIT)
@@ -62,11 +72,23 @@ def _hat_weight(r2, p):
 
 
 @njit(**_JIT)
-def _pairwise_apply(x, v, W, cnt, acc, p):
+def _flock_apply(x, v, W, cnt, acc, p):
     N = v.shape[1]
     for k in range(v.shape[0]):
         for i in range(N):
             acc[k, i] += p.gain * W[k, i] / N
+
+
+@njit(**_JIT)
+def _ball_apply(x, v, W, cnt, acc, p):
+    N = v.shape[1]
+    for i in range(N):
+        n = 0
+        for j in range(N):  # the pair loop's r_ij^2, so the same ball as the weights
+            if squared_distance(x, i, j) <= p.R2:
+                n += 1
+        for k in range(v.shape[0]):
+            acc[k, i] += p.gain * W[k, i] / n
 
 
 def _coefficients(value) -> tuple:
@@ -89,28 +111,36 @@ def _coefficients(value) -> tuple:
 
 @dataclass(frozen=True)
 class PairwiseLocal(Control):
-    """``u_i = (gain/N) sum_{j: r_ij <= R} phi(r_ij) (v_j - v_i)``, ``phi`` piecewise linear
-    through ``coefficients`` on a uniform grid of ``[0, R]`` (module docstring).
+    """``u_i = (gain/n_i) sum_{j: r_ij <= R} phi(r_ij) (v_j - v_i)``, ``phi`` piecewise
+    linear through ``coefficients`` on a uniform grid of ``[0, R]`` (module docstring).
 
     ``R``: sensing radius (length), finite, ``>= 0``; ``coefficients``: ``phi`` at the
     ``K`` grid nodes (1/time, ``1 <= K <= 12``; a sequence, or on the command line a
-    comma-separated list); ``gain >= 0`` multiplies ``phi`` (dimensionless).
-    Guarantees: symmetric pairs, vbar conserved and a pull for any coefficients; with
-    every coefficient ``>= 0`` also convex, V non-increasing and Theorem
-    th:HaHaKimExtended at ``gamma = gain min_k c_k``.
+    comma-separated list); ``gain >= 0`` multiplies ``phi`` (dimensionless);
+    ``normalise``: ``"flock"`` (``n_i = N``) or ``"ball"`` (``n_i = #Lambda_R(i)``).
+    Guarantees: a pull for any coefficients, with ``flock`` also symmetric pairs and vbar
+    conserved; with every coefficient ``>= 0`` also convex and Theorem
+    th:HaHaKimExtended at ``gamma = gain min_k c_k`` (``flock``: at every state, and V
+    non-increasing; ``ball``: while the flock fits in the ball).
     """
 
     R: float
     coefficients: tuple
     gain: float = 1.0
+    normalise: str = "flock"
 
     def __post_init__(self):
         object.__setattr__(self, "R", _validate.number("R", self.R, low=0.0))
         object.__setattr__(self, "coefficients", _coefficients(self.coefficients))
         object.__setattr__(self, "gain", _validate.number("gain", self.gain, low=0.0))
+        if self.normalise not in NORMALISATIONS:
+            raise ValueError(f"normalise must be 'flock' or 'ball', got {self.normalise!r}")
 
     weight = _hat_weight
-    apply = _pairwise_apply
+
+    @property
+    def apply(self):
+        return _flock_apply if self.normalise == "flock" else _ball_apply
 
     @property
     def nodes(self) -> np.ndarray:
@@ -128,16 +158,16 @@ class PairwiseLocal(Control):
 
     @property
     def guarantees(self):
-        c = self.coefficients
+        c, flock = self.coefficients, self.normalise == "flock"
         pull = self.gain * max(0.0, max(c))
         if min(c) < 0:
-            return Guarantees(mean_conserved=True, symmetric_pairs=True, pull=pull)
-        return Guarantees(convex=True, v_nonincreasing=True, mean_conserved=True,
-                          chi_ball=ChiBall(self.gain * min(c), self.R, False),
-                          symmetric_pairs=True, pull=pull)
+            return Guarantees(mean_conserved=flock, symmetric_pairs=flock, pull=pull)
+        return Guarantees(convex=True, v_nonincreasing=flock, mean_conserved=flock,
+                          chi_ball=ChiBall(self.gain * min(c), self.R, not flock),
+                          symmetric_pairs=flock, pull=pull)
 
     def params(self):
-        return _params.named(gain=self.gain)
+        return _params.named(gain=self.gain, R2=self.R * self.R)
 
     def weight_params(self):
         K = len(self.coefficients)
@@ -147,8 +177,10 @@ class PairwiseLocal(Control):
     def u(self, x, v, r):
         w = self.phi(r)
         pulled = np.einsum("...ij,...jk->...ik", w, v) - w.sum(axis=-1)[..., None] * v
-        return self.gain * pulled / v.shape[-2]
+        if self.normalise == "flock":
+            return self.gain * pulled / v.shape[-2]
+        return self.gain * pulled / (r <= self.R).sum(axis=-1)[..., None]
 
     def describe(self) -> dict:
         return {"name": "PairwiseLocal", "R": self.R, "coefficients": list(self.coefficients),
-                "gain": self.gain}
+                "gain": self.gain, "normalise": self.normalise}

@@ -84,7 +84,8 @@ def _register_sweep(sub) -> None:
                         "--param nu=0.25 the control price, default 0.25; --param R=1 the "
                         "sensing radius, default none: centralised; learned, the feedback "
                         "fitted to SDRE in data/learned.mcap: --param R=1 one of its radii "
-                        "0.5, 1, 2, --param gain=1) (repeatable)")
+                        "0.5, 1, 2, --param gain=1, --param normalise=best, flock or ball) "
+                        "(repeatable)")
     for opt, unit in CONTROL_FIELDS.items():
         defaults = sorted({str(CONTROL_OPTIONS[c][opt]) for c in CONTROL_OPTIONS
                            if opt in CONTROL_OPTIONS[c]})

@@ -2,10 +2,13 @@
 supervised-learning route to optimal feedback laws (Albi, Bicego, Kalise and
 co-authors), restricted to the information of a ball of radius R.
 
-Model: ``controls.PairwiseLocal(R, coefficients)``,
-``u_i = (1/N) sum_{j: r_ij <= R} phi(r_ij) (v_j - v_i)``, ``phi`` piecewise linear
-through ``nodes`` coefficients on a uniform grid of ``[0, R]`` (``engine/pairwise.py``).
-``u`` is linear in the coefficients, so fitting them is linear least squares.
+Model: ``controls.PairwiseLocal(R, coefficients, normalise=...)``,
+``u_i = (1/n_i) sum_{j: r_ij <= R} phi(r_ij) (v_j - v_i)``, ``phi`` piecewise linear
+through ``nodes`` coefficients on a uniform grid of ``[0, R]`` (``engine/pairwise.py``),
+``n_i = N`` (``"flock"``: symmetric pair weights) or the size of agent i's ball
+(``"ball"``: the local mean's factor, the ball-size dependence of the optimum, which far
+apart pulls every agent at the same rate whatever its neighbourhood).  ``u`` is linear in
+the coefficients, so fitting them is linear least squares; both forms are fitted.
 
 Training set: ``size`` members drawn as ``fair``'s and figure 11's ensembles
 (``optimal.members``: X0 log-uniform in ``X0_range``, the first half inside the region
@@ -19,24 +22,30 @@ feedback ``controls.SDRE(nu)`` (nu = 1/4, ``fair``'s price) for ``t_end`` at ste
 what is learned is how much of the optimum's feedback the ball can reproduce.  Targets
 are a feedback evaluated on its own trajectories (the states a good controller visits);
 the open-loop optima would give one control history per member at far greater cost.
+Plain least squares weighs every equation alike, so states far from consensus (large
+u) dominate and the near-consensus tail of each run counts little.
 
-Fit: per radius, the least-squares coefficients by Householder QR written out in
-elementwise IEEE arithmetic with fixed-order dot products (``portable.dot``), the same
-bits on every CPU (no BLAS, no LAPACK).  Unconstrained: the sign of every coefficient is
-what the data say, and the control declares what its signs allow (``engine/pairwise.py``).
-The log records, per (R, node), the coefficient, and per R the relative residual
-``|F c - u| / |u|`` (the share of the optimum's feedback the ball cannot express), the
-number of equations and ``cond_R`` = max/min ``|R_kk|`` of the triangular factor (a lower
-bound on the condition number of the design matrix).
+Fit: per (normalisation, radius), the least-squares coefficients by Householder QR
+written out in elementwise IEEE arithmetic with fixed-order dot products
+(``portable.dot``), the same bits on every CPU (no BLAS, no LAPACK).  Unconstrained: the
+sign of every coefficient is what the data say, and the control declares what its signs
+allow (``engine/pairwise.py``).  The log records, per (normalisation, R, node), the
+coefficient, and per fit the relative residual ``|F c - u| / |u|`` (the share of the
+optimum's feedback the ball cannot express), the number of equations and ``cond_R`` =
+max/min ``|R_kk|`` of the triangular factor (a lower bound on the condition number of
+the design matrix).  :func:`control` returns, unless told, the normalisation with the
+smaller residual at R: a choice made on the training set alone, never on the ``fair``
+members the feedback is judged on.
 
-Log ``data/learned.mcap``: one row per (R, node); the training set in its metadata.
-:func:`control` gives the fitted control of a radius from the recorded log.
+Log ``data/learned.mcap``: one row per (normalisation, R, node); the training set in its
+metadata.  :func:`control` gives the fitted control of a radius from the recorded log.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 import pandas as pd
@@ -68,6 +77,7 @@ class LearnedConfig:
     sample_every: int = 5
     radii: tuple = (0.5, 1.0, 2.0)
     nodes: int = 8
+    normalisations: tuple = ("flock", "ball")
 
     def with_seed(self, seed: int) -> "LearnedConfig":
         return replace(self, seed=seed)
@@ -104,23 +114,21 @@ def controls_at(control, kernel, x, v) -> np.ndarray:
     """``u`` (S, N, d) of a compiled ``control`` at the states, from its own hooks as the
     integrator calls them (the bits of the runs; a numpy form may use LAPACK)."""
     S, N, d = x.shape
-    apply, weight = hook(control, "apply"), hook(control, "weight")
-    r2 = _squared_distances(x)
+    apply = hook(control, "apply")
+    if control.reads_kernel:
+        pair, p = hook(kernel, "pair"), kernel.params()
+    else:
+        pair, p = hook(control, "weight"), control.weight_params()
+    w = np.vectorize(lambda q: pair(q, p), otypes=[float])(_squared_distances(x))
     out = np.empty_like(v)
     for s in range(S):
         xt, vt = np.ascontiguousarray(x[s].T), np.ascontiguousarray(v[s].T)
-        acc = np.zeros((d, N))
-        if control.reads_kernel:
-            A = np.vectorize(lambda q: hook(kernel, "pair")(q, kernel.params()),
-                             otypes=[float])(r2[s])
-            apply(xt, vt, A, A.sum(axis=1), acc, control.params())
-        else:
-            wp = control.weight_params()
-            w = np.vectorize(lambda q: weight(q, wp), otypes=[float])(r2[s])
+        acc, W = np.zeros((d, N)), np.ascontiguousarray(w[s])
+        if not control.reads_kernel:
             W = np.zeros((d, N))
             for j in range(N):  # the pair loop's order
-                W = W + w[:, j] * (vt[:, j:j + 1] - vt)
-            apply(xt, vt, W, w.sum(axis=1), acc, control.params())
+                W = W + w[s, :, j] * (vt[:, j:j + 1] - vt)
+        apply(xt, vt, W, w[s].sum(axis=1), acc, control.params())
         out[s] = acc.T
     return out
 
@@ -145,22 +153,26 @@ def hats(r, R: float, K_: int) -> np.ndarray:
     return out
 
 
-def features(x, v, R: float, K_: int) -> np.ndarray:
-    """The design matrix (S N d, K_): column k is ``(1/N) sum_j hat_k(r_ij) (v_j - v_i)``
-    for each sample, agent and component (rows in that order), summed over j in order."""
+def features(x, v, R: float, K_: int, normalise: str = "flock") -> np.ndarray:
+    """The design matrix (S N d, K_): column k is ``(1/n_i) sum_j hat_k(r_ij) (v_j - v_i)``
+    for each sample, agent and component (rows in that order), summed over j in order;
+    ``n_i = N`` (``"flock"``) or the size of agent i's ball (``"ball"``)."""
     S, N, d = x.shape
-    H = hats(np.sqrt(_squared_distances(x)), R, K_)  # (S, i, j, k)
+    r2 = _squared_distances(x)
+    H = hats(np.sqrt(r2), R, K_)  # (S, i, j, k)
     F = np.zeros((S, N, K_, d))
     for j in range(N):
         F = F + H[:, :, j, :, None] * (v[:, None, j, None, :] - v[:, :, None, :])
-    return (F / N).transpose(0, 1, 3, 2).reshape(-1, K_)
+    n = float(N) if normalise == "flock" else (r2 <= R * R).sum(axis=2)[:, :, None, None]
+    return (F / n).transpose(0, 1, 3, 2).reshape(-1, K_)
 
 
 def lstsq(A, y):
     """Least squares ``min |A c - y|`` by Householder QR in elementwise arithmetic with
-    :func:`portable.dot` (the same bits on every CPU): ``(c, |A c - y|, cond_R)``, cond_R
-    the ratio of the largest to the smallest ``|R_kk|``.  A column that the reflections
-    leave zero (a node no pair distance reaches) is a ``ValueError`` naming it."""
+    :func:`~replication.engine.portable.dot` (the same bits on every CPU):
+    ``(c, |A c - y|, cond_R)``, cond_R the ratio of the largest to the smallest ``|R_kk|``.
+    A column that the reflections leave zero (a node no pair distance reaches) is a
+    ``ValueError`` naming it."""
     A, y = np.array(A, dtype=float), np.array(y, dtype=float)
     M, K_ = A.shape
     if M < K_:
@@ -189,10 +201,10 @@ def lstsq(A, y):
     return c, math.sqrt(portable.dot(y[K_:], y[K_:])), float(diag.max() / diag.min())
 
 
-def fit(x, v, u, R: float, K_: int):
+def fit(x, v, u, R: float, K_: int, normalise: str = "flock"):
     """(coefficients, relative residual ``|F c - u| / |u|``, equations, cond_R) of the
     model at radius R on the states ``x, v`` with targets ``u`` (each (S, N, d))."""
-    A, y = features(x, v, R, K_), np.asarray(u, dtype=float).reshape(-1)
+    A, y = features(x, v, R, K_, normalise), np.asarray(u, dtype=float).reshape(-1)
     c, res, cond = lstsq(A, y)
     return c, res / math.sqrt(portable.dot(y, y)), y.size, cond
 
@@ -207,12 +219,13 @@ def run(c: LearnedConfig, data_dir: Path, *, force: bool = False) -> list[Path]:
     x, v = trajectory_states(c, target)
     u = controls_at(target, K.CuckerSmale(1.0), x, v)
     rows = []
-    for R in c.radii:
-        coef, rel, equations, cond = fit(x, v, u, R, c.nodes)
-        nodes = PairwiseLocal(R, tuple(coef)).nodes
-        rows += [{"R": float(R), "node": k, "r": float(nodes[k]), "coefficient": float(coef[k]),
-                  "residual": rel, "equations": equations, "cond_R": cond}
-                 for k in range(c.nodes)]
+    for normalise in c.normalisations:
+        for R in c.radii:
+            coef, rel, equations, cond = fit(x, v, u, R, c.nodes, normalise)
+            nodes = PairwiseLocal(R, tuple(coef)).nodes
+            rows += [{"normalise": normalise, "R": float(R), "node": k, "r": float(nodes[k]),
+                      "coefficient": float(coef[k]), "residual": rel, "equations": equations,
+                      "cond_R": cond} for k in range(c.nodes)]
     training = {"target": target.describe(), "kernel": K.CuckerSmale(1.0).describe(),
                 "members": c.size, "seed": c.seed, "N": c.N, "d": c.d,
                 "X0_range": list(c.X0_range), "inside_factor": c.inside_factor,
@@ -224,48 +237,68 @@ def run(c: LearnedConfig, data_dir: Path, *, force: bool = False) -> list[Path]:
 
 
 def load(c: LearnedConfig, data_dir: Path) -> pd.DataFrame:
-    """One row per (R, node): ``R``, ``node``, ``r``, ``coefficient``, ``residual`` (of
-    the radius), ``equations``, ``cond_R``."""
+    """One row per (normalisation, R, node): ``normalise``, ``R``, ``node``, ``r``,
+    ``coefficient``, ``residual`` (of the fit), ``equations``, ``cond_R``."""
     return logs.load_sweep(str(paths(c, data_dir)[0]))
 
 
-def from_table(table: pd.DataFrame, R: float, gain: float = 1.0) -> PairwiseLocal:
-    """The fitted control of radius ``R`` in a table of :func:`load`, times ``gain``."""
-    rows = table[table["R"] == float(R)].sort_values("node")
+def from_table(table: pd.DataFrame, R: float, gain: float = 1.0,
+               normalise: Optional[str] = None) -> PairwiseLocal:
+    """The fitted control of radius ``R`` in a table of :func:`load`, times ``gain``:
+    of normalisation ``normalise``, by default the one with the smaller training
+    residual at R (chosen on the training set alone, never on the members it is judged on)."""
+    rows = table[table["R"] == float(R)]
     if rows.empty:
-        fitted = ", ".join(f"{r:g}" for r in sorted(set(table["R"])))
-        raise ValueError(f"R must be one of the fitted radii {fitted}, got {R!r}")
-    return PairwiseLocal(R=float(R), coefficients=tuple(rows["coefficient"]), gain=gain)
+        radii = ", ".join(f"{r:g}" for r in sorted(set(table["R"])))
+        raise ValueError(f"R must be one of the fitted radii {radii}, got {R!r}")
+    if normalise is None:
+        normalise = rows["normalise"].iloc[int(np.argmin(rows["residual"].to_numpy()))]
+    rows = rows[rows["normalise"] == normalise].sort_values("node")
+    if rows.empty:
+        raise ValueError(f"normalise must be one of the fitted "
+                         f"{', '.join(sorted(set(table['normalise'])))}, got {normalise!r}")
+    return PairwiseLocal(R=float(R), coefficients=tuple(rows["coefficient"]), gain=gain,
+                         normalise=normalise)
 
 
-def control(R: float, gain: float = 1.0, *, quick: bool = False) -> PairwiseLocal:
+def control(R: float, gain: float = 1.0, normalise: Optional[str] = None, *,
+            quick: bool = False) -> PairwiseLocal:
     """The learned feedback of radius ``R`` (times ``gain``) from the recorded log of the
-    paper preset (``quick``: of the ``--quick`` one)."""
+    paper preset (``quick``: of the ``--quick`` one); ``normalise`` as in
+    :func:`from_table`."""
     from . import data_dir
     cfg = QUICK if quick else CONFIG
     path = paths(cfg, data_dir(quick))[0]
     if not path.is_file():
         raise ValueError(f"no recorded log {str(path)!r}: run `python -m replication run "
                          f"learned{' --quick' if quick else ''}` first")
-    return from_table(load(cfg, data_dir(quick)), R, gain)
+    return from_table(load(cfg, data_dir(quick)), R, gain, normalise)
+
+
+#: ``Learned.normalise``: the normalisation with the smaller training residual
+BEST = "best"
 
 
 @dataclass(frozen=True)
 class Learned(PairwiseLocal):
     """:class:`~replication.engine.pairwise.PairwiseLocal` with the coefficients fitted at
     radius ``R`` read from the recorded log (:func:`control`) unless given: the command
-    line's ``--control learned --param R=1 [--param gain=2] [--param quick=true]``."""
+    line's ``--control learned --param R=1 [--param gain=2] [--param normalise=flock]
+    [--param quick=true]`` (``normalise``: ``"best"``, ``"flock"`` or ``"ball"``)."""
 
     R: float = 1.0
     coefficients: tuple = ()
     gain: float = 1.0
+    normalise: str = BEST
     quick: bool = False
 
     def __post_init__(self):
         if isinstance(self.coefficients, tuple) and not self.coefficients:
             R = _validate.number("R", self.R, low=0.0)
-            object.__setattr__(self, "coefficients",
-                               control(R, quick=bool(self.quick)).coefficients)
+            fitted = control(R, normalise=None if self.normalise == BEST else self.normalise,
+                             quick=bool(self.quick))
+            object.__setattr__(self, "coefficients", fitted.coefficients)
+            object.__setattr__(self, "normalise", fitted.normalise)
         super().__post_init__()
 
 
@@ -274,7 +307,8 @@ def describe_params(c: LearnedConfig) -> str:
     return (f"{c.size} training members (seed {c.seed}, drawn as fair's), N = {c.N}, d = {c.d}; "
             f"targets: SDRE(nu = {c.nu:g}) on its own runs, dt = {c.dt:g}, T = {c.t_end:g}, a "
             f"sample every {c.sample_every} steps; phi piecewise linear on {c.nodes} nodes of "
-            f"[0, R], R in {', '.join(f'{R:g}' for R in c.radii)}; linear least squares.")
+            f"[0, R], R in {', '.join(f'{R:g}' for R in c.radii)}, normalised by "
+            f"{' and '.join(c.normalisations)}; linear least squares.")
 
 
 CONFIG = LearnedConfig()
