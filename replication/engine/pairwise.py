@@ -170,9 +170,10 @@ class PairwiseLocal(Control):
         return _params.named(gain=self.gain, R2=self.R * self.R)
 
     def weight_params(self):
+        # padded to MAX_COEFFICIENTS: one numba type, so one compiled integrator, for any K
         K = len(self.coefficients)
         return _params.named(R2=self.R * self.R, inv_h=(K - 1) / self.R if self.R > 0 else 0.0,
-                             last=K - 1, c=self.coefficients)
+                             last=K - 1, c=self.coefficients + (0.0,) * (MAX_COEFFICIENTS - K))
 
     def u(self, x, v, r):
         w = self.phi(r)
