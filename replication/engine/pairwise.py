@@ -48,10 +48,11 @@ import numpy as np
 from numba import njit
 
 from . import params as _params, validate as _validate
+from .cache import NUMBA_CACHES
 from .controls import ChiBall, Control, Guarantees
 from .rk4_steps import squared_distance
 
-_JIT = dict(cache=True)
+_JIT = dict(cache=NUMBA_CACHES)
 #: the most coefficients ``phi`` may have
 MAX_COEFFICIENTS = 12
 #: the values of ``PairwiseLocal.normalise``
@@ -152,7 +153,7 @@ class PairwiseLocal(Control):
         """``phi(r)`` for ``r <= R`` and 0 beyond (numpy, elementwise; R = 0: 0)."""
         r = np.asarray(r, dtype=float)
         c = np.asarray(self.coefficients)
-        inside = (r <= self.R) & (self.R > 0)
+        inside = (r <= self.R) & (self.R * self.R > 0)  # the hook's test of R2
         val = np.interp(r, self.nodes, c) if len(c) > 1 else np.full(r.shape, c[0])
         return np.where(inside, val, 0.0)
 
