@@ -76,6 +76,16 @@ def test_sdre_targets_are_its_compiled_feedback():
                                model.control_term(CS, sdre, x, v), rtol=1e-9, atol=1e-12)
 
 
+def test_training_members_are_not_the_fair_members():
+    from replication.paper.experiments import fair
+    seeds = {s for k in fair.CONFIG.cohorts for s in (k.seed, k.tune_seed)}
+    assert L.CONFIG.seed not in seeds
+    x, *_ = fair._members(fair.CONFIG.cohorts[0])
+    mine, *_ = L._members(L.CONFIG)
+    assert mine.shape[1:] == x.shape[1:] == (20, 2)
+    assert not np.isin(mine[:, 0, 0], x[:, 0, 0]).any()
+
+
 @pytest.fixture(scope="module")
 def quick_log(tmp_path_factory):
     folder = tmp_path_factory.mktemp("learned")
@@ -112,6 +122,12 @@ def test_the_fitted_control_from_the_recorded_log(quick_log, tmp_path, monkeypat
     monkeypatch.setenv("REPLICATION_ROOT", str(tmp_path))
     with pytest.raises(ValueError, match="run learned --quick"):
         L.control(1.0, quick=True)
+    small = ["--N", "4", "--X0", "0.1,0.5", "--V0", "0.1", "--per-point", "2", "--t-end", "5"]
+    out = tmp_path / "sweep.mcap"
+    code = cli.main(["sweep", "--control", "learned", "--param", "quick=true", *small,
+                     "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and "no recorded log" in err and len(err.splitlines()) == 1, err
     (tmp_path / "data" / "quick").mkdir(parents=True)
     (tmp_path / "data" / "quick" / path.name).write_bytes(path.read_bytes())
     ctl = L.control(1.0, 1.5, quick=True)
@@ -121,8 +137,6 @@ def test_the_fitted_control_from_the_recorded_log(quick_log, tmp_path, monkeypat
     flock = L.Learned(R=1.0, normalise="flock", quick=True)
     assert flock.normalise == "flock"
     assert flock.coefficients == L.control(1.0, 1.0, "flock", quick=True).coefficients
-    out = tmp_path / "sweep.mcap"
-    small = ["--N", "4", "--X0", "0.1,0.5", "--V0", "0.1", "--per-point", "2", "--t-end", "5"]
     code = cli.main(["sweep", "--control", "learned", "--param", "R=1", "--param", "quick=true",
                      *small, "--out", str(out)])
     err = capsys.readouterr().err
