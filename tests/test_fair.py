@@ -123,44 +123,6 @@ def test_optimum_verdict_counts_a_cheaper_centralised_feedback():
     assert v.measured["violations", "N=20"] == 1 and v.status == P_
 
 
-def _map(p_of, n=6, per=10, X0_max=1.0, V0_max=1.0):
-    """A sweep frame whose probability at (X0, V0) is ``p_of(X0, V0)`` (rounded to runs)."""
-    rows = []
-    X0 = np.linspace(X0_max / n, X0_max, n)
-    V0 = np.linspace(V0_max / n, V0_max, n)
-    for i, x in enumerate(X0):
-        for j, v in enumerate(V0):
-            k = int(round(per * p_of(x, v)))
-            rows += [{"ix": i, "iv": j, "rep": r, "X0": x, "V0": v, "consensus": r < k}
-                     for r in range(per)]
-    return pd.DataFrame(rows)
-
-
-def test_region_verdict_compares_the_80_percent_contours():
-    low = _map(lambda x, v: 1.0 if v < 0.3 else 0.0)
-    high = _map(lambda x, v: 1.0 if v < 0.6 else 0.0)
-    frames = {("mean", 1.0): low, ("symmetric", 1.0): low, ("sdre", 1.0): high}
-    v = fig13.region_enlarged(frames, 0.8)
-    assert v.status == R_
-    ratio = v.measured["area ratio", "sdre/mean,R=1"]
-    # grid V0 = k/6: the 80 % crossings interpolate to 1/6 + 0.2/6 = 0.2 and
-    # 3/6 + 0.2/6 = 0.5333 in every column
-    assert ratio == pytest.approx(0.5333333 / 0.2, rel=1e-6)
-    mid = _map(lambda x, v: 1.0 if v < 0.45 else 0.0)
-    v = fig13.region_enlarged({("mean", 1.0): high, ("symmetric", 1.0): low,
-                               ("sdre", 1.0): mid}, 0.8)
-    assert v.status == P_
-    assert v.measured["verdict", "sdre/mean,R=1"] == "decrease"
-    assert v.measured["verdict", "sdre/symmetric,R=1"] == "increase"
-    # an equal region is not an enlarged one
-    v = fig13.region_enlarged({("mean", 1.0): low, ("symmetric", 1.0): low,
-                               ("sdre", 1.0): low}, 0.8)
-    assert v.status == N_
-    v = fig13.region_enlarged({("mean", 1.0): high, ("symmetric", 1.0): high,
-                               ("sdre", 1.0): low}, 0.8)
-    assert v.status == N_ and v.measured["area ratio", "sdre/mean,R=1"] < 1
-
-
 def test_gain_search_finds_a_known_minimum_and_records_every_evaluation():
     calls = []
 

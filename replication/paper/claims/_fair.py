@@ -60,3 +60,30 @@ def gap_share(J: pd.DataFrame, candidate: str, rivals, optimum: str) -> pd.Serie
     gap = best - sub[optimum]
     keep = gap > 0
     return ((best - sub[candidate]) / gap)[keep]
+
+
+def front(rows: pd.DataFrame, threshold: float, members=None) -> pd.DataFrame:
+    """One point per (family, value) of a fronts table (``experiments/fronts.py``):
+    ``share`` (fraction of the members with ``V(T) <= threshold``), ``median_J`` and
+    ``members``, on ``members`` only if given; sorted by family (recorded order), value."""
+    if members is not None:
+        rows = rows[rows.member.isin(members)]
+    order = list(dict.fromkeys(rows.family))
+    pts = (rows.assign(_hit=rows.V_T <= threshold)
+           .groupby(["family", "value"], sort=True)
+           .agg(role=("role", "first"), share=("_hit", "mean"), median_J=("J", "median"),
+                members=("member", "nunique")).reset_index())
+    pts["_o"] = pts.family.map(order.index)
+    return pts.sort_values(["_o", "value"]).drop(columns="_o").reset_index(drop=True)
+
+
+def dominated(candidate: pd.DataFrame, rivals: pd.DataFrame) -> pd.Series:
+    """For each rival point (rows of ``rivals``, columns ``share`` and ``median_J``):
+    whether some candidate point dominates it (Pareto: share at least as high and
+    median J no higher, one of them strictly).  Equal points do not dominate."""
+    s, J = candidate.share.to_numpy(float), candidate.median_J.to_numpy(float)
+
+    def beaten(r):
+        weak = (s >= r.share) & (J <= r.median_J)
+        return bool((weak & ((s > r.share) | (J < r.median_J))).any())
+    return pd.Series([beaten(r) for r in rivals.itertuples()], index=rivals.index, dtype=bool)

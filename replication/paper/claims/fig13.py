@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from .. import checks, experiments, paths
+from ..experiments import fair_regions as _fr
 from . import Check, Claim, Figure, Section
 from ._fair import consensus_cover, cost_less, gap_share, wide
 from ._regions import grid
@@ -33,8 +34,9 @@ CENTRAL_RIVALS = ("total", "leader", "perturbed")
 OPTIMUM = "optimum"
 #: relative slack of J_opt <= J_feedback (round-off only, as figure 11's)
 ROUNDOFF = 1e-12
-SDRE_FORM = "sdre"
-LOCAL_FORMS = ("mean", "symmetric")
+SDRE_FORM = _fr.SDRE
+#: the gain kinds that match SDRE-local's effort: the cost-optimal gain, its own pull
+MATCHED = (_fr.TUNED, _fr.PULL)
 
 
 def _panel(family: str, R: float, N: int) -> str:
@@ -147,41 +149,81 @@ def optimum_below(runs: pd.DataFrame) -> checks.Verdict:
                           f"on every member, up to {ROUNDOFF:g} relative round-off")
 
 
-def region_enlarged(frames, level: float) -> checks.Verdict:
-    """Figure 13: per radius, the area under SDRE-local's ``level`` contour against each
-    local form's, on the same grid (``fig08.contour_pair``: conclusive only where the
-    local contour is not censored).  All pairs larger: reproduced; all smaller: not
-    reproduced; otherwise partial."""
-    m, verdicts = checks.Measured(), []
-    radii = sorted({float(R) for f, R in frames if f == SDRE_FORM})
+def region_pairs(panels, level: float, T: float) -> list:
+    """Per radius, local form and gain kind at horizon ``T`` (``fair_regions`` panels,
+    keyed (form, gain kind, R, T)): the area under SDRE-local's ``level`` contour against
+    the local feedback's on the same grid (``fig08.contour_pair``: conclusive only where
+    the local contour is not censored)."""
+    out = []
+    radii = sorted({float(R) for f, _, R, t in panels if f == SDRE_FORM and t == T})
     for R in radii:
-        g_s = grid(frames[SDRE_FORM, R])
+        g_s = grid(panels[SDRE_FORM, "", R, T])
         a_s, cens_s = contour_area(g_s, level, g_s.X0_max)
-        m["area_80", f"sdre,R={R:g}"] = a_s
-        m["censored_columns", f"sdre,R={R:g}"] = cens_s
-        for form in LOCAL_FORMS:
-            if (form, R) not in frames:
+        for (form, kind, Rk, t), frame in panels.items():
+            if form == SDRE_FORM or Rk != R or t != T:
                 continue
-            g_l = grid(frames[form, R])
+            g_l = grid(frame)
             a_l, cens_l = contour_area(g_l, level, g_l.X0_max)
             res = contour_pair(g_l, g_s, level, min(g_l.X0_max, g_s.X0_max))
-            tag = f"sdre/{form},R={R:g}"
-            m["area_80", f"{form},R={R:g}"] = a_l
-            m["censored_columns", f"{form},R={R:g}"] = cens_l
-            m["area ratio", tag] = a_s / a_l if a_l > 0 else math.inf
-            m["compared_X0_length", tag] = res["measure"]
-            m["verdict", tag] = res["verdict"]
-            verdicts.append(res["verdict"])
-    if verdicts and all(v == "increase" for v in verdicts):
-        status = checks.REPRODUCED
-    elif not verdicts or all(v == "decrease" for v in verdicts):
-        status = checks.NOT_REPRODUCED
-    else:
-        status = checks.PARTIAL
-    return checks.Verdict(status, m,
-                          f"per radius and local form: the area under the {100 * level:g} % "
-                          "contour of SDRE-local is larger than the local feedback's, "
-                          "conclusively (where the local contour is inside its grid)")
+            out.append({"R": R, "form": form, "kind": kind, "gain": float(frame.gain.iloc[0]),
+                        "area_sdre": a_s, "censored_sdre": cens_s, "area": a_l,
+                        "censored": cens_l, "ratio": a_s / a_l if a_l > 0 else math.inf,
+                        "measure": res["measure"], "verdict": res["verdict"]})
+    return out
+
+
+def region_matched(panels, level: float, T: float, matched=MATCHED) -> checks.Verdict:
+    """Figure 13 at horizon ``T``: per radius and local form, SDRE-local's ``level`` area
+    is conclusively larger than the local feedback's at *every* matched gain kind
+    (``matched``: the cost-optimal gain and SDRE-local's isolated-ball pull).  All pairs
+    enlarged: reproduced; none: not reproduced; otherwise partial.  The other gain kinds
+    (the paper's gain 1) are measured as context and decide nothing."""
+    m, oks = checks.Measured(), []
+    m["T"] = float(T)
+    pairs = region_pairs(panels, level, T)
+    for R in sorted({p["R"] for p in pairs}):
+        m["area_80", f"sdre,R={R:g}"] = next(p["area_sdre"] for p in pairs if p["R"] == R)
+        m["censored_columns", f"sdre,R={R:g}"] = next(p["censored_sdre"] for p in pairs
+                                                      if p["R"] == R)
+        for form in dict.fromkeys(p["form"] for p in pairs if p["R"] == R):
+            mine = [p for p in pairs if p["R"] == R and p["form"] == form]
+            for p in mine:
+                tag = f"sdre/{form} {p['kind']},R={R:g}"
+                m["gain", tag] = p["gain"]
+                m["area_80", tag] = p["area"]
+                m["censored_columns", tag] = p["censored"]
+                m["area ratio", tag] = p["ratio"]
+                m["compared_X0_length", tag] = p["measure"]
+                m["verdict", tag] = p["verdict"]
+            rivals = [p for p in mine if p["kind"] in matched]
+            ok = bool(rivals) and all(p["verdict"] == "increase" for p in rivals)
+            m["enlarged at matched gains", f"{form},R={R:g}"] = ok
+            oks.append(ok)
+    return checks.Verdict(_status_over(oks), m,
+                          f"at T = {T:g}, per radius and local form: the area under the "
+                          f"{100 * level:g} % contour of SDRE-local is larger, conclusively "
+                          f"(where the local contour is inside its grid), than the local "
+                          f"feedback's at each matched gain ({', '.join(matched)}); the "
+                          f"paper's gain is context")
+
+
+def horizons_agree(by_T: dict) -> checks.Verdict:
+    """Whether each (form, R) verdict of :func:`region_matched` is the same at every
+    horizon (``by_T``: horizon -> its verdict): all the same: reproduced, none:
+    not reproduced, otherwise partial."""
+    m, oks = checks.Measured(), []
+    series = {T: dict(v.measured.series("enlarged at matched gains")) for T, v in by_T.items()}
+    tags = list(dict.fromkeys(t for s in series.values() for t in s))
+    for tag in tags:
+        got = [series[T].get(tag) for T in by_T]
+        for T, g in zip(by_T, got):
+            m[f"enlarged at T = {T:g}", tag] = g
+        same = len(set(got)) == 1 and None not in got
+        m["same at every horizon", tag] = same
+        oks.append(same)
+    return checks.Verdict(_status_over(oks), m,
+                          "per radius and local form: the matched-gain verdict of figure 13 "
+                          "is the same at T = " + ", ".join(f"{T:g}" for T in by_T))
 
 
 def _runs(ctx):
@@ -220,30 +262,64 @@ FAIR_OPTIMUM = Check(
     run=lambda ctx: optimum_below(_runs(ctx)),
     why="the optimum starts from the cheapest centralised feedback's realised control and "
         "every solver is monotone; the gap of (c) is measured to it")
+def _region(ctx, which: int) -> checks.Verdict:
+    cfg = ctx.cfg(experiments.FAIR_REGIONS)
+    return region_matched(ctx.data(experiments.FAIR_REGIONS).panels,
+                          checks.THRESHOLDS["level_contour"], cfg.t_ends[which])
+
+
 REGION = Check(
-    "equal_info_region", "At equal information an optimality-based control enlarges the "
-    "consensus region",
-    run=lambda ctx: region_enlarged(ctx.data(experiments.FAIR_REGIONS).panels,
-                                    checks.THRESHOLDS["level_contour"]),
-    thresholds=("level_contour",),
-    why="issue 23: on the (X0, V0) plane, where the paper draws its regions")
+    "equal_info_region", "At equal information and matched gain an optimality-based "
+    "control enlarges the consensus region (the ensembles' horizon)",
+    run=lambda ctx: _region(ctx, 0), thresholds=("level_contour",),
+    why="issue 28: on the (X0, V0) plane, where the paper draws its regions, against the "
+        "local feedback at its cost-optimal gain and at SDRE-local's own pull, so that "
+        "optimality is not confused with gain")
+REGION_LONG = Check(
+    "equal_info_region_long", "The same at the long horizon",
+    run=lambda ctx: _region(ctx, -1), thresholds=("level_contour",),
+    why="issue 28: a short horizon rewards speed; at the long one slow consensus counts")
+REGION_HORIZONS = Check(
+    "equal_info_region_horizons", "Figure 13's verdicts are the same at both horizons",
+    run=lambda ctx: horizons_agree({T: _region(ctx, k) for k, T in enumerate(
+        ctx.cfg(experiments.FAIR_REGIONS).t_ends)}),
+    why="issue 28: whether the answer depends on the horizon of the labels")
 
 CHECKS = (EQUAL_CONSENSUS, EQUAL_COST, GAP_CLOSED, CENTRAL_CONSENSUS, CENTRAL_COST,
-          FAIR_OPTIMUM, REGION)
+          FAIR_OPTIMUM, REGION, REGION_LONG, REGION_HORIZONS)
+
+
+def pair_tag(tag: str) -> tuple:
+    """``"sdre/mean tuned,R=0.5"`` (a tag of :func:`region_matched`) -> ("mean", "tuned", "0.5")."""
+    head, R = tag.split(",R=")
+    form, kind = head.split("/", 1)[1].split(" ")
+    return form, kind, R
+
+
+def _matched_ratios(v: checks.Verdict) -> str:
+    return ", ".join(f"{fmt(r)} ({form} {kind}, R={R})" for (form, kind, R), r in
+                     ((pair_tag(t), r) for t, r in v.measured.series("area ratio"))
+                     if kind in MATCHED)
 
 
 def _key(res) -> str:
-    m = res.verdict(REGION).measured
-    return "80 % area SDRE-local / local: " + ", ".join(
-        f"{fmt(v)} ({t.split('/')[1]})" for t, v in m.series("area ratio"))
+    short, long = res.verdict(REGION), res.verdict(REGION_LONG)
+    agree = res.verdict(REGION_HORIZONS).measured.series("same at every horizon")
+    return (f"80 % area SDRE-local / local at matched gains, T = {fmt(short.measured['T'])}: "
+            f"{_matched_ratios(short)}; T = {fmt(long.measured['T'])}: "
+            f"{_matched_ratios(long)}; verdict the same at both horizons for "
+            f"{sum(bool(v) for _, v in agree)}/{len(agree)}")
 
 
 FIGURE = Figure(
     number=13, label="beyond:equal-information",
-    claim="at equal information an optimality-based control enlarges the consensus region",
+    claim="at equal information and matched gain an optimality-based control enlarges the "
+          "consensus region",
     caption="(not in the paper) Empirical 80 % consensus-probability contours of SDRE-local "
-            "next to the local feedback (both forms) at the same sensing radius.",
-    experiments=(experiments.FAIR_REGIONS,), checks=(REGION,), key_number=_key,
+            "next to the local feedback (both forms) at the same sensing radius, at the "
+            "paper's gain, the cost-optimal gain and SDRE-local's own pull, at two horizons.",
+    experiments=(experiments.FAIR_REGIONS,), checks=(REGION, REGION_LONG),
+    shown=(REGION_HORIZONS,), key_number=_key,
     prose="Beyond the paper; the ensemble comparison at equal information is in the section "
           "\"Open question 2: decentralised control from an optimality principle\".")
 
@@ -262,32 +338,123 @@ def strategy_table(runs: pd.DataFrame, threshold: float) -> str:
     return table(["N", "R", "strategy", "gain", "members", "consensus share", "median J"], rows)
 
 
-def _figure_link(res) -> str:
+def _figure_link(res, n: int) -> str:
     report = paths.report_path(res.quick)
-    png = Path(os.path.relpath(paths.figures_dir(res.quick) / "figure13.png", report.parent))
-    return f"![figure 13]({png.as_posix()})"
+    png = Path(os.path.relpath(paths.figures_dir(res.quick) / f"figure{n}.png", report.parent))
+    return f"![figure {n}]({png.as_posix()})"
+
+
+def _join(items, none: str) -> str:
+    items = list(items)
+    if not items:
+        return none
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def answer(short: checks.Verdict, long: checks.Verdict, fronts: checks.Verdict,
+           learned: checks.Verdict | None = None) -> str:
+    """The opening paragraph of "Open question 2", from the verdicts of figure 13 at both
+    horizons (:func:`region_matched`), of figure 14 (``fig14.fronts_dominate``) and,
+    if recorded (``learned`` not None), of the learned feedback's front."""
+    from .fig14 import SOME
+
+    def region(v):
+        won = [f"the {t.split(',R=')[0]} form at R = {t.split(',R=')[1]}"
+               for t, ok in v.measured.series("enlarged at matched gains") if ok]
+        lost = {}
+        for t, verdict in v.measured.series("verdict"):
+            form, kind, R = pair_tag(t)
+            if verdict == "decrease" and kind in MATCHED:
+                lost.setdefault(f"the {form} form at R = {R}", []).append(kind)
+        lost = [f"{place} ({' and '.join(kinds)} gain{'s' if len(kinds) > 1 else ''})"
+                for place, kinds in lost.items()]
+        return fmt(v.measured["T"]), won, lost
+
+    (T1, won1, lost1), (T2, won2, lost2) = region(short), region(long)
+    dom = fronts.measured.series(SOME)
+    fam = fronts.measured.series("front dominates")
+    yes = [t.split("=")[1] for t, ok in dom if ok]
+    no = [t.split("=")[1] for t, ok in dom if not ok]
+    who = {R: [t.split(",")[0] for t, ok in fam if ok and t.endswith(f"R={R}")] for R in yes}
+    free = dict(fronts.measured.series("undominated local points"))
+    nothing = "no form at any radius"
+    text = [
+        f"**Answer.** At matched effort (figure 13: the local feedback at its cost-optimal "
+        f"gain gamma*(R) and at SDRE-local's own pull 1/sqrt(nu)), the optimality principle "
+        f"enlarges the 80 % consensus region at T = {T1} for {_join(won1, nothing)}, and at "
+        f"T = {T2} for {_join(won2, nothing)}.",
+        f"The paper's local feedback at a matched gain does as well or better (a region "
+        f"conclusively not smaller than SDRE-local's) at T = {T1} for "
+        f"{_join(lost1, nothing)}, and at T = {T2} for {_join(lost2, nothing)}; the other "
+        f"comparisons are inconclusive on this grid or favour SDRE-local.",
+        "On the cost-consensus fronts (figure 14, no choice of gain), an optimality-based "
+        "front dominates every local-feedback point at "
+        + _join((f"R = {R} ({', '.join(who[R])})" for R in yes), "no radius")
+        + ("; at " + _join((f"R = {R}" for R in no), "") + " none does ("
+           + "; ".join(f"{t.split(',')[0]} at R = {t.split('R=')[1]} leaves {free[t]} "
+                       "undominated" for t, _ in fam if t.split("R=")[1] in no) + ")"
+           if no else "") + "."]
+    if learned is not None:
+        ldom = [t.split("=")[1] for t, ok in learned.measured.series(SOME) if ok]
+        text.append("The feedback learned from the optimum has a front dominating every "
+                    "local-feedback point at "
+                    + _join((f"R = {R}" for R in ldom), "no radius") + ".")
+    return " ".join(text)
+
+
+def ratio_table(by_T: dict) -> str:
+    """Per radius, local form and horizon: the 80 % area ratio SDRE-local / local at each
+    gain kind (the gain in brackets) and the matched-gain verdict (``by_T``: horizon ->
+    :func:`region_matched` verdict)."""
+    rows = []
+    for T, v in by_T.items():
+        m = v.measured
+        gains, ratios = dict(m.series("gain")), dict(m.series("area ratio"))
+        for tag, ok in m.series("enlarged at matched gains"):
+            form, R = tag.split(",R=")
+            cells = []
+            for kind in _fr.GAIN_KINDS:
+                key = f"sdre/{form} {kind},R={R}"
+                cells.append(f"{fmt(ratios[key])} ({fmt(gains[key])})" if key in ratios
+                             else "n/a")
+            rows.append([R, form, fmt(T), *cells, fmt(ok)])
+    return table(["R", "form", "T", *(f"ratio at the {k} gain" for k in _fr.GAIN_KINDS),
+                  "enlarged at matched gains"], rows)
 
 
 def _section(res) -> str:
+    from .fig14 import FRONTS, fronts_dominate, learned_present
+    from ..experiments.fronts import LEARNED
     runs = _runs(res.ctx)
     thr = checks.THRESHOLDS["consensus_V"]
     a, b, c = (res.verdict(k) for k in (EQUAL_CONSENSUS, EQUAL_COST, GAP_CLOSED))
-    reg = res.verdict(REGION)
+    short, long = res.verdict(REGION), res.verdict(REGION_LONG)
+    front_runs = res.ctx.data(experiments.FRONTS)
+    learned = fronts_dominate(front_runs, thr, roles=(LEARNED,)) \
+        if learned_present(front_runs) else None
+    opening = answer(short, long, res.verdict(FRONTS), learned)
     head = ("The concluding remarks ask for \"the consensus emergence problem, under a "
             "decentralized control computed via an optimality-based approach\". Here every "
             "strategy is compared only with strategies using the same information, and every "
             "constant-gain feedback also runs at its cost-optimal gain (tuned on members of "
             "another seed, `data/fair-tuning.mcap`). Parameters: "
             + experiments.FAIR.module.describe_params(res.ctx.cfg(experiments.FAIR)))
+    regions = experiments.FAIR_REGIONS.module.describe_params(
+        res.ctx.cfg(experiments.FAIR_REGIONS))
     summary = (f"Verdicts: (a) consensus wherever a same-radius local feedback reaches it: "
                f"{a.status}; (b) cheaper on the median and on every member: {b.status}; (c) "
                f"median share of the gap to the centralised optimum closed: "
                + ", ".join(f"{fmt(v)} ({t})" for t, v in
                            c.measured.series("median share of the gap closed"))
-               + f". Figure 13 (region maps, {experiments.FAIR_REGIONS.module.describe_params(res.ctx.cfg(experiments.FAIR_REGIONS))}): "
-               f"{reg.status}; area ratios "
-               + ", ".join(f"{fmt(v)} ({t})" for t, v in reg.measured.series("area ratio")) + ".")
-    return "\n\n".join([head, summary, strategy_table(runs, thr), _figure_link(res)])
+               + f". Figure 13 (region maps, {regions}): {short.status} at T = "
+               f"{fmt(short.measured['T'])}, {long.status} at T = {fmt(long.measured['T'])}, "
+               f"against the matched gains; the 80 % area ratios SDRE-local / local at each "
+               f"gain:")
+    fronts = (f"Figure 14 (fronts, {experiments.FRONTS.module.describe_params(res.ctx.cfg(experiments.FRONTS))}): "
+              f"{res.verdict(FRONTS).status}.")
+    by_T = {short.measured["T"]: short, long.measured["T"]: long}
+    return "\n\n".join([opening, head, summary, ratio_table(by_T), strategy_table(runs, thr),
+                         _figure_link(res, 13), fronts, _figure_link(res, 14)])
 
 
 SECTIONS = (Section("Open question 2: decentralised control from an optimality principle",
@@ -300,5 +467,5 @@ CLAIMS = (
           "than, the local feedback of the same radius",
           "concluding remarks: \"the consensus emergence problem, under a decentralized "
           "control computed via an optimality-based approach\"", (11, 13),
-          (EQUAL_CONSENSUS, EQUAL_COST, GAP_CLOSED, REGION)),
+          (EQUAL_CONSENSUS, EQUAL_COST, GAP_CLOSED, REGION, REGION_LONG)),
 )

@@ -28,8 +28,8 @@ from typing import Callable, Optional, Sequence
 from ...engine import validate as _validate
 
 from .. import paths as _paths
-from . import (convergence, cover, ensembles, fair, fair_regions, growth, leader, local, optimal,
-               perturbed, perturbed_strong, regions, trajectories, worstcase)
+from . import (convergence, cover, ensembles, fair, fair_regions, fronts, growth, leader, local,
+               optimal, perturbed, perturbed_strong, regions, trajectories, worstcase)
 from . import verify as _verify
 
 
@@ -77,12 +77,14 @@ GROWTH = Experiment("growth", growth, growth.CONFIG, growth.QUICK)
 OPTIMAL = Experiment("optimal", optimal, optimal.CONFIG, optimal.QUICK,
                      verify=_verify.solver_check)
 FAIR = Experiment("fair", fair, fair.CONFIG, fair.QUICK)
-FAIR_REGIONS = Experiment("fair_regions", fair_regions, fair_regions.CONFIG, fair_regions.QUICK)
+FAIR_REGIONS = Experiment("fair_regions", fair_regions, fair_regions.CONFIG, fair_regions.QUICK,
+                          after=("fair",))
+FRONTS = Experiment("fronts", fronts, fronts.CONFIG, fronts.QUICK, after=("fair",))
 
 #: name -> experiment, in the order the command line and the report list them
 EXPERIMENTS = {e.name: e for e in (LEADER, PERTURBED, LOCAL, REGIONS2, REGIONS20, LEADER_ENSEMBLE,
                                    LOCAL_ENSEMBLE, COVER, PERTURBED_STRONG, CONVERGENCE,
-                                   WORSTCASE, GROWTH, OPTIMAL, FAIR, FAIR_REGIONS)}
+                                   WORSTCASE, GROWTH, OPTIMAL, FAIR, FAIR_REGIONS, FRONTS)}
 
 
 def _run_options(name: str) -> set:

@@ -31,15 +31,17 @@ Subsets (each the first members of both halves, inside and outside the certified
 region), because the 15-minute budget of `make data` on 2 cores does not hold the
 whole ensembles: the decentralised receding horizon solves up to N problems per
 decision (3 to 7 s of CPU per member and radius at N = 20, 7 to 40 s at N = 100), so it
-runs on ``mpc_local_members`` = 12 members at N = 20 and on none at N = 100; the
-optimum (150 L-BFGS iterations, about 3 s per member at N = 20 and 25 times that at N
-= 100) runs on all members at N = 20 and on ``opt_members`` = 2 at N = 100; SDRE-local
-at N = 100 (an eigendecomposition of up to 100 x 100 per agent and stage, about 0.2 s of
-CPU per step and run with one BLAS thread) runs on ``sdre_local_members`` = 2.  The
-centralised receding horizon and SDRE run on every member.  A verdict that uses a subset
-compares the strategies on those members only.  The optimum starts from the cheapest
-constant-gain centralised feedback (SDRE's realised control would cost an
-eigendecomposition per agent and stage in numpy).
+runs on ``mpc_local_members`` = 8 members at N = 20 and 4 at N = 100 (issue 28: at
+least 4); the optimum (150 L-BFGS iterations, about 3 s per member at N = 20 and 25
+times that at N = 100) runs on all members at N = 20 and on ``opt_members`` = 2 at N =
+100; SDRE-local at N = 100 (an eigendecomposition of up to 100 x 100 per agent and
+stage) runs on ``sdre_local_members`` = 20, every member (issue 28: at least 20, once
+the SDRE speed-up of issue 28's companion made it affordable; the field stays, so a
+slower machine can set it lower).  The centralised receding horizon and SDRE run on
+every member.  A verdict that uses a subset compares the strategies on those members
+only.  The optimum starts from the cheapest constant-gain centralised feedback
+(SDRE's realised control would cost an eigendecomposition per agent and stage in
+numpy).
 
 Feedbacks and SDRE run as one batch of the compiled integrator (numba's threads
 spread the members); MPC and the optimum are one Python loop per member and are
@@ -118,7 +120,7 @@ class FairConfig:
 
     name: str = "fair"
     cohorts: tuple = (Cohort(20, 100, 231, 232, 20, 100, 8, 100, 100),
-                      Cohort(100, 20, 233, 234, 8, 20, 0, 2, 2))
+                      Cohort(100, 20, 233, 234, 8, 20, 4, 2, 20))
     radii: tuple = (0.5, 1.0, 2.0)
     dt: float = 0.05
     t_end: float = 10.0
