@@ -1,4 +1,4 @@
-"""Figures 1-13 render from recorded (quick) data, to PNG and PDF, reproducibly.
+"""Figures 1-14 render from recorded (quick) data, to PNG and PDF, reproducibly.
 
 One module-scoped fixture records the quick data of every experiment into a
 temporary REPLICATION_ROOT and renders all figures once; the tests then check
@@ -29,9 +29,9 @@ def test_every_figure_writes_png_and_pdf(rendered):
     root, figures, written, _ = rendered
     out = paths.figures_dir(quick=True)
     assert out == root / "figures" / "quick"
-    assert sorted(figures.FIGURES) == list(range(1, 14))
-    assert len(written) == 26
-    for n in range(1, 14):
+    assert sorted(figures.FIGURES) == list(range(1, 15))
+    assert len(written) == 28
+    for n in range(1, 15):
         png, pdf = out / f"figure{n}.png", out / f"figure{n}.pdf"
         assert png in written and pdf in written
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

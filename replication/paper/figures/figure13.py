@@ -29,8 +29,8 @@ NAME = "figure13"
 EXPERIMENT = FIGURE.experiment
 LEVEL = 0.8
 #: gain kind -> (line style, legend, colour)
-GAIN_STYLES = {PAPER: ((0, (5, 2.5)), "paper's gain 1", "tab:orange"),
-               TUNED: ("-.", r"cost-optimal gain $\gamma^*(R)$", "tab:cyan"),
+GAIN_STYLES = {PAPER: ((0, (5, 2.5)), "the paper's gain 1", "tab:orange"),
+               TUNED: ("-.", r"its cost-optimal gain $\gamma^*(R)$", "tab:cyan"),
                PULL: (":", r"SDRE-local's pull $1/\sqrt{\nu}$", "tab:pink")}
 FORMS = {"mean": "true local mean", "symmetric": "symmetrised"}
 SHORT = {PAPER: "1", TUNED: r"\gamma^*", PULL: r"1/\sqrt{\nu}"}
@@ -69,7 +69,8 @@ def main(quick: bool = False) -> list[Path]:
     maps = data.panels
     rows = [(T, form) for T in cfg.t_ends for form in cfg.local_forms]
     fig, axes = style.new_figure(len(rows), len(cfg.radii),
-                                 figsize=(4.4 * len(cfg.radii) + 1.2, 3.9 * len(rows)))
+                                 figsize=(max(4.4 * len(cfg.radii), 7.0) + 1.2,
+                                          3.9 * len(rows)))
     mesh = None
     for r, (T, form) in enumerate(rows):
         for ax, R in zip(axes[r], cfg.radii):
@@ -80,7 +81,7 @@ def main(quick: bool = False) -> list[Path]:
     handles = [Line2D([], [], color="black", ls="-", lw=2.0,
                       label=f"SDRE-local, {100 * LEVEL:.0f} %")]
     handles += [Line2D([], [], color=color, ls=ls, lw=2.0,
-                       label=f"local feedback at the {lab}, {100 * LEVEL:.0f} %")
+                       label=f"local feedback at {lab}, {100 * LEVEL:.0f} %")
                 for kind, (ls, lab, color) in GAIN_STYLES.items() if kind in cfg.gains]
     axes[0, 0].legend(handles=handles, loc="upper right", fontsize=6)
     per = max(style.runs_per_point(f) for f in maps.values())

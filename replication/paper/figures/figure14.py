@@ -38,7 +38,7 @@ def main(quick: bool = False) -> list[Path]:
     cfg, runs = style.load(EXPERIMENT, quick)
     thr = cfg.fair.threshold
     radii = sorted(float(R) for R in runs.R.unique())
-    fig, axes = style.new_figure(1, len(radii), figsize=(4.4 * len(radii), 4.4))
+    fig, axes = style.new_figure(1, len(radii), figsize=(max(4.4 * len(radii), 8.0), 4.4))
     size = int(runs.member.nunique())
     for ax, R in zip(axes[0], radii):
         at = runs[runs.R == R]
@@ -58,6 +58,7 @@ def main(quick: bool = False) -> list[Path]:
                             color=color, ha=ha, va="bottom", xytext=(0, 3),
                             textcoords="offset points")
         ax.set_title(style.radius_label(R))
+        ax.set_ylim(-5, 105)
         ax.set_xlabel(r"median cost $J = \int_0^T (V + \nu |u|^2/N)\,dt$ (length$^2$/time)")
         ax.grid(True)
     axes[0, 0].set_ylabel(f"consensus share, $V(T) \\leq {style.fmt(thr)}$ (% of members)")
