@@ -104,7 +104,8 @@ def test_quick_region_panels_pair_the_controllers_at_every_gain(quick_fair, tmp_
 
 
 def test_region_maps_need_the_recorded_gains_and_follow_their_inputs(tmp_path):
-    with pytest.raises(FileNotFoundError, match="fair-tuning.mcap.*replication run fair"):
+    with pytest.raises(FileNotFoundError,
+                       match="fair-tuning.mcap, which is missing.*replication run fair"):
         fair_regions.run(fair_regions.QUICK, tmp_path)
     assert experiments.FAIR_REGIONS.after == ("fair",)
     assert experiments.FRONTS.after == ("fair",)

@@ -171,3 +171,10 @@ def test_ratio_table_gives_every_gain_at_every_horizon():
     by_T = {T: fig13.region_matched(_panels(T=T), 0.8, T) for T in (10.0, 50.0)}
     tab = fig13.ratio_table(by_T)
     assert tab.count("| 1 | mean |") == 2 and "2.667 (1.5)" in tab and "2.667 (2)" in tab
+
+
+def test_front_table_lists_each_family_per_radius():
+    bad = {**LOCAL, ("sdre_local", "optimal", 0.25): (4, 2.4),
+           ("local_mean", "rival", 4.0): (4, 2.3)}
+    tab = fig13.front_table(fig14.fronts_dominate(_fronts(bad), 1e-5))
+    assert "| 1 | `sdre_local` | 4 | 100.00 % | 2.4 | 3/4 | no | local_mean gain 4 |" in tab

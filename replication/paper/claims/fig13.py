@@ -20,12 +20,13 @@ import numpy as np
 import pandas as pd
 
 from .. import checks, experiments, paths
-from ..experiments import fair_regions as _fr
+from ..experiments import fair_regions as _fr, fronts as _fronts
 from . import Check, Claim, Figure, Section
 from ._fair import consensus_cover, cost_less, gap_share, wide
 from ._regions import grid
 from ._text import fmt, pct, table
 from .fig08 import contour_area, contour_pair
+from .fig14 import FRONTS, SOME, fronts_dominate, learned_present
 
 CANDIDATES = ("sdre_local", "mpc_local")
 RIVAL_FAMILIES = ("local_mean", "local_symmetric")
@@ -422,15 +423,30 @@ def ratio_table(by_T: dict) -> str:
                   "enlarged at matched gains"], rows)
 
 
+def front_table(v: checks.Verdict) -> str:
+    """Per radius and optimality-based family (``fig14.fronts_dominate``'s verdict): its
+    members, best share and cost, how many local-feedback points its front dominates,
+    and which it leaves undominated."""
+    m = v.measured
+    rows = []
+    for tag, ok in m.series("front dominates"):
+        family, R = tag.split(",R=")
+        rows.append([R, f"`{family}`", fmt(m["members", tag]), pct(m["highest share", tag]),
+                     fmt(m["lowest median J", tag]),
+                     f"{m['of them dominated', tag]}/{m['local-feedback points', tag]}",
+                     fmt(ok), m["undominated local points", tag]])
+    return table(["R", "family", "members", "highest share", "lowest median J",
+                  "local points dominated", "front dominates", "undominated local points"],
+                 rows)
+
+
 def _section(res) -> str:
-    from .fig14 import FRONTS, fronts_dominate, learned_present
-    from ..experiments.fronts import LEARNED
     runs = _runs(res.ctx)
     thr = checks.THRESHOLDS["consensus_V"]
     a, b, c = (res.verdict(k) for k in (EQUAL_CONSENSUS, EQUAL_COST, GAP_CLOSED))
     short, long = res.verdict(REGION), res.verdict(REGION_LONG)
     front_runs = res.ctx.data(experiments.FRONTS)
-    learned = fronts_dominate(front_runs, thr, roles=(LEARNED,)) \
+    learned = fronts_dominate(front_runs, thr, roles=(_fronts.LEARNED,)) \
         if learned_present(front_runs) else None
     opening = answer(short, long, res.verdict(FRONTS), learned)
     head = ("The concluding remarks ask for \"the consensus emergence problem, under a "
@@ -450,11 +466,12 @@ def _section(res) -> str:
                f"{fmt(short.measured['T'])}, {long.status} at T = {fmt(long.measured['T'])}, "
                f"against the matched gains; the 80 % area ratios SDRE-local / local at each "
                f"gain:")
-    fronts = (f"Figure 14 (fronts, {experiments.FRONTS.module.describe_params(res.ctx.cfg(experiments.FRONTS))}): "
-              f"{res.verdict(FRONTS).status}.")
+    fronts_params = experiments.FRONTS.module.describe_params(res.ctx.cfg(experiments.FRONTS))
+    fronts = f"Figure 14 (fronts, {fronts_params}): {res.verdict(FRONTS).status}."
     by_T = {short.measured["T"]: short, long.measured["T"]: long}
     return "\n\n".join([opening, head, summary, ratio_table(by_T), strategy_table(runs, thr),
-                         _figure_link(res, 13), fronts, _figure_link(res, 14)])
+                         _figure_link(res, 13), fronts, front_table(res.verdict(FRONTS)),
+                         _figure_link(res, 14)])
 
 
 SECTIONS = (Section("Open question 2: decentralised control from an optimality principle",

@@ -316,6 +316,18 @@ def load(c: FairConfig, data_dir: Path) -> dict:
     return {"runs": logs.load_sweep(str(a)), "tuning": logs.load_sweep(str(b))}
 
 
+def recorded(c: FairConfig, data_dir: Path, which: int, reader: str) -> pd.DataFrame:
+    """Log ``which`` of :func:`paths` (0: the runs, 1: the gain searches) for experiment
+    ``reader``, which reads it; FileNotFoundError naming the command that records it if
+    it is missing or not current for ``c``."""
+    path = paths(c, data_dir)[which]
+    if not up_to_date([path], c):
+        raise FileNotFoundError(f"{reader} reads {path.name}, which is missing or not current "
+                                f"for experiment {c.name!r}: record it first (`replication "
+                                f"run {c.name}`)")
+    return logs.load_sweep(str(path))
+
+
 def describe_params(c: FairConfig) -> str:
     """One line for the report."""
     cohorts = "; ".join(

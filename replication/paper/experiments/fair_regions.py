@@ -118,21 +118,16 @@ class FairRegionConfig:
         """{(form, R): gamma*} read from the recorded gain searches of experiment ``fair``
         (``data/<fair>-tuning.mcap``); FileNotFoundError if they are missing or not
         current for ``tuning``."""
-        path = fair.paths(self.tuning, data_dir)[1]
-        if not up_to_date([path], self.tuning):
-            raise FileNotFoundError(
-                f"{self.name} reads the cost-optimal gains of {path.name}, which is missing or "
-                f"not current for experiment {self.tuning.name!r}: record it first "
-                f"(`replication run {self.tuning.name}`)")
-        rows = logs.load_sweep(str(path))
+        rows = fair.recorded(self.tuning, data_dir, 1, self.name)
         out = {}
         for form in self.local_forms:
             for R in self.radii:
                 hit = rows[(rows.N == self.tuning_N) & (rows.family == f"local_{form}")
                            & (rows.R == R) & rows.chosen.astype(bool)]
                 if len(hit) != 1:
-                    raise ValueError(f"{path.name}: {len(hit)} chosen gains for local_{form}, "
-                                     f"R = {R:g}, N = {self.tuning_N} (want exactly 1)")
+                    raise ValueError(f"{self.tuning.name}: {len(hit)} chosen gains for "
+                                     f"local_{form}, R = {R:g}, N = {self.tuning_N} (want "
+                                     f"exactly 1)")
                 out[form, R] = float(hit.gain.iloc[0])
         return out
 

@@ -157,13 +157,7 @@ def paths(c: FrontsConfig, data_dir: Path) -> list[Path]:
 
 def _recorded_receding(c: FrontsConfig, data_dir: Path) -> pd.DataFrame:
     """``fair``'s recorded decentralised receding-horizon rows of cohort N."""
-    path = fair.paths(c.fair, data_dir)[0]
-    if not up_to_date([path], c.fair):
-        raise FileNotFoundError(
-            f"{c.name} copies the receding-horizon rows of {path.name}, which is missing or "
-            f"not current for experiment {c.fair.name!r}: record it first "
-            f"(`replication run {c.fair.name}`)")
-    runs = logs.load_sweep(str(path))
+    runs = fair.recorded(c.fair, data_dir, 0, c.name)
     return runs[(runs.N == c.N) & (runs.family == "mpc_local")]
 
 
