@@ -291,7 +291,8 @@ CHECKS = (EQUAL_CONSENSUS, EQUAL_COST, GAP_CLOSED, CENTRAL_CONSENSUS, CENTRAL_CO
 
 
 def pair_tag(tag: str) -> tuple:
-    """``"sdre/mean tuned,R=0.5"`` (a tag of :func:`region_matched`) -> ("mean", "tuned", "0.5")."""
+    """A tag of :func:`region_matched`, ``"sdre/mean tuned,R=0.5"``, as its parts
+    ``("mean", "tuned", "0.5")``."""
     head, R = tag.split(",R=")
     form, kind = head.split("/", 1)[1].split(" ")
     return form, kind, R
@@ -456,7 +457,7 @@ def _section(res) -> str:
             "another seed, `data/fair-tuning.mcap`). Parameters: "
             + experiments.FAIR.module.describe_params(res.ctx.cfg(experiments.FAIR)))
     regions = experiments.FAIR_REGIONS.module.describe_params(
-        res.ctx.cfg(experiments.FAIR_REGIONS))
+        res.ctx.cfg(experiments.FAIR_REGIONS)).rstrip(".")
     summary = (f"Verdicts: (a) consensus wherever a same-radius local feedback reaches it: "
                f"{a.status}; (b) cheaper on the median and on every member: {b.status}; (c) "
                f"median share of the gap to the centralised optimum closed: "
@@ -465,8 +466,9 @@ def _section(res) -> str:
                + f". Figure 13 (region maps, {regions}): {short.status} at T = "
                f"{fmt(short.measured['T'])}, {long.status} at T = {fmt(long.measured['T'])}, "
                f"against the matched gains; the 80 % area ratios SDRE-local / local at each "
-               f"gain:")
-    fronts_params = experiments.FRONTS.module.describe_params(res.ctx.cfg(experiments.FRONTS))
+               f"gain (the gain in brackets), then the ensembles of `fair`:")
+    fronts_params = experiments.FRONTS.module.describe_params(
+        res.ctx.cfg(experiments.FRONTS)).rstrip(".")
     fronts = f"Figure 14 (fronts, {fronts_params}): {res.verdict(FRONTS).status}."
     by_T = {short.measured["T"]: short, long.measured["T"]: long}
     return "\n\n".join([opening, head, summary, ratio_table(by_T), strategy_table(runs, thr),

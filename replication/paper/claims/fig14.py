@@ -6,7 +6,7 @@ family, parameter value and member): per radius R, does a front of an
 optimality-based family (role ``optimal``: SDRE-local, MPC-local) dominate every
 point of the local feedback (role ``rival``: both forms, every gain)?  A front
 dominates a point when one of its points has a consensus share at least as high and
-a median J no higher, one of them strictly (:func:`._fair.dominated`).  A family that
+a median J no higher, one of them strictly (``_fair.dominated``).  A family that
 ran on a subset of the members (MPC-local) is compared with the local points
 computed on that subset.  The same function judges the learned feedback (role
 ``learned``) once its family is recorded.

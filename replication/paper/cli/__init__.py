@@ -218,7 +218,7 @@ def _register_figures(sub) -> None:
     p = sub.add_parser("figures", help="make every figure and REPLICATION.md",
                        description="For each experiment reuse the recorded logs while their "
                                    "config hash matches (recompute otherwise), then render "
-                                   "figures 1-13 (1-8 as published, 9-13 beyond the paper) "
+                                   "figures 1-14 (1-8 as published, 9-14 beyond the paper) "
                                    "and write the replication report.")
     p.add_argument("--quick", action="store_true", help="small presets (tests)")
     p.set_defaults(func=run_figures, force=False, resumes=True)

@@ -144,7 +144,8 @@ class FairRegionConfig:
 
     def panels(self, tuned: dict):
         """((form, gain kind, R, T), SweepSpec) for every panel, with ``tuned`` the gains
-        of :meth:`tuned_gains`; radius k draws with spawn key (0, k) at every T."""
+        of :meth:`FairRegionConfig.tuned_gains`; radius k draws with spawn key (0, k) at
+        every T."""
         out = []
         for form, kind, R, T in self.keys():
             k = self.radii.index(R)
