@@ -31,9 +31,10 @@ compare across machines (and survive a busy machine better than absolutes):
    (target with every core busy: default >= 0.8x one thread);
 9. the early labels at N = 20,000 (issue 21, part 6): a one-run, one-step sweep with
    early labels against the same sweep with ``early_stop=False`` (target <= 2x).
-10. the SDRE feedback (``engine/sdre.py``), centralised and with R = 1, against
-   ``Local(1)`` at N = 20, 100, 1000 (an eigendecomposition per distinct ball and
-   stage; at N = 1000 the local one is estimated from its balls, hours per step).
+10. the SDRE feedback (``engine/sdre.py``, Chebyshev interpolation of its gain),
+   centralised and with R = 1, against ``Local(1)`` at N = 20, 100, 1000 from
+   ``initial_conditions(X0=0.5, V0=0.5)`` (partly overlapping balls), with issue 30's
+   targets (<= 15x, 30x, 50x centralised; <= 40x, 300x at R = 1).
 
 Target (issue 2): >= 4e5 steps/s for N = 20, d = 2, delta = 1, B = 1000.
 
@@ -338,45 +339,47 @@ def early_labels(N=20_000):
           f"{seconds[True] / seconds[False]:.2f} (target <= 2)")
 
 
-def _sdre_rate(x, v, control, steps):
-    """Steps/s of one timed call (compiled first on a small flock: same integrator)."""
-    rp.simulate(x[:1, :5], v[:1, :5], control, t_end=0.1)
-    t0 = time.perf_counter()
-    rp.simulate(x, v, control, dt=0.05, t_end=0.05 * steps, save_every=steps,
+def _sdre_rate(x, v, control, steps, repeats=2):
+    """Best-of-``repeats`` steps/s (compiled first on a small flock: same integrator)."""
+    rp.simulate(x[:1, :5], v[:1, :5], control, dt=0.05, t_end=0.1, save_every=2,
                 store="observables")
-    return x.shape[0] * steps / (time.perf_counter() - t0)
+    best = 0.0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        rp.simulate(x, v, control, dt=0.05, t_end=0.05 * steps, save_every=steps,
+                    store="observables")
+        best = max(best, x.shape[0] * steps / (time.perf_counter() - t0))
+    return best
 
 
-def _sdre_local_estimate(x, control):
-    """Steps/s of the local SDRE from one state, run by run: 4 stages, each one
-    decomposition per distinct ball, timed on Laplacians of the balls' sizes."""
-    from replication.engine import model
-    from replication.engine.sdre import _balls, laplacian
-    from replication.engine.symeig import eigh_rows
+def _balls_note(x, control):
+    """Distinct balls and their median size in the first run's initial state."""
+    from replication.engine.sdre import _balls
     near, rep = _balls(np.ascontiguousarray(x[0].T), control.R ** 2)
     sizes = near[rep == np.arange(len(rep))].sum(axis=1)
-    n = int(np.median(sizes))
-    L = laplacian(K.CuckerSmale(1.0)(model.distances(x[0, :n])), len(rep))
-    seconds = _best(lambda: eigh_rows(L), repeats=2)
-    stage = seconds * float(((sizes / n) ** 3).sum())
-    return 1.0 / (4.0 * stage), len(sizes), n
+    return f"{len(sizes)} distinct balls of median {int(np.median(sizes))} agents"
+
+
+#: issue 30's targets, (N, R) -> largest SDRE / Local(1) time ratio
+SDRE_TARGETS = {(20, None): 15, (100, None): 30, (1000, None): 50, (20, 1.0): 40,
+                (100, 1.0): 300}
 
 
 def sdre_cost():
+    """From ``initial_conditions(X0=0.5, V0=0.5)``, issue 30's trial: at R = 1 the balls
+    overlap without being equal (the note gives how many distinct balls)."""
     print(f"\n{'N':>5} {'control':<22} {'steps/s':>10} {'Local(1) steps/s':>17} "
-          f"{'Local/control':>14}")
-    for n, (batch, steps) in {20: (100, 20), 100: (4, 2), 1000: (1, 1)}.items():
-        x, v = rp.initial_conditions(2, batch, n, 2, 1.0, 0.5)
+          f"{'Local/control':>14} {'target':>7}")
+    for n, (batch, steps) in {20: (100, 20), 100: (4, 4), 1000: (1, 1)}.items():
+        x, v = rp.initial_conditions(2, batch, n, 2, 0.5, 0.5)
         local = rate(x, v, C.Local(1.0), 10 * steps, repeats=2)
         for name, control in (("SDRE(nu=0.25)", C.SDRE(0.25)),
                               ("SDRE(nu=0.25, R=1)", C.SDRE(0.25, R=1.0))):
-            note = ""
-            if n == 1000 and control.R is not None:
-                got, balls, size = _sdre_local_estimate(x, control)
-                note = f"  estimated: {balls} distinct balls, median {size} agents"
-            else:
-                got = _sdre_rate(x, v, control, steps)
-            print(f"{n:>5} {name:<22} {got:>10.3g} {local:>17.3g} {local / got:>14.3g}{note}")
+            got = _sdre_rate(x, v, control, steps, repeats=1 if n == 1000 else 2)
+            target = SDRE_TARGETS.get((n, control.R))
+            note = "" if control.R is None else "  " + _balls_note(x, control)
+            print(f"{n:>5} {name:<22} {got:>10.3g} {local:>17.3g} {local / got:>14.3g} "
+                  f"{'<= ' + str(target) if target else '-':>7}{note}")
 
 
 _BUSY = "while True:\n    pass\n"
