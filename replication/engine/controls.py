@@ -155,7 +155,7 @@ class Control:
             elif weight is not None:
                 w = np.vectorize(lambda s: weight.py_func(s * s, wp), otypes=[float])(r[b])
                 cnt = w.sum(axis=1)
-                W = (w @ v[b] - cnt[:, None] * v[b]).T.copy()
+                W = (np.einsum("ij,jk->ik", w, v[b]) - cnt[:, None] * v[b]).T.copy()  # no BLAS
             if apply is not None:
                 apply.py_func(xt, vt, W, cnt, acc, p)
             out[b] = acc.T

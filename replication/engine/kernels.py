@@ -120,9 +120,10 @@ class CuckerSmale(Kernel):
         return self.delta
 
     def __call__(self, r):
-        # the numpy specification the compiled pair functions are tested against
+        # the numpy specification the compiled pair functions are tested against; the
+        # labels evaluate it, so not numpy's power, which differs by CPU
         r = np.asarray(r, dtype=float)
-        return (1.0 + r * r) ** (-self.delta)
+        return portable.power(1.0 + r * r, -self.delta)
 
 
 @dataclass(frozen=True)

@@ -80,6 +80,7 @@ import math
 
 import numpy as np
 
+from . import portable
 from .controls import Guarantees
 from .observables import CHUNK_ELEMENTS, X as _X, V as _V, diameter
 from .kernels import cs_tail as _cs_tail
@@ -100,7 +101,8 @@ def rk4_factor(z):
     """``R(-z)``: the factor by which one RK4 step of size ``dt`` multiplies a mode of
     ``y' = -(z / dt) y``."""
     z = np.asarray(z, float)
-    return 1.0 - z + z * z / 2.0 - z ** 3 / 6.0 + z ** 4 / 24.0
+    z2 = z * z  # products, not numpy's power, which differs by CPU
+    return 1.0 - z + z2 / 2.0 - z2 * z / 6.0 + z2 * z2 / 24.0
 
 
 def step_z(control, kernel, dt) -> float:
@@ -122,7 +124,7 @@ def discrete_rate(rate, dt):
     """The decay rate of V along RK4 steps of size ``dt`` for a mode of rate ``rate``:
     ``-ln R(-dt rate) / dt`` (module docstring; meant for ``dt rate <= 1``)."""
     with np.errstate(divide="ignore"):
-        return -np.log(rk4_factor(float(dt) * np.asarray(rate, float))) / float(dt)
+        return -portable.log(rk4_factor(float(dt) * np.asarray(rate, float))) / float(dt)
 
 
 def _convex(control) -> bool:
@@ -171,7 +173,7 @@ def certified(control, kernel, N, X, V, t_left, threshold, *, dt):
         return np.zeros(X.shape, bool)
     rate = Guarantees.of(control).rate(N)
     if rate is not None:
-        return V * np.exp(-2.0 * discrete_rate(rate, dt) * t_left) <= threshold
+        return V * portable.exp(-2.0 * discrete_rate(rate, dt) * t_left) <= threshold
     delta = _cs_delta(kernel)
     params = _local_params(control)
     if delta is None or params is None:
@@ -186,21 +188,23 @@ def certified(control, kernel, N, X, V, t_left, threshold, *, dt):
         return head - _cs_tail(c * s, delta) / c + gamma * np.clip(np.minimum(s, rho) - s0, 0, None)
 
     target = np.sqrt(V)
-    # bisection in u = arctan(c s) maps [s0, inf) to a bounded interval
-    lo = np.arctan(c * s0)
-    hi = np.full_like(lo, math.pi / 2)
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        below = F(np.tan(mid) / c) < target
-        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
-    s_bar = np.tan(hi) / c
-    ok = (F(s_bar) >= target) & (hi < math.pi / 2 * (1 - 1e-12))
+    # bisection in u = c s / (1 + c s) maps [s0, inf) to a bounded interval, in + - * /
+    # alone (numpy's arctan and tan differ by CPU)
+    lo = c * s0 / (1.0 + c * s0)
+    hi = np.ones_like(lo)
+    with np.errstate(divide="ignore"):   # mid = 1 maps to s = inf
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            below = F(mid / (1.0 - mid) / c) < target
+            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+        s_bar = hi / (1.0 - hi) / c
+    ok = (F(s_bar) >= target) & (hi < 1.0 - 1e-12)
     r_bar = c * s_bar
     kappa = discrete_rate(kernel(r_bar) + gamma * (r_bar <= R), dt)
     if inside:
         ok &= r_bar <= R
     with np.errstate(under="ignore"):
-        return ok & (V * np.exp(-2.0 * kappa * t_left) <= threshold)
+        return ok & (V * portable.exp(-2.0 * kappa * t_left) <= threshold)
 
 
 def _symmetric_pairs(control) -> bool:
@@ -232,10 +236,10 @@ def _flock_certified(control, kernel, Dx, Dv, t_left, threshold, dt):
     z = step_z(control, kernel, dt)
     q = float(discrete_rate(z / dt, dt)) / (z / dt) if z > 0 else 1.0
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        need = np.log(Dv * Dv / (2.0 * threshold)) / (2.0 * t_left) / q  # rate that suffices
+        need = portable.log(Dv * Dv / (2.0 * threshold)) / (2.0 * t_left) / q  # rate that suffices
 
         def a_inv(kappa):  # largest r with a(r) >= kappa (-inf: none)
-            r2 = np.where(kappa > 0, kappa ** (-1.0 / delta) - 1.0, np.inf)
+            r2 = np.where(kappa > 0, portable.power(kappa, -1.0 / delta) - 1.0, np.inf)
             return np.where(kappa > 1, -np.inf, np.sqrt(np.maximum(r2, 0.0)))
 
         r_max = a_inv(need)
@@ -280,7 +284,7 @@ def _separated(control, kernel, x, v, threshold, t_left=math.inf, prune=True):
     xc = x - x.mean(axis=1, keepdims=True)
     vc = v - v.mean(axis=1, keepdims=True)
     dirs = np.concatenate([vc, xc], axis=1)  # candidate directions e, (B, 2N, d)
-    norms = np.linalg.norm(dirs, axis=-1, keepdims=True)
+    norms = np.sqrt((dirs * dirs).sum(axis=-1, keepdims=True))
     dirs = np.where(norms > 0, dirs / np.where(norms > 0, norms, 1), 0.0).reshape(-1, d)
     run = np.repeat(np.arange(B), 2 * N)     # the run of each direction
     hit = np.zeros(B, bool)
@@ -335,7 +339,7 @@ def _separated_rows(control, kernel, px, pv, R, delta, threshold, t_left):
         if symmetric:
             J = np.minimum(np.where(energy, (c - c_energy) / P, np.inf),
                            np.where(linear, pull, np.inf))
-            low = np.maximum(low, np.where(energy | linear, P * np.exp(-J), 0.0))
+            low = np.maximum(low, np.where(energy | linear, P * portable.exp(-J), 0.0))
     lower = size * (N - size) / N**2 * low**2
     return row[lower > threshold]
 
@@ -382,7 +386,7 @@ def _connected_at(x, R) -> bool:
     cells = np.floor((x - lo) / side).astype(np.int64)
     dims = cells.max(axis=0) + 2
     strides = np.concatenate([[1], np.cumprod(dims[:-1])])
-    keys = np.unique(cells @ strides)
+    keys = np.unique((cells * strides).sum(axis=1))
     rows, cols = [], []
     for stride in strides:            # the neighbour one cell up along each axis
         at = np.minimum(np.searchsorted(keys, keys + stride), keys.size - 1)

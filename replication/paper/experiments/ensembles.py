@@ -102,7 +102,7 @@ def fmt_range(r) -> str:
 def leader_horizon(q: float, V0_max: float, threshold: float = 1e-5, step: float = 1.0) -> float:
     """The time by which V(t) <= V0 exp(-2 q t) (section 6 convention, gamma = 1)
     guarantees V <= threshold for every member, rounded up to a whole ``step``."""
-    return step * math.ceil(math.log(V0_max / threshold) / (2.0 * q) / step)
+    return step * math.ceil(float(portable.log(V0_max / threshold)) / (2.0 * q) / step)
 
 
 _LEADER_Q = (0.05, 0.1, 0.25, 1.0)

@@ -60,7 +60,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import minimize_scalar
 
-from ...engine import controls as C, kernels as K, logs, mpc as _mpc, optimal as _opt
+from ...engine import controls as C, kernels as K, logs, mpc as _mpc, optimal as _opt, portable
 from ...engine.ensemble import map_members
 from ...engine.integrate import simulate
 from ._common import log_meta, up_to_date
@@ -203,7 +203,7 @@ def tune(objective, lo: float, hi: float, scan: int, xatol: float):
         history.append((float(g), value))
         return value
 
-    grid = np.geomspace(lo, hi, scan)
+    grid = portable.geomspace(lo, hi, scan)  # numpy's differs by CPU (issue 29)
     values = [f(g) for g in grid]
     k = int(np.argmin(values))
     a, b = grid[max(k - 1, 0)], grid[min(k + 1, scan - 1)]

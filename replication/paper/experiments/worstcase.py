@@ -148,7 +148,7 @@ def verify(config: WorstConfig) -> pd.DataFrame:
         predicted = theory.two_agent_consensus(r, w, kernel_delta=1.0, R=R, gamma=config.gamma)
         for i, (k, X0, off) in enumerate(runs):
             vf = res.v_final[i]
-            dev = max(float(np.max(np.linalg.norm(g - g.mean(axis=0), axis=-1)))
+            dev = max(float(np.max(np.sqrt(((g - g.mean(axis=0)) ** 2).sum(axis=-1))))
                       for g in (vf[:k], vf[k:]))
             rows.append({"N": N, "k": k, "R": float(R), "form": form, "X0": X0,
                          "V0": float(res.V[i, 0]), "V0_boundary": bound[i], "offset": off,
@@ -169,7 +169,7 @@ def _normalise(x, v, X0, V0):
 
 
 def _rotate(e, angle):
-    c, s = np.cos(angle), np.sin(angle)
+    c, s = portable.cos_sin(angle)
     return np.stack([c * e[..., 0] - s * e[..., 1], s * e[..., 0] + c * e[..., 1]], axis=-1)
 
 
