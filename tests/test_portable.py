@@ -10,12 +10,12 @@ import os
 import subprocess
 import sys
 
+import mpmath  # a test dependency (pyproject.toml)
 import numpy as np
 import pytest
 
 from replication.engine import portable as P
 
-mpmath = pytest.importorskip("mpmath")
 mpmath.mp.dps = 50
 
 
