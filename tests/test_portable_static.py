@@ -10,11 +10,13 @@ A static check over the AST of ``replication/engine/**`` and
 * ``math``'s transcendentals and ``**`` with an exponent other than the literal 2
   (Python floats call libm ``pow``; numpy arrays take ``np.power``'s dispatched loop):
   glibc picks an FMA or a plain version of ``exp``, ``log``, ``pow``, ``sin``,
-  ``atan``, ... by the CPU, and they differ in the last bit of some results (with
-  ``GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA`` on an AVX2 + FMA machine: ``pow`` 190,
-  ``exp`` 218, ``sin`` 236, ``atan`` 27, ``log`` 7 of 300,000 inputs);
+  ``atan``, ... by the CPU, and they differ in the last bit of some results (glibc
+  2.36 on an AVX2 + FMA machine against itself with
+  ``GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA``: Python's ``**`` 190, ``math.exp``
+  218, ``math.sin`` 236, ``math.atan`` 27, ``math.log`` 7 of 300,000 inputs differ);
 * BLAS: ``@``, ``np.dot`` / ``.dot``, ``np.matmul``, ``np.inner``, ``np.vdot``,
-  ``np.tensordot``, ``np.linalg.*`` and ``np.einsum(..., optimize=...)`` (OpenBLAS
+  ``np.tensordot``, ``np.linalg.*``, ``np.cov``, ``np.corrcoef``, ``np.polyfit`` and
+  ``np.einsum(..., optimize=...)`` (OpenBLAS
   picks its kernel, and so its order of summation, by the CPU);
 * ``scipy.special`` and ``scipy.linalg`` (libm and LAPACK inside), and
   ``scipy.optimize`` except ``minimize_scalar`` (its bounded Brent is Python arithmetic).
@@ -46,8 +48,10 @@ NUMPY_TRANSCENDENTAL = frozenset("""
     sin cos tan arcsin arccos arctan arctan2 asin acos atan atan2 sinh cosh tanh
     arcsinh arccosh arctanh asinh acosh atanh cbrt hypot geomspace logspace sinc i0
     emath""".split())
-#: numpy functions that call BLAS (or LAPACK)
-NUMPY_BLAS = frozenset("dot vdot inner matmul tensordot linalg einsum_path".split())
+#: numpy functions that call BLAS (or LAPACK): cov and corrcoef through dot, polyfit
+#: through lstsq
+NUMPY_BLAS = frozenset("dot vdot inner matmul tensordot linalg einsum_path cov corrcoef "
+                       "polyfit polynomial".split())
 #: numpy float64 ufuncs with dispatched loops that are nonetheless exact (correctly
 #: rounded or no rounding at all), so the same bits on every path
 NUMPY_EXACT = frozenset("""
@@ -274,6 +278,7 @@ def test_a_planted_np_exp_in_a_logged_path_fails_the_check():
     ("y = a @ b", "@"),
     ("y = a.dot(b)", ".dot (BLAS)"),
     ("y = np.linalg.norm(a)", "numpy.linalg"),
+    ("y = np.cov(a)", "numpy.cov"),
     ("y = np.einsum('ij,jk', a, b, optimize=True)", "numpy.einsum(optimize=...)"),
     ("y = sp.betainc(1, 2, x)", "scipy.special.betainc"),
 ])
