@@ -16,6 +16,8 @@ bigv_growth:
 * ``chi_ball`` (Theorem th:HaHaKimExtended): with ``k(r) = a(r) + gamma chi_[0,R](r)``,
   ``dV/dt <= -2 k(D_x) V`` (``D_x`` the position diameter), at every state, or
   only where the flock fits in the ball (``D_x <= R``) when ``needs_inside``;
+* ``decay_within`` (``Within(R, rate)``): ``dV/dt <= -2 rate V`` at the states with
+  ``D_x <= R``;
 * ``symmetric_pairs``: ``u_i = sum_j w_ij (v_j - v_i)`` with ``w_ij = w_ji``, so the
   Jacobian blocks ``du_i/dv_j`` (central differences, exact for such ``u``) are
   symmetric and ``sum_i u_i = 0``;
@@ -27,7 +29,10 @@ Given ``dt``, the audit also takes one RK4 step (the numpy reference) from each 
 and checks what the early labels use at that step (``labels.py``, "Discrete time"): V
 does not grow (``v_nonincreasing``), shrinks at least by ``R(-dt rate)^2``
 (``decay_rate``) or by ``R(-dt k)^2``, ``k`` at the larger position diameter of the
-two states (``chi_ball``), the velocity diameter does not grow (``convex``), vbar does
+two states (``chi_ball``), from states with ``D_x + dt sqrt(2 N V) <= R`` (every stage
+inside every ball) V shrinks by ``R(-dt rate)^2`` and no pair moves by more than
+``dt Q(-dt rate) sqrt(2 N V)`` (``decay_within``, ``labels.py``, "Inside every ball"),
+the velocity diameter does not grow (``convex``), vbar does
 not move (``mean_conserved``), and the new state is finite.
 
 A pass is evidence at these states, not a proof; a failure is a counterexample,
@@ -50,7 +55,7 @@ from .controls import Control, Guarantees
 __all__ = ["check_guarantees", "Audit", "Violation", "GuaranteeError", "audit_once"]
 
 GUARANTEES = ("convex", "v_nonincreasing", "mean_conserved", "decay_rate", "chi_ball",
-              "symmetric_pairs", "pull")
+              "decay_within", "symmetric_pairs", "pull")
 #: the order of the failures reported: a non-finite control first (it breaks every check)
 REPORTED = ("finite",) + GUARANTEES
 #: kinds of states audited, cycled through
@@ -182,6 +187,10 @@ def _violations(control, kernel, g: Guarantees, x, v, kind, dt=None):
             k = float(kernel(np.array(Dx))) + (gamma if Dx <= R else 0.0)
             if dV > -2.0 * k * V + tol:
                 fail("chi_ball", "dV/dt", dV, -2.0 * k * V)
+    if g.decay_within is not None and _diam(x) <= g.decay_within.R:
+        bound = -2.0 * g.decay_within.rate * V
+        if dV > bound + tol:
+            fail("decay_within", "dV/dt with the flock inside the ball", dV, bound)
     if g.symmetric_pairs and not out:
         h = 1e-6 * (1.0 + float(np.abs(v).max()))
         d = x.shape[1]
@@ -267,7 +276,26 @@ def _step_violations(control, kernel, g: Guarantees, x, v, kind, dt):
             k = float(kernel(np.array(Dx))) + (gamma if Dx <= R else 0.0)
             if V1 > V0 * shrink(k) + tol:
                 fail("chi_ball", "V after / before the step", V1 / V0, shrink(k))
+    if g.decay_within is not None:
+        _within_step(g.decay_within, x, x1, V0, V1, tol, dt, fail)
     return out
+
+
+def _within_step(within, x, x1, V0, V1, tol, dt, fail):
+    """``decay_within`` at one RK4 step from a state whose stages stay inside the ball
+    (``D_x + dt sqrt(2 N V) <= R``): the two per-step bounds of ``labels.py`` ("Inside
+    every ball"), failures reported through ``fail``."""
+    from .labels import rk4_drift, rk4_factor
+    R, rate = within
+    reach = dt * math.sqrt(2.0 * x.shape[0] * V0)
+    if not (_diam(x) + reach <= R and dt * rate <= 1.0):   # where the label uses them
+        return
+    shrink = float(rk4_factor(dt * rate)) ** 2
+    if V1 > V0 * shrink + tol:
+        fail("decay_within", "V after / before the step, inside the ball", V1 / V0, shrink)
+    move, drift = _diam(x1 - x), float(rk4_drift(dt * rate)) * reach
+    if move > drift * (1 + 1e-9) + 1e-300:
+        fail("decay_within", "largest change of a distance x_i - x_j in the step", move, drift)
 
 
 def _instance(name: str, value, base, where: str):
@@ -312,7 +340,8 @@ def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120,
         return Audit(name, (), 0, ())
     rng = np.random.default_rng(np.random.SeedSequence(seed))
     n_min = max(2, int(getattr(control, "leader", 0)) + 1)
-    ball_R = g.chi_ball.R if g.chi_ball is not None else None
+    ball_R = g.chi_ball.R if g.chi_ball is not None else (
+        g.decay_within.R if g.decay_within is not None else None)
     found = {}
     with np.errstate(all="ignore"):
         for s in range(states):

@@ -45,6 +45,17 @@ class ChiBall(NamedTuple):
     needs_inside: bool
 
 
+class Within(NamedTuple):
+    """A decay rate that holds only while the flock fits in a ball: whenever the position
+    diameter ``D_x = max |x_i - x_j|`` is at most ``R`` (length), ``dV/dt <= -2 rate V``
+    (``rate``: 1/time).  For a local control that is its centralised form when every
+    ball holds the whole flock (SDRE-local, the true local mean); the ``certified``
+    label adds a bound on the diameter's future growth (``labels.py``, "Inside every ball")."""
+
+    R: float
+    rate: float
+
+
 @dataclass(frozen=True)
 class Guarantees:
     """What a control provably guarantees for eq. (cuckersmale) with any positive
@@ -57,6 +68,8 @@ class Guarantees:
     decay_rate      ``V(t) <= V(s) exp(-2 rate (t - s))`` (1/time), a number or a
                     function of N;
     chi_ball        the :class:`~replication.engine.controls.ChiBall` of Theorem th:HaHaKimExtended that certifies it;
+    decay_within    a :class:`~replication.engine.controls.Within`: a decay rate that holds
+                    while the position diameter is at most its ``R``;
     symmetric_pairs ``u_i = sum_j w_ij (v_j - v_i)`` with ``w_ij = w_ji``: the pair forces
                     cancel inside any group, so a group's mean velocity moves only through
                     forces from outside it (used by the ``separated`` label);
@@ -73,6 +86,7 @@ class Guarantees:
     mean_conserved: bool = False
     decay_rate: Optional[float | Callable[[int], float]] = None
     chi_ball: Optional[ChiBall] = None
+    decay_within: Optional[Within] = None
     symmetric_pairs: bool = False
     pull: Optional[float] = None
 

@@ -26,6 +26,9 @@ system is autonomous:
     Second form, in diameters (``_flock_certified``): ``D_v + int_{D_x(t)}^{D_x} k``
     never grows, so ``D_v(T) <= D_v exp(-k(r*) (T - t))`` with ``int_{D_x}^{r*} k = D_v``;
     it needs no ball condition (``k`` counts the control only while ``D_x <= R``).
+    Third form, inside every ball (:func:`within_certified`, section "Inside every
+    ball" below): a control declaring ``decay_within = Within(R, rate)`` is certified
+    when ``D_x + sqrt(2 N V) / rate <= R``.
 ``separated`` Two groups A (behind), B (ahead) split by a gap ``g > R`` along a
     direction e, the slowest of B ahead of the fastest of A by ``c > 0``.  Across
     the gap only the kernel acts, so ``c' >= -a(g) P`` and ``g' >= c``, with ``P`` the
@@ -73,6 +76,67 @@ a step (positions by ``dt v``), which the linearisation leaves out:
 :func:`~replication.engine.audit.check_guarantees` with ``dt`` checks the full nonlinear
 step at its states.  A control that declares guarantees but no ``pull`` gets no early
 label (its step cannot be bounded).
+
+Inside every ball
+-----------------
+A control declaring ``Guarantees.decay_within = Within(R, rate)`` has ``dV/dt <= -2 rate V``
+while the position diameter ``D_x`` is at most ``R``.  SDRE-local (``SDRE(nu, R)``) is the
+case in point: while ``D_x <= R`` every ball holds the whole flock, every agent solves the
+centralised problem and applies its row of it, so the control *is* centralised SDRE and
+``dV/dt <= -2 sqrt(a(D_x)^2 + 1/nu) V``, rate ``1/sqrt(nu)`` for any kernel (``sdre.py``).
+The rate holds only while the flock stays inside, which this section proves from the
+current state.
+
+Continuous time.  With ``w_i = v_i - vbar``, ``|w_i - w_j|^2 <= 2 |w_i|^2 + 2 |w_j|^2 <=
+2 sum_k |w_k|^2 = 2 N V``: the velocity diameter is at most ``sqrt(2 N V)`` (equality for
+two agents), and every distance ``r_ij`` grows at most at that speed.  (The velocity
+diameter itself is not a Lyapunov function here: SDRE is not convex, it may grow; V is.)
+While ``D_x <= R``, ``sqrt V(t) <= sqrt V e^{-rate (t - t0)}``, so
+``D_x(t) <= D_x + sqrt(2 N V) (1 - e^{-rate (t - t0)}) / rate < D_x + sqrt(2 N V) / rate``.
+If ``D_x + sqrt(2 N V) / rate <= R`` there is no first time at which ``D_x`` exceeds
+``R`` (up to it the bound holds, and it is below ``R``): the flock stays inside every ball
+for ever, and ``V(T) <= V exp(-2 rate t_left)``.
+
+Discrete time.  Freeze the weights over a step, as above.  While every stage of a step
+is inside every ball the control is the centralised one, ``dv/dt = -M v`` with ``M``
+symmetric on the deviation space (SDRE: ``M = sqrt(L^2 + Pi/nu)``; the true local mean:
+``L + gamma Pi``), eigenvalues ``m`` in ``[rate, 2 z / dt]`` (SDRE's are at most
+``sqrt(a(0)^2 + 1/nu) <= z / dt``).  One RK4 step of the pair ``(x, v)`` is then exactly
+
+    ``v <- R(-dt M) v``,   ``x <- x + dt Q(-dt M) v``,   ``Q(w) = (R(w) - 1)/w = 1 + w/2 + w^2/6 + w^3/24``
+
+(the position update ``(v1 + 2 v2 + 2 v3 + v4) dt/6`` of the stage velocities
+``v1 = v``, ``v2 = (1 - dt M/2) v``, ``v3 = (1 - dt M/2 + dt^2 M^2/4) v``,
+``v4 = (1 - dt M + dt^2 M^2/2 - dt^3 M^3/4) v``).  ``Q' = 1/2 + w/3 + w^2/8 > 0``
+(negative discriminant), and ``R(-s) < 1`` on ``(0, Z_STABLE)``, so ``Q(-s)`` decreases
+from 1 and stays positive there.  The rule requires ``dt rate <= 1`` (the gate does not
+imply it: ``lambda_min(M) <= N/(N-1) min_i M_ii``, up to ``2 z / dt``), and with
+``rho = R(-dt rate)``
+(:func:`rk4_factor`; ``R(-dt m) <= rho`` for every ``m``, as in the section above):
+
+    ``V_{n+1} <= rho^2 V_n``,   every pair moves by at most ``dt Q(-dt rate) sqrt(2 N V_n)``
+
+(``|(e_i - e_j)^T Q(-dt M) w| <= sqrt(2) max_m Q(-dt m) |w|``, ``|w|^2 = N V``;
+:func:`rk4_drift`).  The geometric series sums exactly to the continuous bound, since
+``dt Q(-dt rate) / (1 - rho) = 1 / rate``:
+
+    ``D_x(n) <= D_x(0) + sqrt(2 N V_0) (1 - rho^n) / rate``.
+
+The stages sit at ``x + c dt v_s``, ``c <= 1``, with stage-velocity factors ``1 - s/2``,
+``1 - s/2 + s^2/4``, ``1 - s + s^2/2 - s^3/4`` of modulus at most 1 on ``[0, 2]``, so
+every stage of step n lies within ``D_x(n) + dt sqrt(2 N V_n) <= D_x(0) + sqrt(2 N V_0)
+(1/rate - rho^n (1/rate - dt)) <= D_x(0) + sqrt(2 N V_0) / rate`` (``dt rate <= 1``).
+By induction on the steps, ``D_x + sqrt(2 N V) / rate <= R`` keeps every stage of every
+later step inside every ball, and ``V(T) <= V rho^(2 t_left/dt) = V exp(-2 r_dt t_left)``
+with the discrete rate of :func:`discrete_rate`: the same condition as in continuous
+time and no slack for frozen weights.  The weights move within a step; ``check_guarantees``
+with ``dt`` takes one RK4 step from states with ``D_x + dt sqrt(2 N V) <= R`` and checks
+both per-step bounds.  ``R`` carries a relative margin of 1e-12 against the round-off of
+the balls' test ``r_ij^2 <= R^2``.
+
+No no-consensus rule reads ``decay_within``: the ``separated`` rule bounds the slowest
+agent of the leading group, which needs convex forces inside each group, and SDRE-local
+is not convex (its inner forces can slow that agent down).
 """
 from __future__ import annotations
 
@@ -80,6 +144,7 @@ import math
 
 import numpy as np
 
+from . import portable
 from .controls import Guarantees
 from .observables import CHUNK_ELEMENTS, X as _X, V as _V, diameter
 from .kernels import cs_tail as _cs_tail
@@ -101,6 +166,13 @@ def rk4_factor(z):
     ``y' = -(z / dt) y``."""
     z = np.asarray(z, float)
     return 1.0 - z + z * z / 2.0 - z ** 3 / 6.0 + z ** 4 / 24.0
+
+
+def rk4_drift(z):
+    """``Q(-z) = (1 - R(-z)) / z``: one RK4 step of ``x' = v``, ``v' = -(z / dt) v`` moves
+    ``x`` by ``dt Q(-z) v`` (section "Inside every ball")."""
+    z = np.asarray(z, float)
+    return 1.0 - z / 2.0 + z * z / 6.0 - z ** 3 / 24.0
 
 
 def step_z(control, kernel, dt) -> float:
@@ -156,7 +228,8 @@ def early_rules(control, kernel, dt=None) -> tuple:
         rules.append("diameter")
     if g.v_nonincreasing:
         rules.append("monotone")
-    if g.decay_rate is not None or (delta is not None and params is not None):
+    if g.decay_rate is not None or g.decay_within is not None or \
+            (delta is not None and params is not None):
         rules.append("certified")
     if delta is not None and delta > 0.5 and params is not None and math.isfinite(params[1]):
         rules.append("separated")
@@ -201,6 +274,25 @@ def certified(control, kernel, N, X, V, t_left, threshold, *, dt):
         ok &= r_bar <= R
     with np.errstate(under="ignore"):
         return ok & (V * np.exp(-2.0 * kappa * t_left) <= threshold)
+
+
+def within_certified(control, kernel, N, Dx, V, t_left, threshold, *, dt):
+    """Boolean array: the flock provably stays inside every ball of the control's
+    ``decay_within = Within(R, rate)`` and ``V(T) <= threshold`` along RK4 steps of size
+    ``dt`` (module docstring, "Inside every ball"): ``D_x + sqrt(2 N V) / rate <= R`` and
+    ``V R(-dt rate)^(2 t_left / dt) <= threshold``.  ``Dx``: position diameters."""
+    Dx, V = np.broadcast_arrays(np.asarray(Dx, float), np.asarray(V, float))
+    within = Guarantees.of(control).decay_within
+    if within is None or not rk4_inherits(control, kernel, dt):
+        return np.zeros(Dx.shape, bool)
+    R, rate = float(within.R), float(within.rate)
+    if not float(dt) * rate <= Z_LABELS:   # beyond it RK4's factor need not fall with the rate
+        return np.zeros(Dx.shape, bool)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+        stays = Dx + np.sqrt(2.0 * N * V) / rate <= R * (1.0 - 1e-12)
+        steps = round(float(t_left) / float(dt))   # the steps the run has left
+        bound = V * portable.exp(2.0 * steps * portable.log(float(rk4_factor(float(dt) * rate))))
+    return stays & (bound <= threshold)
 
 
 def _symmetric_pairs(control) -> bool:
@@ -424,9 +516,10 @@ def decide(control, kernel, x, v, t_left, threshold, *, dt):
          "certified")
     open_ = status == UNDECIDED
     if open_.any():
+        Dx = _diameter(x[open_])
         flock = np.zeros(B, bool)
-        flock[open_] = _flock_certified(control, kernel, _diameter(x[open_]), Dv[open_], t_left,
-                                        threshold, dt)
+        flock[open_] = _flock_certified(control, kernel, Dx, Dv[open_], t_left, threshold, dt) \
+            | within_certified(control, kernel, N, Dx, V[open_], t_left, threshold, dt=dt)
         mark(flock, CONSENSUS, "certified")
     if (status == UNDECIDED).any():
         open_ = status == UNDECIDED

@@ -63,7 +63,7 @@ from numba import njit
 
 from . import params as _params, validate as _validate
 from .rk4_steps import squared_distance
-from .controls import Control, Guarantees
+from .controls import Control, Guarantees, Within
 from .symeig import eigh_rows
 
 _JIT = dict(cache=True)
@@ -203,7 +203,12 @@ class SDRE(Control):
     @property
     def guarantees(self):
         if self.R is not None:
-            return Guarantees()
+            # while D_x <= R every ball holds the whole flock: every agent solves the
+            # centralised problem and the control is centralised SDRE (below), rate
+            # sqrt(a(D_x)^2 + 1/nu) >= 1/sqrt(nu) (labels.py, "Inside every ball"); pull:
+            # agent i's own entry of S_i, at most lambda_max(S_i) <= 1/sqrt(nu)
+            return Guarantees(decay_within=Within(self.R, 1.0 / math.sqrt(self.nu)),
+                              pull=1.0 / math.sqrt(self.nu))
         # pull: S_ii <= lambda_max(S) = max_l sqrt(l^2 + 1/nu) - l <= 1/sqrt(nu); with
         # dt (pull + a(0)) <= 1 the spectrum of dt (L + S) lies in [dt/sqrt(nu), 2], where
         # RK4's factor R(-z) is at most R(-dt/sqrt(nu)) (labels.py, "Discrete time")
