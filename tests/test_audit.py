@@ -91,6 +91,7 @@ FALSE = {
     "mean_conserved": _claiming(_push_apply, mean_conserved=True),
     "decay_rate": _claiming(_nothing_apply, decay_rate=10.0),
     "chi_ball": _claiming(_nothing_apply, chi_ball=C.ChiBall(5.0, 1.0, True)),
+    "decay_within": _claiming(_nothing_apply, decay_within=C.Within(1.0, 10.0)),
 }
 
 

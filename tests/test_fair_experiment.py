@@ -61,9 +61,10 @@ def test_quick_region_panels_pair_the_controllers(tmp_path):
             assert (f[["ix", "iv", "rep", "X0", "V0"]].to_numpy()
                     == frames[0][["ix", "iv", "rep", "X0", "V0"]].to_numpy()).all()
         assert len(frames[0]) == c.n_X * c.n_V * c.per_point
-    # the SDRE-local runs use only the early labels it declares (none): all at the horizon
+    # the SDRE-local runs use only the early label it declares (inside every ball)
     sd = data.panels["sdre", c.radii[0]]
-    assert set(sd.reason) == {"horizon"} and (sd.t_decided == c.t_end).all()
+    assert set(sd.reason) <= {"horizon", "certified"}
+    assert (sd.t_decided[sd.reason == "horizon"] == c.t_end).all()
     v = fig13.region_enlarged(data.panels, 0.8)
     assert v.status in (checks.REPRODUCED, checks.PARTIAL, checks.NOT_REPRODUCED)
     stamp = [p.stat().st_mtime_ns for p in out]

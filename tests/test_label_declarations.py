@@ -1,9 +1,9 @@
 """Issue 15, item 10: every declaration a label rule reads is pinned.
 
-For each of ``convex``, ``v_nonincreasing``, ``decay_rate``, ``chi_ball`` and
-``symmetric_pairs`` there is a control that honestly does not claim it and a state
-where the rule reading it, run as if it were claimed, gives a label that plain RK4 to
-the horizon contradicts.  The honest control must get no wrong label there, so a rule
+For each of ``convex``, ``v_nonincreasing``, ``decay_rate``, ``chi_ball``,
+``decay_within`` and ``symmetric_pairs`` there is a control that honestly does not claim
+it and a state where the rule reading it, run as if it were claimed, gives a label that
+plain RK4 to the horizon contradicts.  The honest control must get no wrong label there, so a rule
 that stops reading its declaration (treats it as claimed) fails this suite, and the
 toggled control must get the wrong one, so the state really is a witness.
 """
@@ -94,6 +94,9 @@ CASES = {
     # Theorem HaHaKimExtended with a gain the control does not have
     "chi_ball": (Nothing(), dict(chi_ball=C.ChiBall(5.0, 1e4, False)), far_pair(0.1),
                  labels.CONSENSUS),
+    # a rate inside a ball of radius 1e4 that nothing gives (the pair stays inside)
+    "decay_within": (Nothing(), dict(decay_within=C.Within(1e4, 10.0)), far_pair(0.1),
+                     labels.CONSENSUS),
     # the separated rule's bound on the group means, which move here by inner forces
     "symmetric_pairs": (FollowLeader(), dict(symmetric_pairs=True), leader_groups(),
                         labels.NO_CONSENSUS),

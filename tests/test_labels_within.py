@@ -66,18 +66,18 @@ def test_sdre_local_declares_the_centralised_rate_inside_its_balls():
 
 @pytest.mark.parametrize("R", [0.5, 1.0, 2.0])
 def test_the_audit_confirms_sdre_local_and_refuses_its_false_claims(R):
-    honest = C.SDRE(nu=NU, R=R)
-    for dt in (None, DT):
-        a = check_guarantees(honest, CS, dt=dt)
-        assert a.ok and "decay_within" in a.checked, [str(b) for b in a.violations]
+    a = check_guarantees(C.SDRE(nu=NU, R=R), CS, dt=DT, states=60)   # ODE and RK4 step
+    assert a.ok and "decay_within" in a.checked, [str(b) for b in a.violations]
 
     def claiming(within):
         cls = dataclass(frozen=True)(type("SDREClaiming", (C.SDRE,), {
             "guarantees": property(lambda self: replace(C.SDRE.guarantees.fget(self),
                                                         decay_within=within))}))
         return cls(nu=NU, R=R)
-    for within in (C.Within(R, 2.2), C.Within(3 * R, 2.0)):   # too fast; balls too wide
-        caught = {b.guarantee for b in check_guarantees(claiming(within), CS).violations}
+    # faster than sqrt(a(0)^2 + 1/nu) = 2.236; balls wider than the control's
+    for within in (C.Within(R, 2.3), C.Within(3 * R, 2.0)):
+        caught = {b.guarantee for b in check_guarantees(claiming(within), CS,
+                                                        states=40).violations}
         assert caught == {"decay_within"}, within
 
 

@@ -29,12 +29,14 @@ def test_centralised_sweep_labels_early_from_the_declared_rate_and_runs_agree():
 
 
 def test_local_sweep_runs_to_the_horizon_and_matches_simulate():
-    """SDRE-local declares nothing: every run is integrated to T, and each label is the
-    horizon V of the same run made by simulate."""
+    """SDRE-local declares only its rate inside the balls: a run that does not provably
+    stay in them is integrated to T, and its label is the horizon V of the same run made
+    by simulate."""
     s = spec(C.SDRE(nu=0.25, R=0.5))
     frame = sweep.run_sweep(s, progress=False)
-    assert (frame.reason == "horizon").all()
+    assert set(frame.reason) <= {"horizon", "certified"}
     row = frame.iloc[-1]
+    assert row.reason == "horizon"
     x0, v0 = sweep.point_initial_conditions(s, int(row.ix), int(row.iv))
     run = rp.simulate(x0, v0, s.control, dt=s.dt, t_end=s.t_end, store="observables")
     k = int(row.rep)
@@ -58,7 +60,7 @@ def test_command_line_sdre_with_its_fields(tmp_path, capsys):
                      *SMALL, "--out", str(out)])
     captured = capsys.readouterr()
     assert code == 0, captured.err
-    assert captured.err.count("declares no guarantees") == 1   # the local one: none
+    assert "declares no guarantees" not in captured.err   # the local one: inside its balls
     frame = logs.load_sweep(str(out))
     control = frame.attrs["params"]["sweep"]["control"]
     assert control == {"name": "SDRE", "nu": 0.5, "R": 1.0} and len(frame) == 4
