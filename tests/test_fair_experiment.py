@@ -94,6 +94,11 @@ def test_quick_region_panels_pair_the_controllers_at_every_gain(quick_fair, tmp_
                 assert data.gain(form, "tuned", R, T) == chosen.gain.iloc[0]
                 assert data.gain(form, "pull", R, T) == 1 / math.sqrt(c.nu)
                 assert data.gain(form, "paper", R, T) == 1.0
+    # the SDRE-local runs use only the early label it declares (inside every ball)
+    for T in c.t_ends:
+        sd = data.panels["sdre", "", c.radii[0], T]
+        assert set(sd.reason) <= {"horizon", "certified"}
+        assert (sd.t_decided[sd.reason == "horizon"] == T).all()
     # the initial conditions do not depend on the horizon either
     (R,) = c.radii
     a, b = (data.panels["sdre", "", R, T] for T in c.t_ends)

@@ -35,11 +35,13 @@ kernel restricted to the ball, with the flock's 1/N, and the ball's own projecto
 and applies its own row: ``u_i = -(S_i v_{Lambda_R(i)})_i``.  So ``R`` beyond the
 flock's diameter is the centralised control, ``R = 0`` (every agent alone, ``S_i = 0``)
 the uncontrolled model, and with ``L = 0`` it is ``Local(R, 1/sqrt(nu), "mean")``
-exactly: ``u_i = (1/sqrt(nu)) (vbar_i - v_i)``.  Nothing is declared for it: the rows of
+exactly: ``u_i = (1/sqrt(nu)) (vbar_i - v_i)``.  No global guarantee holds: the rows of
 different balls do not cancel (vbar moves), and no sign of dV/dt holds in general.
-(While the whole flock fits in every ball it is the centralised control, so
-``dV/dt <= -2 sqrt(a(D_x)^2 + 1/nu) V`` there; the guarantees have no field for a rate
-that holds only inside the ball.)
+While the whole flock fits in every ball (position diameter ``D_x <= R``) it is the
+centralised control, so ``dV/dt <= -2 sqrt(a(D_x)^2 + 1/nu) V`` there: declared as
+``Guarantees.decay_within = Within(R, 1/sqrt(nu))``, with the pull ``1/sqrt(nu)``
+(``S_ii <= lambda_max(S_i) <= 1/sqrt(nu)`` on any ball), and used by the early label
+"Inside every ball" of ``labels.py``.
 
 Numerics.  ``S v = Pi g(L) Pi v`` exactly (``L`` commutes with ``Pi``), with ``g(l) =
 sqrt(l^2 + 1/nu) - l``: one matrix function applied to the deviations ``Pi v``.  It is
@@ -72,7 +74,7 @@ from numba import njit
 
 from . import params as _params, validate as _validate
 from .rk4_steps import squared_distance
-from .controls import Control, Guarantees
+from .controls import Control, Guarantees, Within
 from . import sdre_chebyshev as _cheb
 from .symeig import eigh_rows
 
@@ -280,7 +282,9 @@ class SDRE(Control):
     ``Lambda_R(i)``.  ``L`` is built from the kernel of the run (``reads_kernel``).
 
     Guarantees: centralised, V decays at least like ``exp(-2 t/sqrt(nu))`` (so V is
-    non-increasing), vbar conserved, symmetric pair weights; decentralised, none.
+    non-increasing), vbar conserved, symmetric pair weights, pull ``1/sqrt(nu)``;
+    decentralised, the same rate while the flock fits in every ball (``decay_within``)
+    and the pull.
     """
 
     nu: float = 0.25
@@ -298,7 +302,12 @@ class SDRE(Control):
     @property
     def guarantees(self):
         if self.R is not None:
-            return Guarantees()
+            # while D_x <= R every ball holds the whole flock: every agent solves the
+            # centralised problem and the control is centralised SDRE (below), rate
+            # sqrt(a(D_x)^2 + 1/nu) >= 1/sqrt(nu) (labels.py, "Inside every ball"); pull:
+            # agent i's own entry of S_i, at most lambda_max(S_i) <= 1/sqrt(nu)
+            return Guarantees(decay_within=Within(self.R, 1.0 / math.sqrt(self.nu)),
+                              pull=1.0 / math.sqrt(self.nu))
         # pull: S_ii <= lambda_max(S) = max_l sqrt(l^2 + 1/nu) - l <= 1/sqrt(nu); with
         # dt (pull + a(0)) <= 1 the spectrum of dt (L + S) lies in [dt/sqrt(nu), 2], where
         # RK4's factor R(-z) is at most R(-dt/sqrt(nu)) (labels.py, "Discrete time")
