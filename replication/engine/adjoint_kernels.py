@@ -41,57 +41,97 @@ _B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 
 @njit(inline="always", **_JIT)
 def _kernel(r2, delta):
-    """(a, da/ds) at s = r2; exact forms for delta = 1 and 0 (no libm pow)."""
+    """``(a, b)`` at ``s = r2``: ``a(s) = (1 + s)^-delta`` and ``b = a / (1 + s)``, so
+    that ``da/ds = -delta b``; exact forms for delta = 1 (``b = a a``) and delta = 0
+    (``b = 0``: da/ds is 0), no libm pow.  The factor ``-delta`` is applied once per
+    agent (:func:`vjp`), not per pair."""
     if delta == 1.0:
         a = 1.0 / (1.0 + r2)
-        return a, -a * a
+        return a, a * a
     if delta == 0.0:
         return 1.0, 0.0
     a = (1.0 + r2) ** (-delta)
-    return a, -delta * a / (1.0 + r2)
-
-
-@njit(inline="always", **_JIT)
-def _r2(x, j, i, D):
-    d0 = x[0, j] - x[0, i]
-    r2 = d0 * d0
-    if D > 1:
-        d1 = x[1, j] - x[1, i]
-        r2 += d1 * d1
-    if D > 2:
-        d2 = x[2, j] - x[2, i]
-        r2 += d2 * d2
-    return r2
+    return a, a / (1.0 + r2)
 
 
 @njit(**_JIT)
 def accel(x, v, delta, inv_n, out, dim):
-    """``out = f(x, v)``, the alignment term of eq. (cuckersmale)."""
+    """``out = f(x, v)``, the alignment term of eq. (cuckersmale).  Components
+    unrolled and partner j's values in locals, as in :func:`vjp`."""
     D, N = len(dim), x.shape[1]
-    out[:, :] = 0.0
-    for j in range(N):
+    for k in range(D):
         for i in range(N):
-            a = _kernel(_r2(x, j, i, D), delta)[0]
-            for k in range(D):
-                out[k, i] += a * (v[k, j] - v[k, i])
+            out[k, i] = 0.0
+    xj1 = vj1 = xj2 = vj2 = 0.0
+    for j in range(N):
+        xj0, vj0 = x[0, j], v[0, j]
+        if D > 1:
+            xj1, vj1 = x[1, j], v[1, j]
+        if D > 2:
+            xj2, vj2 = x[2, j], v[2, j]
+        for i in range(N):
+            e0 = xj0 - x[0, i]
+            r2 = e0 * e0
+            if D > 1:
+                e1 = xj1 - x[1, i]
+                r2 += e1 * e1
+            if D > 2:
+                e2 = xj2 - x[2, i]
+                r2 += e2 * e2
+            a = _kernel(r2, delta)[0]
+            out[0, i] += a * (vj0 - v[0, i])
+            if D > 1:
+                out[1, i] += a * (vj1 - v[1, i])
+            if D > 2:
+                out[2, i] += a * (vj2 - v[2, i])
     for k in range(D):
         for i in range(N):
             out[k, i] *= inv_n
 
 
 @njit(**_JIT)
+def penalties(U, w):
+    """``(u2, u1)``: ``sum_{n,s} w_s (1/N) sum_i |u_{n,s,i}|^2`` and the same with
+    ``|u|``, for ``U`` of shape ``(K, S, N, d)`` (agent-major) and weights ``w`` (S,).
+    Each step's terms are summed first (s, then i, in order; ``|u|^2`` component by
+    component), then the steps in order: a fixed order, the same bits on every CPU."""
+    K, S, N, D = U.shape
+    u2 = u1 = 0.0
+    for n in range(K):
+        p2 = p1 = 0.0
+        for s in range(S):
+            q2 = q1 = 0.0
+            for i in range(N):
+                sq = 0.0
+                for k in range(D):
+                    sq += U[n, s, i, k] * U[n, s, i, k]
+                q2 += sq
+                q1 += np.sqrt(sq)
+            p2 += w[s] * q2
+            p1 += w[s] * q1
+        u2 += p2
+        u1 += p1
+    return u2 / N, u1 / N
+
+
+@njit(**_JIT)
 def forward(x0, v0, U, h, delta, inv_n, stages, states, Vs, dim):
-    """Run ``K = U.shape[0]`` steps from ``(x0, v0)`` (``U[n, s]`` of shape (d, N)).
-    Fills ``states[n] = (x_n, v_n)`` (K + 1 entries), ``Vs[n] = V(v_n)``, and, if
-    ``stages.shape[0] > 0``, the stage states ``stages[n, s] = (x_s, v_s)``.
+    """Run ``K = U.shape[0]`` steps from ``(x0, v0)`` (agent-major ``(N, d)``) under
+    ``U`` (agent-major ``(K, S, N, d)``).  Fills ``states[n] = (x_n, v_n)`` (K + 1
+    entries, component-major), ``Vs[n] = V(v_n)``, and, if ``stages.shape[0] > 0``,
+    the stage states ``stages[n, s] = (x_s, v_s)``.
     Returns ``sum_n h sum_s b_s V(v_{n,s})``."""
     K, S = U.shape[0], U.shape[1]
-    D, N = x0.shape
+    N, D = x0.shape
     keep = stages.shape[0] > 0
     a_s = np.array(_A)
     b_s = np.array(_B)
-    x, v = x0.copy(), v0.copy()
-    xs, vs = x0.copy(), v0.copy()
+    x, v = np.empty((D, N)), np.empty((D, N))
+    for k in range(D):
+        for i in range(N):
+            x[k, i] = x0[i, k]
+            v[k, i] = v0[i, k]
+    xs, vs = x.copy(), v.copy()
     kv = np.empty_like(v)
     sx, sv = np.empty_like(x), np.empty_like(v)
     total = 0.0
@@ -110,7 +150,7 @@ def forward(x0, v0, U, h, delta, inv_n, stages, states, Vs, dim):
             c = h * a_s[s + 1] if s < 3 else 0.0
             for k in range(D):
                 for i in range(N):
-                    kvi = kv[k, i] + u[k, i]
+                    kvi = kv[k, i] + u[i, k]
                     sx[k, i] += b_s[s] * vs[k, i]
                     sv[k, i] += b_s[s] * kvi
                     xs[k, i] = x[k, i] + c * vs[k, i]
@@ -133,6 +173,10 @@ def vjp(x, v, mux, muv, delta, inv_n, gx, gv, dim):
     ``gv_i = mux_i + inv_n sum_j a_ij (mu_j - mu_i)``,
     ``gx_i = -inv_n sum_j 2 a'_ij c_ij (x_j - x_i)`` with
     ``c_ij = <mu_i - mu_j, v_j - v_i>`` (the pair's two terms of <muv, f>).
+    With ``a' = -delta b`` (:func:`_kernel`) the pair loop sums ``b_ij c'_ij (x_j - x_i)``,
+    ``c'_ij = -c_ij``, and each agent's sum is scaled by ``-2 delta inv_n`` once: for
+    delta = 1 the same bits as scaling every pair (a factor 2 and a sign are exact),
+    and two operations fewer per pair.
     Components unrolled and partner j's values in locals, as in ``rk4_template``:
     a loop over k here kept LLVM from vectorising (15x slower, ``make bench``)."""
     D, N = len(dim), x.shape[1]
@@ -156,7 +200,7 @@ def vjp(x, v, mux, muv, delta, inv_n, gx, gv, dim):
             if D > 2:
                 e2 = xj2 - x[2, i]
                 r2 += e2 * e2
-            a, da = _kernel(r2, delta)
+            a, b = _kernel(r2, delta)
             dm0 = mj0 - muv[0, i]
             c = dm0 * (vj0 - v[0, i])
             gv[0, i] += a * dm0
@@ -168,15 +212,16 @@ def vjp(x, v, mux, muv, delta, inv_n, gx, gv, dim):
                 dm2 = mj2 - muv[2, i]
                 c += dm2 * (vj2 - v[2, i])
                 gv[2, i] += a * dm2
-            c *= 2.0 * da
+            c *= b
             gx[0, i] += c * e0
             if D > 1:
                 gx[1, i] += c * e1
             if D > 2:
                 gx[2, i] += c * e2
+    scale = -2.0 * delta * inv_n
     for k in range(D):
         for i in range(N):
-            gx[k, i] *= inv_n
+            gx[k, i] *= scale
             gv[k, i] = mux[k, i] + inv_n * gv[k, i]
 
 
@@ -191,10 +236,12 @@ def _add_spread_grad(v, w, gv):
 
 
 @njit(**_JIT)
-def backward(stages, S, h, delta, inv_n, grad, dim):
-    """Gradient of the forward's return value with respect to ``U`` (shape
-    ``(K, S, d, N)``), from the stage states the forward stored."""
-    K = stages.shape[0]
+def backward(stages, U, pen, h, delta, inv_n, grad, dim):
+    """Gradient with respect to ``U`` (agent-major ``(K, S, N, d)``) of the forward's
+    return value plus ``sum_{n,s,i} (pen_s / 2) |u_{n,s,i}|^2`` (``pen``, shape (S,):
+    the quadratic penalty's ``2 nu w_s / N``, or zeros), from the stage states the
+    forward stored; written to ``grad`` (the shape of ``U``)."""
+    K, S = U.shape[0], U.shape[1]
     D, N = stages.shape[3], stages.shape[4]
     a_s = np.array(_A)
     b_s = np.array(_B)
@@ -202,9 +249,11 @@ def backward(stages, S, h, delta, inv_n, grad, dim):
     mux, muv = np.empty((D, N)), np.empty((D, N))
     xix, xiv = np.zeros((D, N)), np.zeros((D, N))
     accx, accv = np.empty((D, N)), np.empty((D, N))
-    grad[:] = 0.0
+    g = np.empty((D, N))
     for n in range(K - 1, -1, -1):
         accx[:, :], accv[:, :] = lx, lv
+        if S == 1:
+            g[:, :] = 0.0
         for s in range(3, -1, -1):
             nxt = h * a_s[s + 1] if s < 3 else 0.0
             for k in range(D):
@@ -213,11 +262,21 @@ def backward(stages, S, h, delta, inv_n, grad, dim):
                     muv[k, i] = h * b_s[s] * lv[k, i] + nxt * xiv[k, i]
             vjp(stages[n, s, 0], stages[n, s, 1], mux, muv, delta, inv_n, xix, xiv, dim)
             _add_spread_grad(stages[n, s, 1], h * b_s[s], xiv)
-            g = grad[n, s if S == 4 else 0]
+            if S == 4:
+                for i in range(N):
+                    for k in range(D):
+                        grad[n, s, i, k] = muv[k, i] + pen[s] * U[n, s, i, k]
+            else:
+                for k in range(D):
+                    for i in range(N):
+                        g[k, i] += muv[k, i]
             for k in range(D):
                 for i in range(N):
-                    g[k, i] += muv[k, i]
                     accx[k, i] += xix[k, i]
                     accv[k, i] += xiv[k, i]
+        if S == 1:
+            for i in range(N):
+                for k in range(D):
+                    grad[n, 0, i, k] = g[k, i] + pen[0] * U[n, 0, i, k]
         lx[:, :], lv[:, :] = accx, accv
     return lx, lv

@@ -167,7 +167,8 @@ def _as4(problem: Problem, u: np.ndarray) -> np.ndarray:
 
 
 def penalties(problem: Problem, u) -> tuple:
-    """``(u2, u1)``: the quadratures of ``(1/N) sum |u_i|^2`` and ``(1/N) sum |u_i|``."""
+    """``(u2, u1)``: the quadratures of ``(1/N) sum |u_i|^2`` and ``(1/N) sum |u_i|``
+    (compiled, in a fixed order: ``adjoint_kernels.penalties``)."""
     return _penalties4(problem, _as4(problem, np.asarray(u, dtype=float)))
 
 
@@ -181,21 +182,17 @@ def _squares(u4: np.ndarray) -> np.ndarray:
 
 
 def _penalties4(problem: Problem, u4: np.ndarray) -> tuple:
-    N = u4.shape[2]
-    sq = _squares(u4)
-    w = np.broadcast_to(problem.weights()[None, :, None], sq.shape)
-    return _dot(sq, w) / N, _dot(np.sqrt(sq), w) / N
+    return _ak.penalties(np.ascontiguousarray(u4), problem.weights())
 
 
 def _forward(problem, x0, v0, u4, keep_stages):
-    """Compiled forward on the component-major layout of ``adjoint_kernels``; returns
-    (int V, stage states (K, 4, 2, d, N) or empty, states (K + 1, 2, N, d), V_n)."""
+    """The compiled forward (``adjoint_kernels``); returns (int V, stage states
+    (K, 4, 2, d, N) or empty, states (K + 1, 2, N, d), V_n)."""
     K, N, d = problem.steps, x0.shape[0], x0.shape[1]
     stages = np.empty((K, 4, 2, d, N) if keep_stages else (0, 4, 2, d, N))
     states, Vs = np.empty((K + 1, 2, d, N)), np.empty(K + 1)
-    JV = _ak.forward(np.ascontiguousarray(x0.T), np.ascontiguousarray(v0.T),
-                     np.ascontiguousarray(u4.transpose(0, 1, 3, 2)), problem.dt,
-                     problem.kernel.delta, _inv_n(problem, N), stages, states, Vs, (0,) * d)
+    JV = _ak.forward(x0, v0, np.ascontiguousarray(u4), problem.dt, problem.kernel.delta,
+                     _inv_n(problem, N), stages, states, Vs, (0,) * d)
     if not np.isfinite(JV) or not np.all(np.isfinite(states)):
         raise FloatingPointError(f"the state became non-finite; reduce dt (= {problem.dt:g}) "
                                  "or the control")
@@ -225,20 +222,19 @@ def _smooth_value(problem, x0, v0, u4):
     """(F, the stage states its gradient needs): the forward sweep only."""
     F, stages, _, _ = _forward(problem, x0, v0, u4, True)
     if problem.cost == "quadratic":
-        w = problem.weights()[None, :, None, None] / u4.shape[2]
-        F += problem.nu * _dot(w * u4, u4)
+        F += problem.nu * _penalties4(problem, u4)[0]
     return F, stages
 
 
 def _smooth_grad(problem, u4, stages):
-    """dF/du4 from the stage states of :func:`_smooth_value`: the backward sweep."""
+    """dF/du4 from the stage states of :func:`_smooth_value`: the backward sweep, with
+    the quadratic penalty's gradient ``2 nu (w_s / N) u`` added in it."""
     N, d = u4.shape[2:]
-    grad = np.empty(u4.shape[:2] + (d, N))
-    _ak.backward(stages, u4.shape[1], problem.dt, problem.kernel.delta, _inv_n(problem, N),
-                 grad, (0,) * d)
-    grad = grad.transpose(0, 1, 3, 2)
-    if problem.cost == "quadratic":
-        grad += 2.0 * problem.nu * (problem.weights()[None, :, None, None] / N) * u4
+    pen = 2.0 * problem.nu * (problem.weights() / N) if problem.cost == "quadratic" else \
+        np.zeros(u4.shape[1])
+    grad = np.empty(u4.shape)
+    _ak.backward(stages, np.ascontiguousarray(u4), pen, problem.dt, problem.kernel.delta,
+                 _inv_n(problem, N), grad, (0,) * d)
     return grad
 
 
