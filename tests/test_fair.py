@@ -217,6 +217,16 @@ def test_members_map_on_dask_gives_the_same_bits():
         assert np.asarray(a[0]).tobytes() == np.asarray(b[0]).tobytes()
 
 
+def test_members_map_and_sweeps_share_one_dask_map():
+    """Issue 30.5: one Dask map serves ensembles and sweeps, so an unreachable
+    scheduler is the same one-line error from both."""
+    pytest.importorskip("distributed")
+    from replication.engine import sweep
+    assert sweep.dask_map is ensemble.dask_map
+    with pytest.raises(ValueError, match="unreachable"):
+        ensemble.map_members(_pid, range(2), dask_address="tcp://127.0.0.1:9", progress=False)
+
+
 def _pid(_):
     return os.getpid()
 

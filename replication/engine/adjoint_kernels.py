@@ -90,9 +90,10 @@ def accel(x, v, delta, inv_n, out, dim):
 
 
 @njit(**_JIT)
-def penalties(U, w):
+def penalties(U, w, roots):
     """``(u2, u1)``: ``sum_{n,s} w_s (1/N) sum_i |u_{n,s,i}|^2`` and the same with
-    ``|u|``, for ``U`` of shape ``(K, S, N, d)`` (agent-major) and weights ``w`` (S,).
+    ``|u|`` (only if ``roots``, else 0: the quadratic cost needs no square roots), for
+    ``U`` of shape ``(K, S, N, d)`` (agent-major) and weights ``w`` (S,).
     Each step's terms are summed first (s, then i, in order; ``|u|^2`` component by
     component), then the steps in order: a fixed order, the same bits on every CPU."""
     K, S, N, D = U.shape
@@ -106,7 +107,8 @@ def penalties(U, w):
                 for k in range(D):
                     sq += U[n, s, i, k] * U[n, s, i, k]
                 q2 += sq
-                q1 += np.sqrt(sq)
+                if roots:
+                    q1 += np.sqrt(sq)
             p2 += w[s] * q2
             p1 += w[s] * q1
         u2 += p2
@@ -132,7 +134,7 @@ def forward(x0, v0, U, h, delta, inv_n, stages, states, Vs, dim):
             x[k, i] = x0[i, k]
             v[k, i] = v0[i, k]
     xs, vs = x.copy(), v.copy()
-    kv = np.empty_like(v)
+    kv, u = np.empty_like(v), np.empty_like(v)
     sx, sv = np.empty_like(x), np.empty_like(v)
     total = 0.0
     states[0, 0], states[0, 1] = x, v
@@ -145,12 +147,15 @@ def forward(x0, v0, U, h, delta, inv_n, stages, states, Vs, dim):
             if keep:
                 stages[n, s, 0], stages[n, s, 1] = xs, vs
             accel(xs, vs, delta, inv_n, kv, dim)
-            u = U[n, s if S == 4 else 0]
+            if s == 0 or S == 4:  # component-major, so the loop below vectorises
+                for i in range(N):
+                    for k in range(D):
+                        u[k, i] = U[n, s, i, k]
             run += b_s[s] * spread(vs)
             c = h * a_s[s + 1] if s < 3 else 0.0
             for k in range(D):
                 for i in range(N):
-                    kvi = kv[k, i] + u[i, k]
+                    kvi = kv[k, i] + u[k, i]
                     sx[k, i] += b_s[s] * vs[k, i]
                     sv[k, i] += b_s[s] * kvi
                     xs[k, i] = x[k, i] + c * vs[k, i]

@@ -5,8 +5,8 @@ Receding-horizon runs and open-loop optima are one Python loop per member (their
 solves are compiled but single-run), so unlike :func:`~replication.engine.integrate.simulate`
 they cannot spread a batch over numba's threads.  :func:`map_members` spreads the
 members instead, over processes (``spawn``: numba's threads do not survive a fork) or,
-with ``dask_address``, over the workers of a Dask scheduler, as sweeps do
-(:mod:`replication.engine.sweep`).  Each member is a pure function of its own
+with ``dask_address``, over the workers of a Dask scheduler through :func:`dask_map`,
+the Dask map the sweeps use too (:mod:`replication.engine.sweep`).  Each member is a pure function of its own
 arguments, so the results, and the bytes of any log written from them, do not depend
 on the worker count, the order the members finish in, or where they ran
 (``tests/test_ensemble.py``).
@@ -59,7 +59,7 @@ def map_members(fn: Callable, items: Sequence, *, workers: Optional[int] = None,
     with tqdm(total=len(items), unit="member", desc=desc,
               disable=(not sys.stderr.isatty()) if progress is None else not progress) as bar:
         if dask_address:
-            for k, value in _dask(fn, items, dask_address):
+            for k, value in dask_map(fn, items, dask_address):
                 out[k] = value
                 bar.update(1)
         elif workers == 1 or len(items) <= 1:
@@ -80,7 +80,13 @@ def _indexed(fn, k, item):
     return k, fn(item)
 
 
-def _dask(fn, items, address, timeout: float = 30.0):
+def dask_map(fn: Callable, items: Sequence, address: str, timeout: float = 30.0):
+    """Yield ``(k, fn(items[k]))`` for every item, as the workers of the Dask scheduler
+    at ``address`` finish them (in completion order: the caller places each by ``k``).
+    Waits at most ``timeout`` seconds for a first worker.  The one Dask map of the
+    engine: :func:`map_members` and the sweeps (:mod:`~replication.engine.sweep`) use it.
+    An unreachable scheduler, one without workers, or a missing ``distributed`` is a
+    ``ValueError`` that says which."""
     try:
         from distributed import Client, as_completed as dask_completed
     except ImportError as exc:  # pragma: no cover - depends on the install

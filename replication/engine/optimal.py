@@ -181,8 +181,8 @@ def _squares(u4: np.ndarray) -> np.ndarray:
     return out
 
 
-def _penalties4(problem: Problem, u4: np.ndarray) -> tuple:
-    return _ak.penalties(np.ascontiguousarray(u4), problem.weights())
+def _penalties4(problem: Problem, u4: np.ndarray, roots: bool = True) -> tuple:
+    return _ak.penalties(np.ascontiguousarray(u4), problem.weights(), roots)
 
 
 def _forward(problem, x0, v0, u4, keep_stages):
@@ -222,7 +222,7 @@ def _smooth_value(problem, x0, v0, u4):
     """(F, the stage states its gradient needs): the forward sweep only."""
     F, stages, _, _ = _forward(problem, x0, v0, u4, True)
     if problem.cost == "quadratic":
-        F += problem.nu * _penalties4(problem, u4)[0]
+        F += problem.nu * _penalties4(problem, u4, roots=False)[0]
     return F, stages
 
 

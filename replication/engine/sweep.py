@@ -29,6 +29,7 @@ threads over the runs of a chunk, or a Dask cluster (``dask_address``).
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import os
@@ -44,6 +45,7 @@ import pandas as pd
 from . import kernels, labels, validate as _validate
 from . import keys
 from .audit import audit_once
+from .ensemble import dask_map
 from .files import write_json
 from .initial import initial_conditions
 from .integrate import check_memory, result_bytes, simulate
@@ -497,9 +499,9 @@ def _run_chunks(spec, chunks, ckpt, out, meta, dask_address, dask_timeout, progr
 
     try:
         if dask_address:
-            for k, rows in _dask_map(dask_address, spec, [(k, chunks[k]) for k in todo],
-                                     dask_timeout):
-                finish(k, rows)
+            for pos, rows in dask_map(functools.partial(run_points, spec),
+                                      [chunks[k] for k in todo], dask_address, dask_timeout):
+                finish(todo[pos], rows)
         else:
             for k in todo:
                 finish(k, run_points(spec, chunks[k]))
@@ -515,35 +517,6 @@ def _run_chunks(spec, chunks, ckpt, out, meta, dask_address, dask_timeout, progr
         if ckpt is not None:
             shutil.rmtree(ckpt, ignore_errors=True)
     return frame
-
-
-
-
-def _dask_chunk(spec, k, points):
-    return k, run_points(spec, points)
-
-
-def _dask_map(address, spec, work, timeout):
-    try:
-        from distributed import Client, as_completed
-    except ImportError as exc:  # pragma: no cover - depends on the install
-        raise ValueError("--dask needs the optional dependency 'distributed' "
-                         "(pip install 'replication[dask]')") from exc
-    try:
-        client = Client(address, timeout="5s", set_as_default=True)
-    except (OSError, TimeoutError) as exc:
-        raise ValueError(f"dask scheduler at {address!r} is unreachable: {exc}") from None
-    try:
-        try:
-            client.wait_for_workers(1, timeout=timeout)
-        except (TimeoutError, OSError):
-            raise ValueError(f"dask scheduler at {address!r} has no workers (waited "
-                             f"{timeout:g} s); start one with: dask worker {address}") from None
-        futures = [client.submit(_dask_chunk, spec, k, pts, pure=False) for k, pts in work]
-        for fut in as_completed(futures):
-            yield fut.result()
-    finally:
-        client.close()
 
 
 def probability_table(frame: pd.DataFrame) -> pd.DataFrame:
