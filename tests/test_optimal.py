@@ -20,18 +20,40 @@ def _random_u(problem, N, d, seed=0, scale=0.3):
 
 
 @pytest.mark.parametrize("grid", ["step", "stage"])
-@pytest.mark.parametrize("delta", [1.0, 0.5, 0.7])
-def test_taylor_remainder_falls_as_h_squared(grid, delta):
-    """A wrong adjoint leaves an O(h) remainder; the exact one an O(h^2) one."""
-    x, v = _state()
+@pytest.mark.parametrize("d, delta", [(2, 1.0), (2, 0.5), (2, 0.7), (1, 0.0), (1, 1.0),
+                                      (3, 1.0), (3, 2.3)])
+def test_taylor_remainder_falls_as_h_squared(grid, d, delta):
+    """A wrong adjoint leaves an O(h) remainder; the exact one an O(h^2) one.  The
+    adjoint's components are unrolled per d and its kernel has one form for delta = 1,
+    one for delta = 0 (da/ds = 0) and one for any other delta: each is checked, with
+    the quadratic penalty's gradient added inside the sweep."""
+    x, v = _state(d=d)
     p = O.Problem(nu=0.25, t_end=1.5, dt=0.05, grid=grid, kernel=K.CuckerSmale(delta))
-    u, du = _random_u(p, 6, 2), _random_u(p, 6, 2, seed=1, scale=1.0)
+    u, du = _random_u(p, 6, d), _random_u(p, 6, d, seed=1, scale=1.0)
     F, g = O.smooth_gradient(p, x, v, u)
     slope = float((g * du).sum())
     rem = [abs(O.smooth_gradient(p, x, v, u + h * du)[0] - F - h * slope)
            for h in 1e-2 / 2.0 ** np.arange(5)]
     ratios = np.array(rem[:-1]) / np.array(rem[1:])
     assert np.all((ratios > 3.6) & (ratios < 4.4)), ratios
+
+
+@pytest.mark.parametrize("grid", ["step", "stage"])
+def test_penalties_are_the_weighted_sums_and_the_smooth_part_is_evaluates_cost(grid):
+    """The compiled penalty sums against numpy's (another summation order: equal to
+    round-off), and the smooth part of the quadratic cost is evaluate's J to the bit
+    (one formula: JV + nu u2)."""
+    x, v = _state(N=7, d=2, seed=6)
+    p = O.Problem(nu=0.4, t_end=1.0, dt=0.05, grid=grid)
+    u = _random_u(p, 7, 2, seed=3)
+    u4 = u.reshape(p.steps, p.stages, 7, 2)
+    norms = np.sqrt((u4 ** 2).sum(axis=-1))
+    w = p.weights()[None, :, None]
+    u2, u1 = O.penalties(p, u)
+    assert u2 == pytest.approx(float((w * norms ** 2).sum()) / 7, rel=1e-13)
+    assert u1 == pytest.approx(float((w * norms).sum()) / 7, rel=1e-13)
+    F, _ = O.smooth_gradient(p, x, v, u)
+    assert F == O.evaluate(p, x, v, u).J
 
 
 def test_gradient_equals_central_differences_entrywise():

@@ -40,53 +40,84 @@ _B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 
 
 @njit(inline="always", **_JIT)
-def _kernel(r2, delta):
+def _kernel(r2, delta, form):
     """``(a, b)`` at ``s = r2``: ``a(s) = (1 + s)^-delta`` and ``b = a / (1 + s)``, so
-    that ``da/ds = -delta b``; exact forms for delta = 1 (``b = a a``) and delta = 0
-    (``b = 0``: da/ds is 0), no libm pow.  The factor ``-delta`` is applied once per
-    agent (:func:`vjp`), not per pair."""
-    if delta == 1.0:
+    that ``da/ds = -delta b``; exact forms for delta = 1 (``form`` 1: ``b = a a``) and
+    delta = 0 (``form`` 0: ``b = 0``, da/ds is 0), no libm pow; ``form`` 2: any delta.
+    The factor ``-delta`` is applied once per agent (:func:`vjp`), not per pair."""
+    if form == 1:
         a = 1.0 / (1.0 + r2)
         return a, a * a
-    if delta == 0.0:
+    if form == 0:
         return 1.0, 0.0
     a = (1.0 + r2) ** (-delta)
     return a, a / (1.0 + r2)
 
 
+@njit(inline="always", **_JIT)
+def _partner(a, j, D):
+    """Column j of a component-major ``(d, N)`` array as three scalars (zeros beyond d):
+    a partner's values in locals, read once per pass over the agents."""
+    a1 = a2 = 0.0
+    if D > 1:
+        a1 = a[1, j]
+    if D > 2:
+        a2 = a[2, j]
+    return a[0, j], a1, a2
+
+
+@njit(inline="always", **_JIT)
+def _offset(x, i, xj0, xj1, xj2, D):
+    """``(x_j - x_i)`` by component (zeros beyond d) and ``r_ij^2``, summed in
+    component order as the integrator does."""
+    e1 = e2 = 0.0
+    e0 = xj0 - x[0, i]
+    r2 = e0 * e0
+    if D > 1:
+        e1 = xj1 - x[1, i]
+        r2 += e1 * e1
+    if D > 2:
+        e2 = xj2 - x[2, i]
+        r2 += e2 * e2
+    return e0, e1, e2, r2
+
+
 @njit(**_JIT)
 def accel(x, v, delta, inv_n, out, dim):
     """``out = f(x, v)``, the alignment term of eq. (cuckersmale).  Components
-    unrolled and partner j's values in locals, as in :func:`vjp`."""
+    unrolled and partner j's values in locals, as in :func:`vjp` (the same sums in
+    the same order as the integrator's ``rk4_template._pairs_by_partner``)."""
+    if delta == 1.0:
+        _accel_pairs(x, v, delta, out, dim, 1)
+    elif delta == 0.0:
+        _accel_pairs(x, v, delta, out, dim, 0)
+    else:
+        _accel_pairs(x, v, delta, out, dim, 2)
+    for k in range(len(dim)):
+        for i in range(x.shape[1]):
+            out[k, i] *= inv_n
+
+
+@njit(inline="always", **_JIT)
+def _accel_pairs(x, v, delta, out, dim, form):
+    """The pair sums of :func:`accel` for one kernel ``form`` (:func:`_kernel`), a
+    constant once inlined: the kernel's branch is resolved outside the loop (LLVM does
+    not always unswitch it, and a loop with the ``pow`` branch in it stays scalar)."""
     D, N = len(dim), x.shape[1]
     for k in range(D):
         for i in range(N):
             out[k, i] = 0.0
-    xj1 = vj1 = xj2 = vj2 = 0.0
     for j in range(N):
-        xj0, vj0 = x[0, j], v[0, j]
-        if D > 1:
-            xj1, vj1 = x[1, j], v[1, j]
-        if D > 2:
-            xj2, vj2 = x[2, j], v[2, j]
+        xj0, xj1, xj2 = _partner(x, j, D)
+        vj0, vj1, vj2 = _partner(v, j, D)
         for i in range(N):
-            e0 = xj0 - x[0, i]
-            r2 = e0 * e0
-            if D > 1:
-                e1 = xj1 - x[1, i]
-                r2 += e1 * e1
-            if D > 2:
-                e2 = xj2 - x[2, i]
-                r2 += e2 * e2
-            a = _kernel(r2, delta)[0]
+            r2 = _offset(x, i, xj0, xj1, xj2, D)[3]
+            a = _kernel(r2, delta, form)[0]
             out[0, i] += a * (vj0 - v[0, i])
             if D > 1:
                 out[1, i] += a * (vj1 - v[1, i])
             if D > 2:
                 out[2, i] += a * (vj2 - v[2, i])
-    for k in range(D):
-        for i in range(N):
-            out[k, i] *= inv_n
 
 
 @njit(**_JIT)
@@ -173,71 +204,75 @@ def forward(x0, v0, U, h, delta, inv_n, stages, states, Vs, dim):
 
 
 @njit(**_JIT)
-def vjp(x, v, mux, muv, delta, inv_n, gx, gv, dim):
-    """``(gx, gv) = DF(x, v)^T (mux, muv)`` for ``F = (v, f(x, v) + u)``:
+def vjp(x, v, mux, muv, delta, inv_n, g, dim):
+    """``(gx, gv) = DF(x, v)^T (mux, muv)`` for ``F = (v, f(x, v) + u)``, into ``g``
+    of shape ``(2 d, N)``: ``gx = g[:d]``, ``gv = g[d:]``, with
     ``gv_i = mux_i + inv_n sum_j a_ij (mu_j - mu_i)``,
-    ``gx_i = -inv_n sum_j 2 a'_ij c_ij (x_j - x_i)`` with
+    ``gx_i = -inv_n sum_j 2 a'_ij c_ij (x_j - x_i)`` and
     ``c_ij = <mu_i - mu_j, v_j - v_i>`` (the pair's two terms of <muv, f>).
     With ``a' = -delta b`` (:func:`_kernel`) the pair loop sums ``b_ij c'_ij (x_j - x_i)``,
     ``c'_ij = -c_ij``, and each agent's sum is scaled by ``-2 delta inv_n`` once: for
     delta = 1 the same bits as scaling every pair (a factor 2 and a sign are exact),
     and two operations fewer per pair.
     Components unrolled and partner j's values in locals, as in ``rk4_template``:
-    a loop over k here kept LLVM from vectorising (15x slower, ``make bench``)."""
+    a loop over k here kept LLVM from vectorising (15x slower, ``make bench``), and so
+    did the kernel's branch left in the loop at d = 3 (20x slower; :func:`_vjp_pairs`)."""
+    if delta == 1.0:
+        _vjp_pairs(x, v, muv, delta, g, dim, 1)
+    elif delta == 0.0:
+        _vjp_pairs(x, v, muv, delta, g, dim, 0)
+    else:
+        _vjp_pairs(x, v, muv, delta, g, dim, 2)
     D, N = len(dim), x.shape[1]
-    for k in range(D):
-        for i in range(N):
-            gx[k, i] = 0.0
-            gv[k, i] = 0.0
-    xj1 = vj1 = mj1 = xj2 = vj2 = mj2 = 0.0
-    for j in range(N):
-        xj0, vj0, mj0 = x[0, j], v[0, j], muv[0, j]
-        if D > 1:
-            xj1, vj1, mj1 = x[1, j], v[1, j], muv[1, j]
-        if D > 2:
-            xj2, vj2, mj2 = x[2, j], v[2, j], muv[2, j]
-        for i in range(N):
-            e0 = xj0 - x[0, i]
-            r2 = e0 * e0
-            if D > 1:
-                e1 = xj1 - x[1, i]
-                r2 += e1 * e1
-            if D > 2:
-                e2 = xj2 - x[2, i]
-                r2 += e2 * e2
-            a, b = _kernel(r2, delta)
-            dm0 = mj0 - muv[0, i]
-            c = dm0 * (vj0 - v[0, i])
-            gv[0, i] += a * dm0
-            if D > 1:
-                dm1 = mj1 - muv[1, i]
-                c += dm1 * (vj1 - v[1, i])
-                gv[1, i] += a * dm1
-            if D > 2:
-                dm2 = mj2 - muv[2, i]
-                c += dm2 * (vj2 - v[2, i])
-                gv[2, i] += a * dm2
-            c *= b
-            gx[0, i] += c * e0
-            if D > 1:
-                gx[1, i] += c * e1
-            if D > 2:
-                gx[2, i] += c * e2
     scale = -2.0 * delta * inv_n
     for k in range(D):
         for i in range(N):
-            gx[k, i] *= scale
-            gv[k, i] = mux[k, i] + inv_n * gv[k, i]
+            g[k, i] *= scale
+            g[D + k, i] = mux[k, i] + inv_n * g[D + k, i]
+
+
+@njit(inline="always", **_JIT)
+def _vjp_pairs(x, v, muv, delta, g, dim, form):
+    """The pair sums of :func:`vjp` for one kernel ``form``, resolved outside the loop
+    as in :func:`_accel_pairs` (left to LLVM, the loop stayed scalar at d = 3: 20x)."""
+    D, N = len(dim), x.shape[1]
+    for k in range(2 * D):
+        for i in range(N):
+            g[k, i] = 0.0
+    for j in range(N):
+        xj0, xj1, xj2 = _partner(x, j, D)
+        vj0, vj1, vj2 = _partner(v, j, D)
+        mj0, mj1, mj2 = _partner(muv, j, D)
+        for i in range(N):
+            e0, e1, e2, r2 = _offset(x, i, xj0, xj1, xj2, D)
+            a, b = _kernel(r2, delta, form)
+            dm0 = mj0 - muv[0, i]
+            c = dm0 * (vj0 - v[0, i])
+            g[D, i] += a * dm0
+            if D > 1:
+                dm1 = mj1 - muv[1, i]
+                c += dm1 * (vj1 - v[1, i])
+                g[D + 1, i] += a * dm1
+            if D > 2:
+                dm2 = mj2 - muv[2, i]
+                c += dm2 * (vj2 - v[2, i])
+                g[D + 2, i] += a * dm2
+            c *= b
+            g[0, i] += c * e0
+            if D > 1:
+                g[1, i] += c * e1
+            if D > 2:
+                g[2, i] += c * e2
 
 
 @njit(**_JIT)
-def _add_spread_grad(v, w, gv):
-    """``gv += w grad V(v) = w (2/N)(v_i - vbar)``."""
+def _add_spread_grad(v, w, g, row):
+    """``g[row + k] += w grad V(v) = w (2/N)(v_i - vbar)`` for each component k."""
     D, N = v.shape
     for k in range(D):
         m = row_mean(v, k)
         for i in range(N):
-            gv[k, i] += w * 2.0 / N * (v[k, i] - m)
+            g[row + k, i] += w * 2.0 / N * (v[k, i] - m)
 
 
 @njit(**_JIT)
@@ -252,7 +287,7 @@ def backward(stages, U, pen, h, delta, inv_n, grad, dim):
     b_s = np.array(_B)
     lx, lv = np.zeros((D, N)), np.zeros((D, N))
     mux, muv = np.empty((D, N)), np.empty((D, N))
-    xix, xiv = np.zeros((D, N)), np.zeros((D, N))
+    xi = np.zeros((2 * D, N))  # (xi_x, xi_v) of the stage after, then of this one
     accx, accv = np.empty((D, N)), np.empty((D, N))
     g = np.empty((D, N))
     for n in range(K - 1, -1, -1):
@@ -263,10 +298,10 @@ def backward(stages, U, pen, h, delta, inv_n, grad, dim):
             nxt = h * a_s[s + 1] if s < 3 else 0.0
             for k in range(D):
                 for i in range(N):
-                    mux[k, i] = h * b_s[s] * lx[k, i] + nxt * xix[k, i]
-                    muv[k, i] = h * b_s[s] * lv[k, i] + nxt * xiv[k, i]
-            vjp(stages[n, s, 0], stages[n, s, 1], mux, muv, delta, inv_n, xix, xiv, dim)
-            _add_spread_grad(stages[n, s, 1], h * b_s[s], xiv)
+                    mux[k, i] = h * b_s[s] * lx[k, i] + nxt * xi[k, i]
+                    muv[k, i] = h * b_s[s] * lv[k, i] + nxt * xi[D + k, i]
+            vjp(stages[n, s, 0], stages[n, s, 1], mux, muv, delta, inv_n, xi, dim)
+            _add_spread_grad(stages[n, s, 1], h * b_s[s], xi, D)
             if S == 4:
                 for i in range(N):
                     for k in range(D):
@@ -277,8 +312,8 @@ def backward(stages, U, pen, h, delta, inv_n, grad, dim):
                         g[k, i] += muv[k, i]
             for k in range(D):
                 for i in range(N):
-                    accx[k, i] += xix[k, i]
-                    accv[k, i] += xiv[k, i]
+                    accx[k, i] += xi[k, i]
+                    accv[k, i] += xi[D + k, i]
         if S == 1:
             for i in range(N):
                 for k in range(D):

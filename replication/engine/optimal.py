@@ -40,6 +40,20 @@ Every inner product and sum of the solvers is :mod:`~replication.engine.portable
 and the compiled sweeps add in a fixed order, so a solve gives the same bits on
 every CPU (no BLAS, no SIMD-dispatched libm call for delta in {0, 1}).
 
+Cost of one gradient (issue 17's target: at most 3 forward runs, on both grids)
+-------------------------------------------------------------------------------
+:func:`smooth_gradient` is one compiled forward that keeps the stage states and one
+compiled backward sweep; the penalty, its gradient and the agent-major control are
+handled inside them, so nothing else scales with the ``K S N d`` control values.
+Per ordered pair and stage the forward's loop (``adjoint_kernels.accel``, the same
+loop as the integrator's) does 12 additions and multiplications and one division;
+the backward's (``adjoint_kernels.vjp``) the same division and 23, so the gradient
+costs at most about ``1 + 23/12 = 2.9`` forward runs where the pair loops dominate
+(N of about 100 and up; the shared division makes it less: 2.7 to 2.8 measured at
+N = 100), and less at small N, where the integrator's per-step overhead counts.
+``make bench`` (section adjoint) measures it against ``simulate`` and against
+:func:`evaluate`, on both grids.
+
 Kernel: :class:`~replication.engine.kernels.CuckerSmale` only (``da/ds`` in
 closed form); other kernels raise ``ValueError``.
 """
