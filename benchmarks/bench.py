@@ -14,8 +14,9 @@ compare across machines (and survive a busy machine better than absolutes):
 4. one exact adjoint gradient of the optimal-control cost (``engine/optimal.py``:
    forward with stored stages plus the backward sweep) against a compiled forward
    run of the same size (``simulate``, one run, same steps) and against the adjoint's
-   own forward (``optimal.evaluate``), on the step and the stage grid, in CPU seconds,
-   medians of back-to-back rounds: target <= 3x (issue 17);
+   own forward (``optimal.evaluate``), on the step and the stage grid, N = 20 and 100
+   in d = 2 and N = 100 in d = 3, in CPU seconds, medians of back-to-back rounds:
+   target <= 3x (issue 17);
 5. scale (issue 16): one run of N = 1000, 4000, 10000 agents in pair interactions
    per second per core (4 RK4 stages x N^2 pairs per step), next to a fused numba
    RK4 parallel over agents (the reference) and to as many runs as threads
@@ -177,19 +178,19 @@ def _best(fn, repeats=5):
     return best
 
 
-def _paired(fns, repeats, clock=time.perf_counter):
-    """Seconds of each of ``fns`` run back to back ``repeats`` times (after one warm-up
-    call each), one row per round: ratios of a row are paired, so a load that comes
-    and goes falls on both sides of them."""
+def _paired(fns, repeats):
+    """CPU seconds of the process (``time.process_time``) of each of ``fns`` run back to
+    back ``repeats`` times (after one warm-up call each), one row per round: ratios of
+    a row are paired, so a load that comes and goes falls on both sides of them."""
     for fn in fns:
         fn()
     rows = []
     for _ in range(repeats):
         row = []
         for fn in fns:
-            t0 = clock()
+            t0 = time.process_time()
             fn()
-            row.append(clock() - t0)
+            row.append(time.process_time() - t0)
         rows.append(row)
     return np.array(rows)
 
@@ -198,12 +199,11 @@ def adjoint_cost(repeats=41):
     """The exact adjoint gradient (``optimal.smooth_gradient``: a forward that keeps the
     stage states, then the backward sweep) against ``simulate``'s forward run of the
     same flock and horizon, and against the adjoint's own forward (``optimal.evaluate``).
-    CPU seconds of the process (``time.process_time``: every side runs on one thread at
-    these N, and on a shared machine the wall clock also counts the time other
-    processes held the core), medians of back-to-back rounds; the target (issue 17) is
-    gradient/simulate <= 3 on
-    both grids (gradient/evaluate is shown beside it: the adjoint's forward alone).  What
-    bounds it: per pair the backward's loop (``adjoint_kernels.vjp``) does 23
+    CPU seconds of the process (every side runs on one thread at these N, and on a
+    shared machine the wall clock also counts the time other processes held the core),
+    medians of back-to-back rounds; the target (issue 17) is gradient/simulate <= 3 on
+    both grids (gradient/evaluate is shown beside it: the adjoint's forward alone).
+    What bounds it: per pair the backward's loop (``adjoint_kernels.vjp``) does 23
     operations to the forward's 12, with the same one division, so the gradient costs
     at most about 1 + 23/12 = 2.9 forward runs where the pair loops dominate (the
     ``optimal`` module docstring); the O(K N d) work of a stage-grid control (4 values
@@ -211,22 +211,22 @@ def adjoint_cost(repeats=41):
     from replication.engine import optimal as O
     print(f"\nadjoint gradient against a forward run (CPU seconds, medians of {repeats} "
           f"back-to-back rounds; load average {os.getloadavg()[0]:.2f} at the start)")
-    print(f"{'N':>5} {'grid':<6} {'simulate (s)':>13} {'gradient (s)':>13} "
+    print(f"{'N':>5} {'d':>2} {'grid':<6} {'simulate (s)':>13} {'gradient (s)':>13} "
           f"{'gradient/simulate':>18} {'gradient/evaluate':>18}")
     worst, worst_own = 0.0, 0.0
-    for n in (20, 100):
-        x, v = rp.initial_conditions(5, None, n, 2, 1.0, 0.5)
+    for n, d in ((20, 2), (100, 2), (100, 3)):
+        x, v = rp.initial_conditions(5, None, n, d, 1.0, 0.5)
         for grid in ("step", "stage"):
             p = O.Problem(nu=0.25, t_end=10.0, dt=0.05, grid=grid)
-            u = 0.1 * np.ones(p.shape(n, 2))
+            u = 0.1 * np.ones(p.shape(n, d))
             t = _paired([lambda: rp.simulate(x, v, None, dt=0.05, t_end=10.0,
                                              store="observables"),
                          lambda: O.smooth_gradient(p, x, v, u),
-                         lambda: O.evaluate(p, x, v, u)], repeats, time.process_time)
+                         lambda: O.evaluate(p, x, v, u)], repeats)
             sim, own = np.median(t[:, 1] / t[:, 0]), np.median(t[:, 1] / t[:, 2])
             worst, worst_own = max(worst, sim), max(worst_own, own)
-            print(f"{n:>5} {grid:<6} {np.median(t[:, 0]):>13.3g} {np.median(t[:, 1]):>13.3g} "
-                  f"{sim:>18.2f} {own:>18.2f}")
+            print(f"{n:>5} {d:>2} {grid:<6} {np.median(t[:, 0]):>13.3g} "
+                  f"{np.median(t[:, 1]):>13.3g} {sim:>18.2f} {own:>18.2f}")
     print(f"worst gradient/simulate {worst:.2f} (target <= 3), gradient/evaluate "
           f"{worst_own:.2f}; load average {os.getloadavg()[0]:.2f} at the end")
 

@@ -6,10 +6,10 @@ solves are compiled but single-run), so unlike :func:`~replication.engine.integr
 they cannot spread a batch over numba's threads.  :func:`map_members` spreads the
 members instead, over processes (``spawn``: numba's threads do not survive a fork) or,
 with ``dask_address``, over the workers of a Dask scheduler through :func:`dask_map`,
-the Dask map the sweeps use too (:mod:`replication.engine.sweep`).  Each member is a pure function of its own
-arguments, so the results, and the bytes of any log written from them, do not depend
-on the worker count, the order the members finish in, or where they ran
-(``tests/test_ensemble.py``).
+the Dask map the sweeps use too (:mod:`replication.engine.sweep`).  Each member is a
+pure function of its own arguments, so the results, and the bytes of any log written
+from them, do not depend on the worker count, the order the members finish in, or
+where they ran (``tests/test_ensemble.py``).
 """
 from __future__ import annotations
 

@@ -49,8 +49,9 @@ Per ordered pair and stage the forward's loop (``adjoint_kernels.accel``, the sa
 loop as the integrator's) does 12 additions and multiplications and one division;
 the backward's (``adjoint_kernels.vjp``) the same division and 23, so the gradient
 costs at most about ``1 + 23/12 = 2.9`` forward runs where the pair loops dominate
-(N of about 100 and up; the shared division makes it less: 2.7 to 2.8 measured at
-N = 100), and less at small N, where the integrator's per-step overhead counts.
+(N of about 100 and up; the shared division makes it less: at N = 100, 2.5 to 2.6
+``simulate`` runs measured for d = 2, 2.7 to 3.0 for d = 3), and less at small N,
+where the integrator's per-step overhead counts.
 ``make bench`` (section adjoint) measures it against ``simulate`` and against
 :func:`evaluate`, on both grids.
 
