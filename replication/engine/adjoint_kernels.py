@@ -1,11 +1,12 @@
 """Compiled forward RK4 and its exact discrete adjoint for the Cucker-Smale kernel.
 
 One run at a time.  As in the engine's integrator (``rk4_template.py``) the
-arrays are component-major, ``x[k, i]`` of shape ``(d, N)``, ``dim`` a tuple of
-length d (a compile-time constant), and the pair loops run over partners ``j``
-outside and agents ``i`` inside, so the inner loop is elementwise over ``i``
-and vectorises (the adjoint's pair terms are written as sums over ``j`` for
-each ``i``, never scattered to ``j``).
+states are component-major, ``x[k, i]`` of shape ``(d, N)`` (the initial state,
+the controls ``U`` and the gradient are agent-major, as the caller holds them, and
+transposed inside), ``dim`` a tuple of length d (a compile-time constant), and the
+pair loops run over partners ``j`` outside and agents ``i`` inside, so the inner
+loop is elementwise over ``i`` and vectorises (the adjoint's pair terms are written
+as sums over ``j`` for each ``i``, never scattered to ``j``).
 The step is the classical RK4 of eq. (cuckersmale) augmented with the running
 cost ``c' = V(v)`` (section 2's velocity spread), with the stage controls held
 in ``U[n, s]`` (``S = U.shape[1]`` is 1: one value per step, or 4: one per
