@@ -72,7 +72,8 @@ _NUMBA_POW = ("numba-compiled: LLVM calls glibc's pow, whose FMA variant differs
               "declares the logs of this kernel or control 'close', not bytes")
 _AUDIT = ("guarantee audit: random test states and tolerances of 1e-9 relative; its "
           "verdict refuses a control or not and is never written into a log")
-_SDRE = "lead rewrites engine/sdre.py with + - * / and sqrt only (issue 29)"
+_SDRE = ("the numpy specification of the compiled SDRE hooks (LAPACK, the tests' oracle), "
+         "run only by the numpy reference backend, which the logs never use")
 
 #: (module under replication/, enclosing function, what) -> why it may stay
 ALLOWED = {
@@ -84,14 +85,14 @@ ALLOWED = {
     ("engine/kernels.py", "cs_tail", "scipy.special.betainc"):
         "as scipy.special.beta in cs_tail: delta other than 1/2 and 1 only",
     ("engine/controls.py", "_omega", "** (pow)"): _NUMBA_POW,
-    ("engine/controls.py", "_psi_eps", "** (pow)"): _NUMBA_POW,
-    ("engine/controls.py", "PsiEps.__call__", "** (pow)"):
+    ("engine/psi.py", "_psi_eps", "** (pow)"): _NUMBA_POW,
+    ("engine/psi.py", "PsiEps.__call__", "** (pow)"):
         "numpy specification of _psi_eps, evaluated only by the numpy reference "
         "(Weighted with a numpy psi), which verify.libm_reason declares 'close'",
-    ("engine/controls.py", "_psi_r_theta", "** (pow)"):
+    ("engine/psi.py", "_psi_r_theta", "** (pow)"):
         _NUMBA_POW + " (PsiRTheta is in no experiment; verify.libm_reason does not name "
         "it yet)",
-    ("engine/controls.py", "PsiRTheta.__call__", "** (pow)"):
+    ("engine/psi.py", "PsiRTheta.__call__", "** (pow)"):
         "numpy specification of _psi_r_theta, as PsiEps.__call__",
     ("engine/adjoint_kernels.py", "_kernel", "** (pow)"):
         _NUMBA_POW + " (delta other than 0 and 1; the optimal experiments use delta = 1)",

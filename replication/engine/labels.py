@@ -173,7 +173,7 @@ def rk4_drift(z):
     """``Q(-z) = (1 - R(-z)) / z``: one RK4 step of ``x' = v``, ``v' = -(z / dt) v`` moves
     ``x`` by ``dt Q(-z) v`` (section "Inside every ball")."""
     z = np.asarray(z, float)
-    return 1.0 - z / 2.0 + z * z / 6.0 - z ** 3 / 24.0
+    return 1.0 - z / 2.0 + z * z / 6.0 - z * z * z / 24.0
 
 
 def step_z(control, kernel, dt) -> float:

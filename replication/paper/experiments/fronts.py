@@ -118,7 +118,7 @@ def learned_local(c, R, gain, data_dir):
 #: 11 local gains in [0.25, 8] (1/time), ratio sqrt(2)
 GAINS = tuple(float(g) for g in portable.geomspace(0.25, 8.0, 11))
 #: SDRE prices with isolated-ball pulls 1/sqrt(nu) = 0.25, 0.5, ..., 8
-PRICES = tuple(4.0 ** k for k in range(2, -4, -1))
+PRICES = (16.0, 4.0, 1.0, 0.25, 0.0625, 0.015625)
 
 FAMILIES = (
     Family("local_mean", RIVAL, "gain", GAINS, local_mean),
