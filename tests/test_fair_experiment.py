@@ -75,7 +75,7 @@ def test_quick_region_panels_pair_the_controllers_at_every_gain(quick_fair, tmp_
     c = fair_regions.QUICK
     data_dir = _with_fair(quick_fair, tmp_path)
     out = fair_regions.run(c, data_dir, progress=False)
-    per_T = len(c.radii) * (len(c.local_forms) * len(c.gains) + 1)
+    per_T = len(c.radii) * (len(c.local_forms) * len(c.gains) + 2)   # + SDRE-local, learned
     assert len(out) == per_T * len(c.t_ends) and all(p.exists() for p in out)
     data = fair_regions.load(c, data_dir)
     tuning = fair.load(c.tuning, data_dir)["tuning"]
@@ -94,6 +94,7 @@ def test_quick_region_panels_pair_the_controllers_at_every_gain(quick_fair, tmp_
                 assert data.gain(form, "tuned", R, T) == chosen.gain.iloc[0]
                 assert data.gain(form, "pull", R, T) == 1 / math.sqrt(c.nu)
                 assert data.gain(form, "paper", R, T) == 1.0
+            assert data.gain("learned", "", R, T) == 1.0   # the learned feedback as fitted
     # the SDRE-local runs use only the early label it declares (inside every ball)
     for T in c.t_ends:
         sd = data.panels["sdre", "", c.radii[0], T]
@@ -111,11 +112,16 @@ def test_quick_region_panels_pair_the_controllers_at_every_gain(quick_fair, tmp_
     assert [p.stat().st_mtime_ns for p in out] == stamp
 
 
-def test_region_maps_need_the_recorded_gains_and_follow_their_inputs(tmp_path):
+def test_region_maps_need_the_recorded_gains_and_follow_their_inputs(quick_fair, tmp_path):
     with pytest.raises(FileNotFoundError,
                        match="fair-tuning.mcap, which is missing.*replication run fair"):
         fair_regions.run(fair_regions.QUICK, tmp_path)
-    assert experiments.FAIR_REGIONS.after == ("fair",)
+    for p in fair.paths(fair.QUICK, quick_fair):
+        shutil.copy(p, tmp_path / p.name)
+    with pytest.raises(FileNotFoundError,
+                       match="learned.mcap, which is missing.*replication run learned"):
+        fair_regions.run(fair_regions.QUICK, tmp_path)
+    assert experiments.FAIR_REGIONS.after == ("fair", "learned")
     assert experiments.FRONTS.after == ("fair", "learned")
     # an edit of fair's config (here its gain search) changes the maps' numbers key
     other = replace(fair_regions.QUICK, tuning=replace(fair.QUICK, scan=5))

@@ -178,7 +178,8 @@ def region_matched(panels, level: float, T: float, matched=MATCHED) -> checks.Ve
     is conclusively larger than the local feedback's at *every* matched gain kind
     (``matched``: the cost-optimal gain and SDRE-local's isolated-ball pull).  All pairs
     enlarged: reproduced; none: not reproduced; otherwise partial.  The other gain kinds
-    (the paper's gain 1) are measured as context and decide nothing."""
+    (the paper's gain 1) and the learned feedback (at its fitted gain) are measured as
+    context and decide nothing."""
     m, oks = checks.Measured(), []
     m["T"] = float(T)
     pairs = region_pairs(panels, level, T)
@@ -197,7 +198,9 @@ def region_matched(panels, level: float, T: float, matched=MATCHED) -> checks.Ve
                 m["compared_X0_length", tag] = p["measure"]
                 m["verdict", tag] = p["verdict"]
             rivals = [p for p in mine if p["kind"] in matched]
-            ok = bool(rivals) and all(p["verdict"] == "increase" for p in rivals)
+            if not rivals:  # the learned feedback: no gain to match, context only
+                continue
+            ok = all(p["verdict"] == "increase" for p in rivals)
             m["enlarged at matched gains", f"{form},R={R:g}"] = ok
             oks.append(ok)
     return checks.Verdict(_status_over(oks), m,

@@ -78,7 +78,7 @@ OPTIMAL = Experiment("optimal", optimal, optimal.CONFIG, optimal.QUICK,
                      verify=_verify.solver_check)
 FAIR = Experiment("fair", fair, fair.CONFIG, fair.QUICK)
 FAIR_REGIONS = Experiment("fair_regions", fair_regions, fair_regions.CONFIG, fair_regions.QUICK,
-                          after=("fair",))
+                          verify=_verify.panels_sample, after=("fair", "learned"))
 LEARNED = Experiment("learned", learned, learned.CONFIG, learned.QUICK)
 FRONTS = Experiment("fronts", fronts, fronts.CONFIG, fronts.QUICK, after=("fair", "learned"))
 

@@ -77,6 +77,17 @@ def up_to_date(paths, config) -> bool:
     return all(current(p, config) for p in paths)
 
 
+def require_current(path: Path, config, reader: str) -> Path:
+    """``path``, a log of experiment ``config.name`` that experiment ``reader`` reads;
+    FileNotFoundError naming the command that records it if it is missing or not
+    current for ``config``."""
+    if not up_to_date([path], config):
+        raise FileNotFoundError(f"{reader} reads {Path(path).name}, which is missing or not "
+                                f"current for experiment {config.name!r}: record it first "
+                                f"(`replication run {config.name}`)")
+    return path
+
+
 def reencode(paths, config) -> list[Path]:
     """Rewrite, with the current writer and from their recorded arrays, the logs among
     ``paths`` whose numbers key is current and file key is not; the logs rewritten.

@@ -65,7 +65,7 @@ from scipy.optimize import minimize_scalar
 from ...engine import controls as C, kernels as K, logs, mpc as _mpc, optimal as _opt, portable
 from ...engine.ensemble import map_members
 from ...engine.integrate import simulate
-from ._common import log_meta, up_to_date
+from ._common import log_meta, require_current, up_to_date
 from .optimal import members as _members
 
 CENTRAL, LOCAL = "central", "local"
@@ -320,12 +320,7 @@ def recorded(c: FairConfig, data_dir: Path, which: int, reader: str) -> pd.DataF
     """Log ``which`` of :func:`paths` (0: the runs, 1: the gain searches) for experiment
     ``reader``, which reads it; FileNotFoundError naming the command that records it if
     it is missing or not current for ``c``."""
-    path = paths(c, data_dir)[which]
-    if not up_to_date([path], c):
-        raise FileNotFoundError(f"{reader} reads {path.name}, which is missing or not current "
-                                f"for experiment {c.name!r}: record it first (`replication "
-                                f"run {c.name}`)")
-    return logs.load_sweep(str(path))
+    return logs.load_sweep(str(require_current(paths(c, data_dir)[which], c, reader)))
 
 
 def describe_params(c: FairConfig) -> str:

@@ -51,11 +51,11 @@ import numpy as np
 
 from ...engine import controls as C, kernels, labels, logs
 from ...engine.sweep import SweepSpec, clear_checkpoint, run_sweep
-from . import fair
-from ._common import log_meta, up_to_date
+from . import fair, learned as _learned
+from ._common import log_meta, require_current, up_to_date
 from .regions import MANY
 
-SDRE = "sdre"
+SDRE, LEARNED = "sdre", "learned"
 PAPER, TUNED, PULL = "paper", "tuned", "pull"
 GAIN_KINDS = (PAPER, TUNED, PULL)
 
@@ -82,6 +82,7 @@ class FairRegionConfig:
     threshold: float = 1e-5
     tuning: fair.FairConfig = fair.CONFIG
     tuning_N: int = 20
+    learned: _learned.LearnedConfig = _learned.CONFIG
 
     def __post_init__(self):
         unknown = [g for g in self.gains if g not in GAIN_KINDS]
@@ -109,10 +110,11 @@ class FairRegionConfig:
         return 1.0 / math.sqrt(self.nu)
 
     def keys(self) -> list:
-        """(form, gain kind, R, T) of every panel, in recording order (kind "" for SDRE)."""
+        """(form, gain kind, R, T) of every panel, in recording order (kind "" for SDRE-local
+        and the learned feedback)."""
         return [(form, kind, R, T) for T in self.t_ends for R in self.radii
                 for form, kind in [(f, g) for f in self.local_forms for g in self.gains]
-                + [(SDRE, "")]]
+                + [(SDRE, ""), (LEARNED, "")]]
 
     def tuned_gains(self, data_dir: Path) -> dict:
         """{(form, R): gamma*} read from the recorded gain searches of experiment ``fair``
@@ -137,14 +139,26 @@ class FairRegionConfig:
             return tuned[form, R]
         return self.gamma if kind == PAPER else self.pull()
 
+    def recorded(self, data_dir: Path) -> dict:
+        """What the panels read from other experiments' logs in ``data_dir``: the gains
+        gamma* of :meth:`tuned_gains`, and the learned feedback of each radius under the
+        key (``LEARNED``, R), at its fitted gain 1 (experiment ``learned``)."""
+        gains = self.tuned_gains(data_dir)
+        require_current(_learned.paths(self.learned, data_dir)[0], self.learned, self.name)
+        table = _learned.load(self.learned, data_dir)
+        return {**gains, **{(LEARNED, R): _learned.from_table(table, R) for R in self.radii}}
+
     def control(self, form: str, kind: str, R: float, tuned: dict):
+        """The controller of a panel; ``tuned`` from :meth:`recorded`."""
         if form == SDRE:
             return C.SDRE(nu=self.nu, R=R)
+        if form == LEARNED:
+            return tuned[LEARNED, R]
         return C.Local(R=R, gamma=self.gain(kind, form, R, tuned), form=form)
 
     def panels(self, tuned: dict):
-        """((form, gain kind, R, T), SweepSpec) for every panel, with ``tuned`` the gains
-        of :meth:`FairRegionConfig.tuned_gains`; radius k draws with spawn key (0, k) at
+        """((form, gain kind, R, T), SweepSpec) for every panel, with ``tuned`` the inputs
+        of :meth:`FairRegionConfig.recorded`; radius k draws with spawn key (0, k) at
         every T."""
         out = []
         for form, kind, R, T in self.keys():
@@ -179,7 +193,7 @@ def run(c: FairRegionConfig, data_dir: Path, *, force: bool = False,
     out = paths(c, data_dir)
     if not force and up_to_date(out, c):
         return out
-    tuned = c.tuned_gains(data_dir)
+    tuned = c.recorded(data_dir)
     Path(data_dir).mkdir(parents=True, exist_ok=True)
     ckpt = str(checkpoint_dir) if checkpoint_dir else None
     for key, spec in c.panels(tuned):
@@ -189,7 +203,7 @@ def run(c: FairRegionConfig, data_dir: Path, *, force: bool = False,
         frame = run_sweep(spec, checkpoint_dir=ckpt, dask_address=dask_address,
                           progress=progress)
         form, kind, R, T = key
-        gain = math.nan if form == SDRE else c.gain(kind, form, R, tuned)
+        gain = _gain(c, key, tuned)
         frame["gain"] = gain
         logs.write_sweep(str(path), frame, meta={
             "experiment": c.name, "form": form, "gain_kind": kind, "gain": gain, "R": R,
@@ -197,6 +211,23 @@ def run(c: FairRegionConfig, data_dir: Path, *, force: bool = False,
         if ckpt:  # only now: the chunks outlive the log's rename
             clear_checkpoint(spec, ckpt)
     return out
+
+
+def sweep_panels(c: FairRegionConfig, data_dir: Path) -> list:
+    """``(path, spec, extra columns)`` of every panel, for ``verify.panels_sample`` (the
+    tuned gains read from ``fair``'s recorded tuning log in ``data_dir``)."""
+    tuned = c.recorded(data_dir)
+    return [(panel_path(c, data_dir, *key), spec, {"gain": _gain(c, key, tuned)})
+            for key, spec in c.panels(tuned)]
+
+
+def _gain(c: FairRegionConfig, key: tuple, tuned: dict) -> float:
+    """The gain column of a panel: the local feedback's gain, the learned feedback's
+    (its fitted 1), NaN for SDRE-local."""
+    form, kind, R, _ = key
+    if form == SDRE:
+        return math.nan
+    return tuned[LEARNED, R].gain if form == LEARNED else c.gain(kind, form, R, tuned)
 
 
 @dataclass(frozen=True)
@@ -231,4 +262,4 @@ def describe_params(c: FairRegionConfig) -> str:
 
 CONFIG = FairRegionConfig()
 QUICK = replace(CONFIG, N=6, radii=(1.0,), n_X=3, n_V=3, per_point=2, t_ends=(2.0, 5.0),
-                tuning=fair.QUICK, tuning_N=6)
+                tuning=fair.QUICK, tuning_N=6, learned=_learned.QUICK)

@@ -53,7 +53,7 @@ import pandas as pd
 from ...engine import controls as C, logs, mpc as _mpc, portable
 from ...engine.ensemble import map_members
 from . import fair, learned
-from ._common import log_meta, up_to_date
+from ._common import log_meta, require_current, up_to_date
 
 RIVAL, OPTIMAL, LEARNED = "rival", "optimal", "learned"
 ROLES = (RIVAL, OPTIMAL, LEARNED)
@@ -112,6 +112,7 @@ def mpc_local(c, R, H, data_dir):
 def learned_local(c, R, gain, data_dir):
     """The feedback learned from centralised SDRE (``learned``), from its log in
     ``data_dir``."""
+    require_current(learned.paths(c.learned, data_dir)[0], c.learned, c.name)
     return learned.from_table(learned.load(c.learned, data_dir), R, gain)
 
 

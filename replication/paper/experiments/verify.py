@@ -18,7 +18,9 @@ How each log is checked:
   (every non-float column) and numbers within the tolerance (``close``);
 * region sweeps (:func:`regions_sample`) re-run ``sample`` seeded grid points
   of every panel, the inside-region runs and the plain-RK4 validation runs of
-  one seeded panel, and compare those rows value by value, bit for bit.
+  one seeded panel, and compare those rows value by value, bit for bit;
+  other experiments of sweep panels (:func:`panels_sample`, figure 13's) re-run
+  ``sample`` seeded grid points of every panel.
 
 A log recorded with other inputs (config, numerics version or runner code,
 see ``_common.config_hash``) is reported ``stale``: compare after ``make data``.
@@ -299,32 +301,39 @@ def solver_check(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
     return recompute_all(exp, config, data_dir, sample, rng, compare=compare_solver_logs)
 
 
+def _panel_row(path: Path, spec, config, sample: int, rng, libm, extra=None):
+    """``(Row, frame)`` for one sweep panel: ``sample`` seeded grid points re-run and
+    compared with the recorded rows (``extra``: constant columns the experiment adds
+    after the sweep, such as the gain); ``frame`` is None if the log is unreadable."""
+    from ...engine.sweep import run_points
+    bad = _recorded(path, config)
+    if bad is not None:
+        return bad, None
+    frame = logs.load_sweep(str(path))
+    pts = [spec.points[i] for i in sorted(rng.choice(len(spec.points),
+                                                     min(sample, len(spec.points)),
+                                                     replace=False))]
+    new = pd.DataFrame(run_points(spec, pts))
+    for column, value in (extra or {}).items():
+        new[column] = value
+    old = frame.set_index(["ix", "iv"]).loc[pts].reset_index()
+    result, detail = compare_frames(old, new, libm)
+    return Row(path.name, f"{len(new)} of {len(frame)} rows", result, detail), frame
+
+
 def regions_sample(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
     """Sampled check of a region experiment (see the module docstring)."""
     from . import regions
-    from ...engine.sweep import run_points
 
     libm = libm_reason(config)
     panels = config.panels()
     pick = int(rng.integers(len(panels)))
     out, picked = [], None
     for n, (form, R, spec) in enumerate(panels):
-        path = regions.panel_path(config, data_dir, form, R)
-        bad = _recorded(path, config)
-        if bad is not None:
-            out.append(bad)
-            continue
-        frame = logs.load_sweep(str(path))
-        pts = [spec.points[i] for i in sorted(rng.choice(len(spec.points),
-                                                         min(sample, len(spec.points)),
-                                                         replace=False))]
-        new = pd.DataFrame(run_points(spec, pts))
-        if "exact" in frame.columns:
-            new["exact"] = regions._exact_two_agent(spec, new)
-        old = frame.set_index(["ix", "iv"]).loc[pts].reset_index()
-        result, detail = compare_frames(old, new, libm)
-        out.append(Row(path.name, f"{len(new)} of {len(frame)} rows", result, detail))
-        if n == pick:
+        row, frame = _panel_row(regions.panel_path(config, data_dir, form, R), spec, config,
+                                sample, rng, libm)
+        out.append(row)
+        if n == pick and frame is not None:
             picked = (form, R, spec, frame)
     for path, make in ((regions.inside_path(config, data_dir), _inside_rows),
                        (regions.validation_path(config, data_dir), _validation_rows)):
@@ -339,6 +348,15 @@ def regions_sample(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
         out.append(Row(path.name, f"{len(new)} of {len(frame)} rows (form {form}, R {R:g})",
                        result, detail))
     return out
+
+
+def panels_sample(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
+    """Sampled check of an experiment made of sweep panels: ``sample`` seeded grid points
+    of every panel of ``exp.module.sweep_panels(config, data_dir)`` (``(path, spec,
+    extra columns)``), re-run and compared row by row."""
+    libm = libm_reason(config)
+    return [_panel_row(path, spec, config, sample, rng, libm, extra)[0]
+            for path, spec, extra in exp.module.sweep_panels(config, data_dir)]
 
 
 def _inside_rows(config, form, R, spec, panel, frame, sample):

@@ -22,7 +22,7 @@ from matplotlib.lines import Line2D
 from ..claims._regions import grid
 from ..claims.fig08 import contour_area
 from ..claims.fig13 import FIGURE, SDRE_FORM
-from ..experiments.fair_regions import PAPER, PULL, TUNED
+from ..experiments.fair_regions import LEARNED, PAPER, PULL, TUNED
 from . import _panels as panels, _style as style
 
 NAME = "figure13"
@@ -32,6 +32,8 @@ LEVEL = 0.8
 GAIN_STYLES = {PAPER: ((0, (5, 2.5)), "the paper's gain 1", "tab:orange"),
                TUNED: ("-.", r"its cost-optimal gain $\gamma^*(R)$", "tab:cyan"),
                PULL: (":", r"SDRE-local's pull $1/\sqrt{\nu}$", "tab:pink")}
+#: the learned feedback's contour, where recorded
+LEARNED_STYLE = ("-", "learned from SDRE (its fitted gain)", "tab:green")
 FORMS = {"mean": "true local mean", "symmetric": "symmetrised"}
 SHORT = {PAPER: "1", TUNED: r"\gamma^*", PULL: r"1/\sqrt{\nu}"}
 
@@ -59,6 +61,14 @@ def _panel(ax, maps, cfg, form, R, T):
         # a measured ratio, two decimals (the report gives four significant digits)
         ratio = f"{a_s / a:.2f}" if a > 0 else "inf"
         ratios.append(f"{ratio} (${SHORT[kind]} = {float(frame.gain.iloc[0]):.3g}$)")
+    learned = maps.get((LEARNED, "", R, T))
+    if learned is not None:
+        ls, _, color = LEARNED_STYLE
+        xc, vc, P = panels.probability_grid(learned)
+        panels.level_lines(ax, xc, vc, P, [LEVEL], color=color, ls=ls, lw=1.2,
+                           outline="white", min_cells=1.5)
+        a = _area(learned)
+        ratios.append(f"learned {a_s / a:.2f}" if a > 0 else "learned inf")
     ax.set_title(f"{style.radius_label(R)}, $T = {style.fmt(T)}$, {FORMS.get(form, form)}\n"
                  f"area SDRE / local: {', '.join(ratios)}", fontsize=7)
     return mesh
@@ -83,6 +93,10 @@ def main(quick: bool = False) -> list[Path]:
     handles += [Line2D([], [], color=color, ls=ls, lw=2.0,
                        label=f"local feedback at {lab}, {100 * LEVEL:.0f} %")
                 for kind, (ls, lab, color) in GAIN_STYLES.items() if kind in cfg.gains]
+    if any(key[0] == LEARNED for key in maps):
+        ls, lab, color = LEARNED_STYLE
+        handles.append(Line2D([], [], color=color, ls=ls, lw=1.2,
+                              label=f"feedback {lab}, {100 * LEVEL:.0f} %"))
     axes[0, 0].legend(handles=handles, loc="upper right", fontsize=6)
     per = max(style.runs_per_point(f) for f in maps.values())
     fig.suptitle(f"Consensus regions at equal information and matched effort, $N = {cfg.N}$, "
