@@ -53,7 +53,8 @@ clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis docs/api
 
 # the compiled integrators and guarantee audits (rebuilt on demand), in the folder the
-# package names (REPLICATION_CACHE_DIR moves it); needs no .venv
+# package names (REPLICATION_CACHE_DIR moves it; empty means unset); needs no .venv.
+# Removes only a folder the package marked as its cache and that holds nothing else
+# (replication/engine/cache.py, clean): never the working folder, never a file
 clean-cache:
-	@dir="$$($(PYTHON) replication/engine/cache.py)" || exit 1; \
-	du -sh "$$dir" 2>/dev/null || true; echo "rm -rf $$dir"; rm -rf "$$dir"
+	@$(PYTHON) replication/engine/cache.py --clean

@@ -86,7 +86,8 @@ def test_write_failure_after_computing_is_one_line_and_resumable(tmp_path, capsy
 
 
 def test_blow_up_is_one_line(tmp_path, capsys):
-    _fails_with_one_line(capsys, ["sweep", "--control", "total", "--gamma", "100", "--N", "5",
+    _fails_with_one_line(capsys, ["sweep", "--control", "perturbed", "--alpha", "100",
+                                  "--beta", "0", "--N", "5",
                                   "--X0", "0.1", "--V0", "0.1", "--per-point", "2", "--dt",
                                   "0.5", "--t-end", "50", "--no-early-stop",
                                   "--out", str(tmp_path / "s.mcap")],

@@ -48,10 +48,14 @@ def test_stability_limit_is_the_root_of_the_closed_form():
 
 @pytest.mark.parametrize("side", [-1, 1], ids=["below", "above"])
 def test_total_feedback_per_step_factor_just_below_and_above_the_limit(side):
-    """gamma dt = Z_STABLE (1 -+ 1e-3): V shrinks (grows) by exactly R(-gamma dt)^2 a step."""
+    """gamma dt = Z_STABLE (1 -+ 1e-3): V shrinks (grows) by exactly R(-gamma dt)^2 a step.
+    Total feedback as Perturbed with beta = 0 (the same u, no declared pull): Total itself
+    is refused at both, since dt (gamma + a(0)) > Z_STABLE (tests/test_stability.py)."""
     z = labels.Z_STABLE * (1 + side * 1e-3)
     x, v = far_flock()
-    res = simulate(x, v, C.Total(z / DT), kernel=CS, dt=DT, t_end=5 * DT)
+    with pytest.raises(ValueError, match="largest stable dt"):
+        simulate(x, v, C.Total(z / DT), kernel=CS, dt=DT, t_end=5 * DT)
+    res = simulate(x, v, C.Perturbed(z / DT, beta=0.0), kernel=CS, dt=DT, t_end=5 * DT)
     ratio = res.V[0, 1:] / res.V[0, :-1]
     np.testing.assert_allclose(ratio, R(z) ** 2, rtol=1e-9)
     assert (ratio < 1).all() if side < 0 else (ratio > 1).all()
@@ -105,21 +109,29 @@ def test_certified_uses_the_discrete_rate():
 def test_simulate_raises_naming_dt_and_control_when_the_run_blows_up():
     x, v = far_flock()
     x[0, :, 0] *= 1e-8                       # a flock 1 apart: the issue's case
-    with pytest.raises(NonFiniteStateError) as err:
+    # declared pull: refused before the run (issue 29, tests/test_stability.py)
+    with pytest.raises(ValueError) as err:
         simulate(x, v, C.Total(100.0), kernel=CS, dt=DT, t_end=10.0)
     assert "dt = 0.05" in str(err.value) and "Total(gamma=100)" in str(err.value)
+    assert "\n" not in str(err.value)
+    # no declared pull (the same u as Perturbed with beta = 0): raised once it blows up
+    with pytest.raises(NonFiniteStateError) as err:
+        simulate(x, v, C.Perturbed(100.0, beta=0.0), kernel=CS, dt=DT, t_end=10.0)
+    assert "dt = 0.05" in str(err.value) and "Perturbed(alpha=100" in str(err.value)
     assert "\n" not in str(err.value)
 
 
 @pytest.mark.parametrize("early_stop", [True, False])
 def test_sweep_at_an_unstable_dt_raises_instead_of_labelling(early_stop, recwarn):
-    spec = sweep.SweepSpec(C.Total(100.0), N=5, X0=[0.5], V0=[0.5], per_point=2, dt=DT,
-                           t_end=10.0, early_stop=early_stop)
+    with pytest.raises(ValueError, match="dt = 0.05"):
+        sweep.SweepSpec(C.Total(100.0), N=5, X0=[0.5], V0=[0.5], per_point=2, dt=DT,
+                        t_end=10.0, early_stop=early_stop)
+    spec = sweep.SweepSpec(C.Perturbed(100.0, beta=0.0), N=5, X0=[0.5], V0=[0.5],
+                           per_point=2, dt=DT, t_end=10.0, early_stop=early_stop)
     with pytest.raises(NonFiniteStateError, match="dt = 0.05"):
         sweep.run_sweep(spec, progress=False)
     if early_stop:
-        assert any(issubclass(w.category, sweep.NoEarlyLabels) and "RK4" in str(w.message)
-                   for w in recwarn)
+        assert any(issubclass(w.category, sweep.NoEarlyLabels) for w in recwarn)
 
 
 @pytest.mark.parametrize("which", ["x0", "v0"])

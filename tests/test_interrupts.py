@@ -58,7 +58,7 @@ def test_non_finite_time_is_right_across_slices(monkeypatch):
         monkeypatch.setattr(integrate, "FIRST_SLICE_WORK", first)
         monkeypatch.setattr(integrate, "SLICE_SECONDS", secs)
         with pytest.raises(integrate.NonFiniteStateError) as e:
-            simulate(x0, v0, C.Total(1e6), dt=0.5, t_end=50.0, save_every=10)
+            simulate(x0, v0, C.Perturbed(1e6, beta=0.0), dt=0.5, t_end=50.0, save_every=10)
         ref = ref or str(e.value)
         assert str(e.value) == ref
 

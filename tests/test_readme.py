@@ -70,13 +70,25 @@ def test_readme_shell_commands_run_as_printed(newcomer):
     cwd, env = newcomer
     blocks = _blocks("sh")
     assert blocks, "the README has no runnable (sh) block"
+    # a user who ran the README in the checkout has a my-sweep.mcap there (git-ignored):
+    # the commands must leave it as it was, not it be absent (issue 29)
+    before = _stat(ROOT / "my-sweep.mcap")
     for argv in (a for b in blocks for a in _commands(b)):
         assert argv[0] == VENV_BIN + "replication", argv
         done = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True,
                               timeout=600)
         assert done.returncode == 0, (argv, done.stderr)
-    assert not (ROOT / "my-sweep.mcap").exists()
+    assert _stat(ROOT / "my-sweep.mcap") == before
     assert sorted(p.name for p in cwd.iterdir()) == [".venv", "my-sweep.mcap", "root"]
+
+
+def _stat(path):
+    """``(inode, size, mtime)`` of ``path``, or None: whether a file was written."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return None
+    return st.st_ino, st.st_size, st.st_mtime_ns
 
 
 def test_every_other_printed_command_parses_and_make_targets_exist():

@@ -206,8 +206,9 @@ def test_simulate_compiled_equals_the_numpy_integrator():
         np.testing.assert_allclose(a.v, b.v, rtol=0, atol=1e-12)
 
 
-def test_local_sdre_declares_nothing_and_bad_parameters_are_named():
-    assert not C.SDRE(nu=1.0, R=1.0).guarantees.claims()
+def test_local_sdre_declares_only_its_pull_and_bad_parameters_are_named():
+    g = C.SDRE(nu=1.0, R=1.0).guarantees
+    assert g == C.Guarantees(pull=1.0)      # the step bound; nothing an early label reads
     assert rp.check_guarantees(C.SDRE(nu=1.0, R=1.0)).ok
     for kw, name in (({"nu": 0.0}, "nu"), ({"nu": -1.0}, "nu"), ({"nu": math.inf}, "nu"),
                      ({"R": -0.1}, "R"), ({"R": "big"}, "R")):

@@ -68,7 +68,8 @@ def test_command_line_sdre_with_its_fields(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, words", [
-    (["--param", "nu=0"], ("nu", "(0, inf)")),
+    (["--param", "nu=0"], ("nu", "[1e-12, 1e+12]")),
+    (["--param", "nu=1e300"], ("nu", "[1e-12, 1e+12]", "1e+300")),   # was ZeroDivisionError
     (["--param", "R=-1"], ("R must be in [0, inf",)),
     (["--param", "nu=abc"], ("nu", "number")),
     (["--param", "gamma=1"], ("gamma", "nu", "R")),

@@ -198,7 +198,7 @@ def test_non_finite_blames_delta_fn():
 def test_non_finite_still_blames_dt_when_every_piece_is_finite():
     x0, v0 = initial_conditions(0, None, 5, 2, 1.0, 1.0)
     with pytest.raises(NonFiniteStateError, match="reduce the step size dt"):
-        simulate(x0, v0, C.Total(gamma=1e6), dt=0.5, t_end=50.0)
+        simulate(x0, v0, C.Perturbed(1e6, beta=0.0), dt=0.5, t_end=50.0)
 
 
 def test_delta_fn_wrong_shape_names_delta_fn_and_shape():

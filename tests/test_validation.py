@@ -156,10 +156,12 @@ def test_good_edge_values_are_accepted():
 @pytest.mark.parametrize("backend", ["numba", "numpy"])
 def test_blow_up_raises_non_finite_state_error(backend):
     """RK4 on total feedback with gamma dt = 5e5 amplifies v_perp by ~(gamma dt)^4/24
-    per step: the state overflows in a few steps and simulate must say so."""
+    per step: the state overflows in a few steps and simulate must say so (total
+    feedback as Perturbed with beta = 0, which declares no pull: Total itself is refused
+    before the run, tests/test_stability.py)."""
     x0, v0 = initial_conditions(1, None, 4, 2, 1.0, 1.0)
     with pytest.raises(NonFiniteStateError) as exc:
-        simulate(x0, v0, C.Total(gamma=1e6), dt=0.5, t_end=50.0, backend=backend)
+        simulate(x0, v0, C.Perturbed(1e6, beta=0.0), dt=0.5, t_end=50.0, backend=backend)
     msg = str(exc.value)
     assert "dt" in msg and "0.5" in msg, msg
     assert issubclass(NonFiniteStateError, FloatingPointError)
@@ -173,7 +175,7 @@ def test_blow_up_in_one_run_of_a_batch_is_reported():
     # magnitude being 1e150) overflows within a few steps, run 0 reaches only ~1e123
     v0[1] *= 1e149
     with pytest.raises(NonFiniteStateError) as exc:
-        simulate(x0, v0, C.Total(gamma=100.0), dt=0.1, t_end=5.0)
+        simulate(x0, v0, C.Perturbed(100.0, beta=0.0), dt=0.1, t_end=5.0)
     msg = str(exc.value)
     assert "dt" in msg and "0.1" in msg and "run 1" in msg, msg
 

@@ -295,7 +295,9 @@ def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120,
     A hook that raises (``--param k=0`` dividing by ``k``) is a
     :class:`~replication.engine.integrate.HookError` naming the hook and the parameters,
     as in :func:`~replication.engine.integrate.simulate`; a control or kernel that is
-    not an instance (a class, or a control given as the kernel) is a ``ValueError``.
+    not an instance (a class, or a control given as the kernel) is a ``ValueError``, and
+    so is a claim that is not a number >= 0 (``decay_rate=nan``, or a rate function
+    returning NaN for some N): ``Guarantees`` refuses it, naming the field.
     """
     from . import validate as _validate
     control = _instance("control", control, Control, "replication.controls")
@@ -312,6 +314,8 @@ def check_guarantees(control, kernel=None, *, seed: int = 0, states: int = 120,
         return Audit(name, (), 0, ())
     rng = np.random.default_rng(np.random.SeedSequence(seed))
     n_min = max(2, int(getattr(control, "leader", 0)) + 1)
+    for N in range(n_min, n_min + 6):  # a rate function's NaN or negative claim: refused
+        g.rate(N)                       # here, as Guarantees refuses such a number
     ball_R = g.chi_ball.R if g.chi_ball is not None else None
     found = {}
     with np.errstate(all="ignore"):

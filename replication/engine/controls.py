@@ -76,10 +76,18 @@ class Guarantees:
     symmetric_pairs: bool = False
     pull: Optional[float] = None
 
+    def __post_init__(self):  # a NaN or negative claim would pass every audit comparison
+        ball = self.chi_ball or (0.0, 0.0)
+        for name, value in (("decay_rate", self.decay_rate), ("pull", self.pull),
+                            ("chi_ball.gamma", ball[0]), ("chi_ball.R", ball[1])):
+            if value is not None and not callable(value):
+                _validate.number(f"Guarantees.{name}", value, low=0.0, allow_inf="R" in name)
+
     def rate(self, N: int) -> Optional[float]:
-        """The declared decay rate for N agents, or None."""
+        """The declared decay rate for N agents (checked like the fields), or None."""
         r = self.decay_rate
-        return r(N) if callable(r) else r
+        return _validate.number(f"Guarantees.decay_rate({N})", r(N), low=0.0) \
+            if callable(r) else r
 
     def claims(self) -> bool:
         """Whether anything at all is declared."""

@@ -18,7 +18,8 @@ from typing import Optional
 
 import numpy as np
 
-from . import controls as _controls, keys, kernels as _kernels, model, validate as _validate
+from . import controls as _controls, keys, kernels as _kernels, model, stability
+from . import validate as _validate
 from .cost import Cost
 from .trajectory import Trajectory
 from .observables import X as _X, V as _V, mean_velocity
@@ -28,6 +29,12 @@ class NonFiniteStateError(FloatingPointError):
     """The state, or X or V, became NaN or infinite: the step size is too large for the
     dynamics, or the kernel, the control or its ``delta_fn`` returned NaN/inf (the
     message says which, with ``dt`` and the control)."""
+
+
+class UnstableRunError(NonFiniteStateError):
+    """V grew past :data:`~replication.engine.stability.GROWTH_LIMIT` times its start in a
+    run of a control that declares no pull: RK4 is unstable at this ``dt``, although the
+    state is still finite (``stability.check_growth``)."""
 
 
 def _named(obj) -> str:
@@ -215,11 +222,37 @@ def _hook_failure(kernel, control, x, v) -> Optional[str]:
     return None
 
 
-def _raise_hook_error(kernel, control, x, v, exc):
-    found = _hook_failure(kernel, control, x, v)
-    raise HookError(found or f"the integrator for kernel {type(kernel).__name__} and control "
-                             f"{type(control).__name__} raised {type(exc).__name__} "
-                             f"({' '.join(str(exc).split())})") from None
+def _user_hooks(kernel, control) -> list:
+    """``kernel K (pair)``, ``control C (apply)``, ...: the hooks of the run not defined
+    in this package (a built-in hook does not raise), for messages."""
+    from .hooks import hook
+    found = []
+    for who, obj, names in (("kernel", kernel, ("pair",)), ("control", control,
+                                                             ("weight", "apply"))):
+        for name in names:
+            fn = hook(obj, name)
+            module = getattr(getattr(fn, "py_func", fn), "__module__", None) or ""
+            if fn is not None and not module.startswith("replication."):
+                found.append(f"{who} {type(obj).__name__} (hook {name!r})")
+    return found
+
+
+def _raise_hook_error(kernel, control, x, v, exc, states=()):
+    """Raise :class:`HookError` for the exception ``exc`` of a run from ``(x, v)``: the
+    hook that raises when run in Python at that state or at the others in ``states``
+    (e.g. where the compiled call stopped), else every hook that could have (a
+    compiled hook raising at a stage state that is never saved)."""
+    found = None
+    for xs, vs in ((x, v), *states):
+        found = found or _hook_failure(kernel, control, xs, vs)
+    if found is None:
+        where = _user_hooks(kernel, control) or [
+            f"kernel {type(kernel).__name__} or control {type(control).__name__}"]
+        found = (f"a hook of the {' or the '.join(where)} raised "
+                 f"{type(exc).__name__} ({' '.join(str(exc).split()) or 'no message'}) "
+                 f"inside the integrator; its parameters: control {control.describe()}, "
+                 f"kernel {kernel.describe()}")
+    raise HookError(found) from None
 
 
 def available_memory() -> int:
@@ -254,11 +287,21 @@ def check_memory(nbytes: float, what: str, advice: str = "use fewer agents (N) o
                          f"{_size(have)} available: {advice}")
 
 
-def result_bytes(B: int, N: int, d: int, kept: int, nsave: int) -> float:
+def result_bytes(B: int, N: int, d: int, kept: int, nsave: int,
+                 reads_kernel: bool = False) -> float:
     """Peak bytes of :func:`simulate`: ``kept`` saved states of x and v, the observables
     at ``nsave`` saves, and about ten copies of the state (input, working state, the
-    copy kept for error reports, the RK4 stages)."""
-    return 8.0 * B * (2 * kept * N * d + (2 + d) * nsave + 10 * N * d)
+    copy kept for error reports, the RK4 stages); for a control that reads the kernel
+    (``Control.reads_kernel``, e.g. SDRE), the ``N x N`` kernel matrix it is handed and
+    about three matrices of its own that size (SDRE: the balls, the Laplacian and its
+    eigenvectors), for each run evaluated at once (one per thread)."""
+    matrices = 4.0 * N * N * min(B, _threads()) if reads_kernel else 0.0
+    return 8.0 * (B * (2 * kept * N * d + (2 + d) * nsave + 10 * N * d) + matrices)
+
+
+def _threads() -> int:
+    import numba
+    return numba.get_num_threads()
 
 
 def _slices(kernel, control, codes, x, v, dt, nsave, save_every, outs, cost, keep, pair_work):
@@ -310,10 +353,11 @@ def _checked_advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs,
     x_start, v_start = x.copy(), v.copy()
     try:
         status = _advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs, cost)
-    except (KeyboardInterrupt, MemoryError, ValueError, NonFiniteStateError):
+    except (KeyboardInterrupt, MemoryError, HookError, NonFiniteStateError):
         raise
-    except Exception as e:  # noqa: BLE001 - raised inside a user's hook
-        _raise_hook_error(kernel, control, x_start, v_start, e)
+    except Exception as e:  # noqa: BLE001 - raised inside a hook, a ValueError too
+        # x, v: where the call stopped (the compiled steps update them in place)
+        _raise_hook_error(kernel, control, x_start, v_start, e, ((x, v),))
     grew = _overflowed(outs, status, save_every)
     if not (status >= 0).any():
         return
@@ -330,6 +374,8 @@ def _checked_advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs,
                         t_end=(int(status[b]) - 1) * dt, store="observables",
                         backend="numpy" if codes is None else "numba", progress=False)
         culprit = _blame(kernel, control, last.x_final[None], last.v_final[None], dt)
+    except UnstableRunError:  # the replay grew past the guard: the step, no faulty piece
+        raise NonFiniteStateError(too_large) from None
     except (KeyboardInterrupt, MemoryError, ValueError, NonFiniteStateError):
         raise
     except Exception as e:  # noqa: BLE001 - the hooks' Python source raised
@@ -340,11 +386,12 @@ def _checked_advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs,
     raise NonFiniteStateError(too_large)
 
 
-def _outputs(B, N, d, nsave, keep):
+def _outputs(B, N, d, nsave, keep, reads_kernel=False):
     """The zeroed output arrays ``(xs, vs, X, V, vbar)`` of :func:`simulate` (x and v only
     when ``keep``), refused first when they would not fit in memory."""
-    check_memory(result_bytes(B, N, d, nsave if keep else 0, nsave),
-                 f"simulate of {B} run(s), N = {N}, {nsave} saves",
+    check_memory(result_bytes(B, N, d, nsave if keep else 0, nsave, reads_kernel),
+                 f"simulate of {B} run(s), N = {N}, {nsave} saves"
+                 + (" (the control reads the N x N kernel matrix)" if reads_kernel else ""),
                  "use fewer runs or agents, a larger save_every, or store='observables'")
     xs = np.zeros((B, nsave if keep else 0, N, d))
     return xs, np.zeros_like(xs), np.zeros((B, nsave)), np.zeros((B, nsave)), \
@@ -397,17 +444,25 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     (the same steps, the same bits), so Ctrl-C raises ``KeyboardInterrupt`` within a slice
     and nothing is returned.
 
-    Raises ``ValueError`` on bad input or when the result would not fit in the
+    No unstable run is returned (:mod:`~replication.engine.stability`): a control that
+    declares its pull is refused, before anything runs, at a ``dt`` beyond RK4's
+    stability limit ``dt (pull + a(0)) <= Z_STABLE``; for one that declares none, a run
+    whose V at a saved step exceeds ``stability.GROWTH_LIMIT`` (1e12) times its start's
+    mean squared velocity raises :class:`UnstableRunError`.
+
+    Raises ``ValueError`` on bad input, at a ``dt`` beyond the stability limit (naming dt,
+    the pull and the largest stable dt) or when the result would not fit in the
     available memory (giving both numbers), :class:`~replication.engine.integrate.HookError`
     (naming the kernel or control and the hook) when a hook raises, and
     :class:`NonFiniteStateError` (naming ``dt`` or the piece that returned NaN or inf) if
-    the state blows up.
+    the state blows up, or its subclass :class:`UnstableRunError` if V grows unbounded.
     """
     control = _controls.Uncontrolled() if control is None else control
     kernel = _kernels.CuckerSmale(1.0) if kernel is None else kernel
     _validate.model(control, kernel)
     dt, t_end, save_every, nsteps = _validate.run_options(dt, t_end, save_every, store=store,
                                                           backend=backend, cost=cost)
+    stability.check_step(control, kernel, dt)
     x, v = _validate.state(x0, v0)
     batched = x.ndim == 3
     if not batched:
@@ -425,16 +480,18 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
 
     nsave = nsteps // save_every + 1
     keep = store == "all"
-    outs = _outputs(B, N, d, nsave, keep)
+    outs = _outputs(B, N, d, nsave, keep, bool(getattr(control, "reads_kernel", False)))
     xs, vs, Xo, Vo, Mo = outs
     integrals = np.zeros((B, 3))
     if progress is None:
         progress = B * nsteps * N * N > 2e9 and sys.stderr.isatty()
     slices = _slices(kernel, control, codes, x, v, dt, nsave, save_every, outs, integrals,
                      keep, B * N * N)
+    scale = stability.start_scale(v)
     _run(slices, B, nsteps, progress)
 
     t = np.arange(nsave) * (dt * save_every)
+    stability.check_growth(control, scale, Vo, t, dt)
     unbatch = (lambda a: a) if batched else (lambda a: a[0])
     return Result(t=t, x=unbatch(xs) if keep else None, v=unbatch(vs) if keep else None,
                   X=unbatch(Xo), V=unbatch(Vo), vbar=unbatch(Mo), x_final=unbatch(x),

@@ -73,7 +73,14 @@ class RecedingHorizon:
     kernel: object = field(default_factory=lambda: _kernels.CuckerSmale(1.0))
 
     def __post_init__(self):
-        self.problem(1.0)  # validates nu, dt, cost, M, kernel and H
+        dt = _validate.number("dt", self.dt, low=0.0, low_open=True)
+        H = _validate.number("H", self.H, low=0.0, low_open=True)
+        if not H / dt <= _validate.MAX_STEPS:
+            raise ValueError(f"H must be at most {_validate.MAX_STEPS:.0e} steps of dt = "
+                             f"{dt:g}, i.e. <= {dt * _validate.MAX_STEPS:g}, got {self.H!r}")
+        if abs(round(H / dt) * dt - H) > 1e-9 * H:
+            raise ValueError(f"H must be a whole multiple of dt = {dt:g}, got {self.H!r}")
+        self.problem(1.0)  # validates nu, cost, M and kernel
         tau = _validate.number("tau", self.tau, low=0.0, low_open=True)
         if tau > self.H + 1e-12:
             raise ValueError(f"tau must be in (0, H] = (0, {self.H:g}], got {tau!r}")

@@ -410,7 +410,12 @@ def solve(problem: Problem, x0, v0, start=None, *, iterations: int = 200,
     elif hasattr(start, "u") and not isinstance(start, np.ndarray):
         u = realised(problem, x0a, v0a, start)
     else:
-        u = np.asarray(start, dtype=float)
+        try:
+            u = _validate.real_array("start", start)
+        except ValueError:
+            raise ValueError(f"start must be None (u = 0), a control array of shape "
+                             f"{problem.zeros(N, d).shape} (steps, N, d) or a feedback "
+                             f"control (e.g. controls.Total(1.0)), got {start!r}") from None
     x0a, v0a, u = _check(problem, x0a, v0a, u)
     # the start itself must be admissible: a feedback above M is projected onto the
     # ball, so history[0] and the fallback below are those of a feasible control

@@ -179,13 +179,16 @@ class SDRE(Control):
     frozen-coefficient LQ optimum for the running cost ``V + nu (1/N) sum_i |u_i|^2``
     (derivation and numerics: module docstring).
 
-    ``nu > 0``: the control's price (time^2: the gain far apart is ``1/sqrt(nu)``).
+    ``nu`` in [1e-12, 1e12]: the control's price (time^2: the gain far
+    apart is ``1/sqrt(nu)``), bounded where float64 computes the gain.
     ``R``: ``None`` (or ``inf``) for the centralised control; a sensing radius ``>= 0``
     (length) for the decentralised one, each agent solving on its ball
     ``Lambda_R(i)``.  ``L`` is built from the kernel of the run (``reads_kernel``).
 
     Guarantees: centralised, V decays at least like ``exp(-2 t/sqrt(nu))`` (so V is
-    non-increasing), vbar conserved, symmetric pair weights; decentralised, none.
+    non-increasing), vbar conserved, symmetric pair weights; both, the pull
+    ``1/sqrt(nu)`` (so RK4's step limit is checked, ``stability.py``); decentralised,
+    nothing else (no early label).
     """
 
     nu: float = 0.25
@@ -194,22 +197,28 @@ class SDRE(Control):
     reads_kernel = True
 
     def __post_init__(self):
-        object.__setattr__(self, "nu", _validate.number("nu", self.nu, low=0.0,
-                                                         low_open=True))
+        # g(l) = (1/nu) / (sqrt(l^2 + 1/nu) + l) holds in float64 for these nu: 1/nu is
+        # normal, and sqrt(1/nu) >= 1e-6 dwarfs the round-off of a zero eigenvalue of L
+        # (about 1e-16 a(0), of either sign); beyond, the sum cancels to 0 and u is inf
+        object.__setattr__(self, "nu", _validate.number("nu", self.nu, low=1e-12,
+                                                         high=1e12))
         if self.R is not None:
             R = _validate.number("R", self.R, low=0.0, allow_inf=True)
             object.__setattr__(self, "R", R if math.isfinite(R) else None)
 
     @property
     def guarantees(self):
+        # pull: S_ii <= lambda_max(S) = max_l sqrt(l^2 + 1/nu) - l <= 1/sqrt(nu), for the
+        # flock's S and for every ball's S_i alike (each is Pi g(L) Pi with L >= 0)
+        pull = 1.0 / math.sqrt(self.nu)
         if self.R is not None:
-            return Guarantees()
-        # pull: S_ii <= lambda_max(S) = max_l sqrt(l^2 + 1/nu) - l <= 1/sqrt(nu); with
-        # dt (pull + a(0)) <= 1 the spectrum of dt (L + S) lies in [dt/sqrt(nu), 2], where
-        # RK4's factor R(-z) is at most R(-dt/sqrt(nu)) (labels.py, "Discrete time")
-        return Guarantees(v_nonincreasing=True, mean_conserved=True,
-                          decay_rate=1.0 / math.sqrt(self.nu), symmetric_pairs=True,
-                          pull=1.0 / math.sqrt(self.nu))
+            # only the step bound: the rows of different balls do not cancel, and no sign
+            # of dV/dt holds, so nothing an early label reads is declared
+            return Guarantees(pull=pull)
+        # with dt (pull + a(0)) <= 1 the spectrum of dt (L + S) lies in [dt/sqrt(nu), 2],
+        # where RK4's factor R(-z) is at most R(-dt/sqrt(nu)) (labels.py, "Discrete time")
+        return Guarantees(v_nonincreasing=True, mean_conserved=True, decay_rate=pull,
+                          symmetric_pairs=True, pull=pull)
 
     def params(self):
         return _params.named(nu=self.nu, R2=math.inf if self.R is None else self.R * self.R)

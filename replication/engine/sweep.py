@@ -41,7 +41,7 @@ from typing import Optional, Sequence
 import numpy as np
 import pandas as pd
 
-from . import kernels, labels, validate as _validate
+from . import kernels, labels, stability, validate as _validate
 from . import keys
 from .audit import audit_once
 from .files import write_json
@@ -125,6 +125,7 @@ class SweepSpec:
                              f"{self.per_point} per_point = {runs:,} runs, more than the "
                              f"limit of {MAX_RUNS:,}: use a coarser grid or split the sweep")
         _validate.steps(self.dt, self.t_end)
+        stability.check_step(self.control, self.kernel, self.dt)
         if abs(round(self.t_end / self.dt) * self.dt - self.t_end) > 1e-9 * self.t_end:
             raise ValueError(f"t_end must be a whole multiple of dt, got {self.t_end}, {self.dt}")
 
@@ -209,6 +210,7 @@ def label_states(spec: SweepSpec, x, v) -> list[dict]:
     done_steps = 0
     total_steps = round(spec.t_end / spec.dt)
     checks = _check_times(spec.dt, spec.t_end) if spec.early_stop else [total_steps]
+    scale = stability.start_scale(v)   # each simulate guards only its own segment
     for stop in checks:
         seg = stop - done_steps
         if seg > 0 and active.size:
@@ -216,6 +218,10 @@ def label_states(spec: SweepSpec, x, v) -> list[dict]:
                            t_end=seg * spec.dt, save_every=seg, store="observables",
                            progress=False)
             x[active], v[active] = res.x_final, res.v_final
+            now = np.zeros(n)
+            now[active] = res.V[:, -1]
+            stability.check_growth(spec.control, np.where(now > 0, scale, 0.0), now[:, None],
+                                   [stop * spec.dt], spec.dt)
         done_steps = stop
         if not active.size:
             break
@@ -247,7 +253,9 @@ def chunk_bytes(spec: SweepSpec, runs: int) -> float:
     blocks of the pairwise scans, some ten arrays of ``observables.CHUNK_ELEMENTS / 8``
     floats or three of ``CHUNK_ELEMENTS`` at a time (taken as four).  Linear in N."""
     early = ((6 * spec.d + 4) * spec.N * runs + 4 * CHUNK_ELEMENTS) if spec.early_stop else 0
-    return result_bytes(runs, spec.N, spec.d, 0, 2) + 8.0 * (4 * runs * spec.N * spec.d + early)
+    return result_bytes(runs, spec.N, spec.d, 0, 2,
+                        bool(getattr(spec.control, "reads_kernel", False))) \
+        + 8.0 * (4 * runs * spec.N * spec.d + early)
 
 
 #: the work of a default chunk, in runs x agents^2: 1000 runs at N = 20, 40 at N = 100,
@@ -358,7 +366,8 @@ def run_sweep(spec: SweepSpec, *, checkpoint_dir: Optional[str] = None,
     dask_timeout = _validate.number("dask_timeout", dask_timeout, low=0.0, low_open=True)
     if spec.early_stop and not labels.early_rules(spec.control, spec.kernel):
         warnings.warn(NoEarlyLabels(
-            f"{type(spec.control).__name__} declares no guarantees (controls.Guarantees): "
+            f"{type(spec.control).__name__} declares no guarantees an early label uses "
+            f"(controls.Guarantees): "
             f"no early label applies, every run is integrated to t_end = {spec.t_end:g}"),
             stacklevel=2)
     elif spec.early_stop and not labels.rk4_inherits(spec.control, spec.kernel, spec.dt):

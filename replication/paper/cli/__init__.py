@@ -237,15 +237,32 @@ def _register_data(sub) -> None:
                    help="run sweep chunks on this Dask scheduler")
     p.add_argument("--jobs", type=_int_from(1), default=1, metavar="J",
                    help="experiments run at once, each in its own process (make data: 2); "
-                        "the same bytes for any J")
+                        "the same bytes for any J; at most the number of experiments and "
+                        "of the cores this process may use (a larger J is capped, with a "
+                        "note)")
     p.set_defaults(func=run_data, resumes=True)
+
+
+def _jobs(asked: int, experiments: int) -> int:
+    """``--jobs``, capped at the experiments and at the cores this process may use (a
+    process per experiment beyond them only competes for the same cores); one note on
+    stderr when capped."""
+    from ...engine.cores import allowed
+    cores = len(allowed())
+    cap = max(1, min(experiments, cores))
+    if asked > cap:
+        print(f"{PROG} data: note: --jobs {asked} capped at {cap} (the "
+              f"{experiments} experiments, the {cores} cores this process may use)",
+              file=sys.stderr)
+    return min(asked, cap)
 
 
 def run_data(args) -> int:
     from .. import experiments, paths
     paths.root()   # no checkout: one line before any "[data]" line
     experiments.ensure_all(
-        list(experiments.EXPERIMENTS), jobs=args.jobs, quick=args.quick, force=args.force,
+        list(experiments.EXPERIMENTS), jobs=_jobs(args.jobs, len(experiments.EXPERIMENTS)),
+        quick=args.quick, force=args.force,
         dask_address=getattr(args, "dask", None),
         say=lambda line: print(line, file=sys.stderr, flush=True),
         say_stale=None if args.force else functools.partial(_report_stale, quick=args.quick))
@@ -349,6 +366,9 @@ def run_cache(args) -> int:
     if args.path:
         print(path)
         return 0
+    if not path.is_dir() and (path.exists() or path.is_symlink()):
+        raise UsageError(f"{path} (the cache folder) is not a folder: remove that file, or "
+                         f"set REPLICATION_CACHE_DIR to a folder")
     files = [f for f in path.rglob("*") if f.is_file()] if path.is_dir() else []
     size = sum(f.stat().st_size for f in files)
     print(f"{path}: {len(files)} files, {size / 2**20:.1f} MiB")

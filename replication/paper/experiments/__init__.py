@@ -134,7 +134,7 @@ def ensure_all(names: Sequence[str], *, jobs: int = 1, quick: bool = False,
     each experiment starts and, with ``jobs`` > 1, as each finishes; ``say_stale(name)``
     (module-level, so that a worker can run it) reports what is reused or recomputed.
     """
-    jobs = _validate.integer("jobs", jobs, low=1)
+    jobs = min(_validate.integer("jobs", jobs, low=1), max(1, len(names)))  # no idle workers
     pending, running = list(names), {}
     if jobs == 1:
         for name in pending:
