@@ -7,8 +7,11 @@ only; nothing outside ``tmp_path`` is touched.
 import math
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import textwrap
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -122,7 +125,7 @@ def test_empty_cache_variable_means_unset(monkeypatch, tmp_path):
 
 def test_clean_removes_only_a_marked_folder_of_its_own_files(tmp_path):
     mine = _marked_cache(tmp_path / "mine")
-    assert cache.clean(mine).startswith(f"removed {mine} (2 files")
+    assert cache.clean(mine).startswith(f"removed {mine} (3 files")   # the marker too
     assert not mine.exists()
     assert "nothing to remove" in cache.clean(tmp_path / "gone")
     for extra in ("notes.txt", None):        # a foreign file; or no marker
@@ -275,3 +278,58 @@ def test_solve_says_what_start_may_be():
     with pytest.raises(ValueError, match=r"start must be None \(u = 0\), a control array of "
                                          r"shape \(10, 4, 2\).* or a feedback control"):
         optimal.solve(P, x, x.copy(), "total")
+
+
+# --- Ctrl-C inside one long compiled step ---------------------------------------------
+
+LONG_STEP = textwrap.dedent('''
+    import signal, sys
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    from dataclasses import dataclass
+    import numpy as np
+    from numba import njit
+    from replication import simulate, controls as C
+
+    @njit
+    def slow_apply(x, v, W, cnt, acc, p):   # one evaluation: about p.n operations
+        s = 0.0
+        for k in range(p.n):
+            s += 1e-300 * k
+        acc[0, 0] += s
+
+    @dataclass(frozen=True)
+    class Slow(C.Control):
+        n: int = 10
+        apply = slow_apply
+
+    x, v = np.zeros((2, 1)), np.zeros((2, 1))
+    simulate(x, v, Slow(), dt=0.1, t_end=0.1)                # compile outside the timing
+    print("ready", flush=True)
+    try:
+        simulate(x, v, Slow(n=10**13), dt=0.1, t_end=0.1)    # one step of hours
+    except KeyboardInterrupt:
+        print("interrupted", flush=True)
+        sys.exit(130)
+    print("finished", flush=True)
+''')
+
+
+def test_ctrl_c_acts_inside_one_long_step(tmp_path):
+    """Was: SIGINT did nothing inside one SDRE step of many agents (minutes)."""
+    (tmp_path / "step.py").write_text(LONG_STEP)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT),
+                                                       os.environ.get("PYTHONPATH", "")]))
+    p = subprocess.Popen([sys.executable, str(tmp_path / "step.py")], stdout=subprocess.PIPE,
+                         text=True, env=env, cwd=tmp_path)
+    try:
+        assert p.stdout.readline().strip() == "ready"
+        time.sleep(1.0)
+        sent = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        out, _ = p.communicate(timeout=60)
+        waited = time.monotonic() - sent
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130 and out.strip() == "interrupted", out
+    assert waited < 30      # an hour-long step: ended by the interrupt, not by finishing

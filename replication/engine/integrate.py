@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Optional
@@ -156,7 +157,8 @@ def _advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs, cost):
     status = np.full(x.shape[0], -1, dtype=np.int64)
     if codes is not None:
         from .compiled import run_batch
-        run_batch(*codes[:1], x, v, dt, nsteps, save_every, *codes[1:], outs, status, cost)
+        _interruptible(run_batch, *codes[:1], x, v, dt, nsteps, save_every, *codes[1:], outs,
+                       status, cost)
         return status
     xs, vs, Xo, Vo, Mo = outs
     store = xs.shape[1] > 0
@@ -180,8 +182,36 @@ def _advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs, cost):
     return status
 
 
-#: wall time (s) aimed at by one compiled call: Ctrl-C acts between two calls
+#: wall time (s) aimed at by one compiled call
 SLICE_SECONDS = 0.2
+#: the main thread checks for Ctrl-C this often (s) while a compiled call runs
+WAIT_SECONDS = 0.05
+
+
+def _interruptible(fn, *args) -> None:
+    """``fn(*args)`` (a compiled call, which releases the GIL) in a daemon thread, the
+    main thread waiting in short joins: Ctrl-C raises ``KeyboardInterrupt`` within
+    :data:`WAIT_SECONDS` even inside one long step (one SDRE step of many agents takes
+    minutes).  The interrupted call then finishes in the background on the run's own
+    arrays, whose contents are never returned.  Off the main thread (which alone gets
+    signals) ``fn`` runs directly."""
+    if threading.current_thread() is not threading.main_thread():
+        fn(*args)
+        return
+    raised = []
+
+    def run():
+        try:
+            fn(*args)
+        except BaseException as e:  # noqa: BLE001 - re-raised in the caller's thread
+            raised.append(e)
+
+    worker = threading.Thread(target=run, name="replication-simulate", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(WAIT_SECONDS)
+    if raised:
+        raise raised[0]
 #: pair interactions of the first call, before its speed is measured
 FIRST_SLICE_WORK = 1e7
 
@@ -441,8 +471,9 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
         inside the RK4 stages; ``u_i`` is the control's part of dv_i/dt.
 
     Runs in compiled slices of about :data:`~replication.engine.integrate.SLICE_SECONDS`
-    (the same steps, the same bits), so Ctrl-C raises ``KeyboardInterrupt`` within a slice
-    and nothing is returned.
+    (the same steps, the same bits), each waited for in short joins, so Ctrl-C raises
+    ``KeyboardInterrupt`` within a tenth of a second, even inside one long step, and
+    nothing is returned (:func:`_interruptible`).
 
     No unstable run is returned (:mod:`~replication.engine.stability`): a control that
     declares its pull is refused, before anything runs, at a ``dt`` beyond RK4's
