@@ -43,7 +43,7 @@ __all__ = ["folder", "writable", "NUMBA_CACHES", "CacheWarning", "warn_uncached"
 MARKER = ".replication-cache"
 #: the names the package writes in its cache folder: the marker, the generated modules
 #: (``compiled.py``) and their temporary files, their bytecode, the audits, numba's cache
-#: of the package's functions, and the probe of :func:`_unwritable`
+#: of the package's functions, and the probe of ``_unwritable``
 OURS = re.compile(r"(\.replication-cache|rk4_[0-9a-f]+\.py(\.tmp-\d+)?|__pycache__|audit|numba"
                   r"|\.probe-.*)")
 

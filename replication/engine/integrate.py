@@ -473,7 +473,7 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     Runs in compiled slices of about :data:`~replication.engine.integrate.SLICE_SECONDS`
     (the same steps, the same bits), each waited for in short joins, so Ctrl-C raises
     ``KeyboardInterrupt`` within a tenth of a second, even inside one long step, and
-    nothing is returned (:func:`_interruptible`).
+    nothing is returned (``_interruptible``).
 
     No unstable run is returned (:mod:`~replication.engine.stability`): a control that
     declares its pull is refused, before anything runs, at a ``dt`` beyond RK4's
