@@ -93,7 +93,7 @@ def test_mpc_beats_the_total_feedback_it_approximates_over_a_long_horizon():
 
 @pytest.mark.parametrize("kw, word", [
     (dict(nu=1.0, H=1.0, tau=2.0), "tau"), (dict(nu=1.0, H=1.0, tau=0.33), "tau"),
-    (dict(nu=1.0, H=1.03, tau=0.5), "t_end"), (dict(nu=1.0, H=1.0, tau=0.5, R=-1.0), "R"),
+    (dict(nu=1.0, H=1.03, tau=0.5), "^H must"), (dict(nu=1.0, H=1.0, tau=0.5, R=-1.0), "R"),
     (dict(nu=-1.0, H=1.0, tau=0.5), "nu"), (dict(nu=1.0, H=1.0, tau=0.5, iterations=-2),
                                             "iterations")])
 def test_bad_settings_are_refused_by_name(kw, word):

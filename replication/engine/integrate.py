@@ -35,15 +35,15 @@ class NonFiniteStateError(FloatingPointError):
 class UnstableRunError(NonFiniteStateError):
     """V grew past :data:`~replication.engine.stability.GROWTH_LIMIT` times its start in a
     run of a control that declares no pull: RK4 is unstable at this ``dt``, although the
-    state is still finite (``stability.check_growth``)."""
+    state is still finite (:func:`check_growth`)."""
 
 
-def _named(obj) -> str:
-    """``Total(gamma=100)``: a kernel or control with its parameters, for messages."""
-    d = obj.describe()
-    args = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-                     for k, v in d.items() if k != "name")
-    return f"{d.get('name', type(obj).__name__)}({args})"
+def check_growth(control, scale, V, t, dt) -> None:
+    """Raise :class:`UnstableRunError` for the growth ``stability.growth_problem`` finds in
+    the saved V (B, S) at times ``t`` of runs starting at mean squared velocity ``scale``."""
+    problem = stability.growth_problem(control, scale, V, t, dt)
+    if problem is not None:
+        raise UnstableRunError(problem)
 
 
 def _overflowed(outs, status, save_every) -> bool:
@@ -394,7 +394,7 @@ def _checked_advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs,
     b = int(np.argmax(status >= 0))
     t_bad = (step0 + int(status[b])) * dt
     too_large = (f"state became non-finite at t = {t_bad:g} (run {b}) with dt = {dt:g} and "
-                 f"control {_named(control)}: reduce the step size dt (RK4 needs dt times "
+                 f"control {stability.named(control)}: reduce the step size dt (RK4 needs dt times "
                  f"the largest rate of the dynamics below 2.785)")
     if grew:
         raise NonFiniteStateError(too_large)  # X or V overflowed: the run grew, no bad piece
@@ -412,7 +412,7 @@ def _checked_advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs,
         _raise_hook_error(kernel, control, x_start[b:b + 1], v_start[b:b + 1], e)
     if culprit is not None:
         raise NonFiniteStateError(f"state became non-finite at t = {t_bad:g} (run {b}) with "
-                                  f"dt = {dt:g} and control {_named(control)}: {culprit}")
+                                  f"dt = {dt:g} and control {stability.named(control)}: {culprit}")
     raise NonFiniteStateError(too_large)
 
 
@@ -522,7 +522,7 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     _run(slices, B, nsteps, progress)
 
     t = np.arange(nsave) * (dt * save_every)
-    stability.check_growth(control, scale, Vo, t, dt)
+    check_growth(control, scale, Vo, t, dt)
     unbatch = (lambda a: a) if batched else (lambda a: a[0])
     return Result(t=t, x=unbatch(xs) if keep else None, v=unbatch(vs) if keep else None,
                   X=unbatch(Xo), V=unbatch(Vo), vbar=unbatch(Mo), x_final=unbatch(x),

@@ -8,15 +8,16 @@ bounds the diagonal of the frozen step matrix ``dt M`` by ``z = dt (pull + a(0))
 artefact, not the ODE (``Total(10)`` at ``dt = 5`` takes V from 1 to 1e107).
 :func:`check_step` refuses such a step, naming dt, the pull and the largest stable dt;
 ``simulate`` and ``SweepSpec`` (so sweeps and the CLI) call it before anything runs.
-The bound is sufficient, not necessary: a control whose largest pull is rarely realised
-(the local feedbacks, whose balls may be small) could still run stably beyond it, and is
-refused all the same (a smaller dt gives the same labels, with a proof).
+The refusal is conservative: the pull is the largest rate the control may reach, and a
+run that never reaches it (the local feedbacks, whose balls may be small) could be
+stable beyond the limit; it is refused all the same, as only below it does the bound
+hold at every state.
 
 A control that declares no pull cannot be bounded before the run.  For it,
-:func:`check_growth` refuses (raises ``integrate.UnstableRunError``, a
-``NonFiniteStateError``) a run whose V at a saved step exceeds :data:`GROWTH_LIMIT`
-times the agents' mean squared velocity ``(1/N) sum_i |v_i|^2`` at its start (which is
-at least V(0)): a refusal, not a mark, so that no growth of this size is ever recorded
+:func:`growth_problem` refuses (``integrate.check_growth`` raises
+``integrate.UnstableRunError``, a ``NonFiniteStateError``) a run whose V at a saved step
+exceeds :data:`GROWTH_LIMIT` times the agents' mean squared velocity
+``(1/N) sum_i |v_i|^2`` at its start (which is at least V(0)): a refusal, not a mark, so that no growth of this size is ever recorded
 as data.  No declaration of ``Guarantees`` allows growth (each one bounds V from above),
 and for the paper's controls V never grows at all; a factor of 1e12 (1e6 in velocity)
 is far above any transient of a stable run and far below where float64 overflows, so
@@ -26,6 +27,7 @@ the refusal comes with a message instead of NaN.  A run starting at rest
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import numpy as np
 
@@ -36,10 +38,12 @@ from .labels import Z_STABLE, step_z
 GROWTH_LIMIT = 1e12
 
 
-def _name(control) -> str:
-    """``Total(gamma=10)``: the control with its parameters."""
-    from .integrate import _named
-    return _named(control)
+def named(obj) -> str:
+    """``Total(gamma=100)``: a kernel or control with its parameters, for messages."""
+    d = obj.describe()
+    args = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                     for k, v in d.items() if k != "name")
+    return f"{d.get('name', type(obj).__name__)}({args})"
 
 
 def largest_stable_dt(control, kernel) -> float:
@@ -62,7 +66,7 @@ def check_step(control, kernel, dt) -> None:
     if shown > limit:   # rounded up past the limit: step down by one unit of the 4th digit
         shown = float(f"{shown - 10 ** (math.floor(math.log10(limit)) - 3):.3e}")
     raise ValueError(
-        f"dt = {float(dt):g} is beyond RK4's stability limit for control {_name(control)} "
+        f"dt = {float(dt):g} is beyond RK4's stability limit for control {named(control)} "
         f"(pull = {pull:g}, kernel a(0) = {a0:g}): dt (pull + a(0)) = "
         f"{float(dt) * (pull + a0):.4g} > Z_STABLE = {Z_STABLE:.4f}, where one RK4 step "
         f"amplifies instead of damping; the largest stable dt is {shown:g}")
@@ -73,26 +77,24 @@ def start_scale(v) -> np.ndarray:
     return np.einsum("bik,bik->b", v, v) / v.shape[1]
 
 
-def check_growth(control, scale, V, t, dt) -> None:
-    """Raise :class:`~replication.engine.integrate.UnstableRunError` if a saved V (B, S)
-    at times ``t`` (S,) exceeds :data:`GROWTH_LIMIT` times ``scale`` (B,), the runs'
-    starting mean squared velocity,
-    for a control without a declared pull (module docstring); names the run, the time,
-    V, the factor and dt.  Runs with ``scale == 0`` are not guarded."""
+def growth_problem(control, scale, V, t, dt) -> Optional[str]:
+    """Why the run is refused, or None: a saved V (B, S) at times ``t`` (S,) beyond
+    :data:`GROWTH_LIMIT` times ``scale`` (B,), the runs' starting mean squared velocity,
+    for a control without a declared pull (module docstring), naming the run, the time,
+    V, the factor and dt.  Runs with ``scale == 0`` are not guarded.  Raised as
+    ``integrate.UnstableRunError`` by ``integrate.check_growth``."""
     from .controls import Guarantees
-    from .integrate import UnstableRunError
     if Guarantees.of(control).pull is not None:
-        return
+        return None
     V = np.asarray(V, float)
     scale = np.asarray(scale, float)
     with np.errstate(invalid="ignore", over="ignore"):
         over = (scale[:, None] > 0) & (V > GROWTH_LIMIT * scale[:, None])
     if not over.any():
-        return
+        return None
     b, s = np.unravel_index(int(np.argmax(over.ravel())), over.shape)
-    raise UnstableRunError(
-        f"V grew to {V[b, s]:.3g} at t = {float(t[s]):g} (run {b}), more than "
-        f"{GROWTH_LIMIT:.0e} times the starting mean squared velocity {scale[b]:.3g}, with "
-        f"dt = {float(dt):g} and control {_name(control)}, which declares no pull "
-        f"(Guarantees.pull) to check dt against: the RK4 step is unstable for these "
-        f"dynamics; reduce the step size dt (refused rather than returned as data)")
+    return (f"V grew to {V[b, s]:.3g} at t = {float(t[s]):g} (run {b}), more than "
+            f"{GROWTH_LIMIT:.0e} times the starting mean squared velocity {scale[b]:.3g}, "
+            f"with dt = {float(dt):g} and control {named(control)}, which declares no pull "
+            f"(Guarantees.pull) to check dt against: the RK4 step is unstable for these "
+            f"dynamics; reduce the step size dt (refused rather than returned as data)")

@@ -46,7 +46,7 @@ from . import keys
 from .audit import audit_once
 from .files import write_json
 from .initial import initial_conditions
-from .integrate import check_memory, result_bytes, simulate
+from .integrate import check_growth, check_memory, result_bytes, simulate
 from .observables import CHUNK_ELEMENTS, V, X
 
 CHECK_FIRST = 20.0  # time units before the first early-decision check
@@ -220,7 +220,7 @@ def label_states(spec: SweepSpec, x, v) -> list[dict]:
             x[active], v[active] = res.x_final, res.v_final
             now = np.zeros(n)
             now[active] = res.V[:, -1]
-            stability.check_growth(spec.control, np.where(now > 0, scale, 0.0), now[:, None],
+            check_growth(spec.control, np.where(now > 0, scale, 0.0), now[:, None],
                                    [stop * spec.dt], spec.dt)
         done_steps = stop
         if not active.size:
