@@ -12,13 +12,15 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
 
-from . import controls as _controls, keys, kernels as _kernels, model, validate as _validate
+from . import controls as _controls, keys, kernels as _kernels, model, stability
+from . import validate as _validate
 from .cost import Cost
 from .trajectory import Trajectory
 from .observables import X as _X, V as _V, mean_velocity
@@ -30,12 +32,18 @@ class NonFiniteStateError(FloatingPointError):
     message says which, with ``dt`` and the control)."""
 
 
-def _named(obj) -> str:
-    """``Total(gamma=100)``: a kernel or control with its parameters, for messages."""
-    d = obj.describe()
-    args = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-                     for k, v in d.items() if k != "name")
-    return f"{d.get('name', type(obj).__name__)}({args})"
+class UnstableRunError(NonFiniteStateError):
+    """V grew past :data:`~replication.engine.stability.GROWTH_LIMIT` times its start in a
+    run of a control that declares no pull: RK4 is unstable at this ``dt``, although the
+    state is still finite (:func:`check_growth`)."""
+
+
+def check_growth(control, scale, V, t, dt) -> None:
+    """Raise :class:`UnstableRunError` for the growth ``stability.growth_problem`` finds in
+    the saved V (B, S) at times ``t`` of runs starting at mean squared velocity ``scale``."""
+    problem = stability.growth_problem(control, scale, V, t, dt)
+    if problem is not None:
+        raise UnstableRunError(problem)
 
 
 def _overflowed(outs, status, save_every) -> bool:
@@ -149,7 +157,8 @@ def _advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs, cost):
     status = np.full(x.shape[0], -1, dtype=np.int64)
     if codes is not None:
         from .compiled import run_batch
-        run_batch(*codes[:1], x, v, dt, nsteps, save_every, *codes[1:], outs, status, cost)
+        _interruptible(run_batch, *codes[:1], x, v, dt, nsteps, save_every, *codes[1:], outs,
+                       status, cost)
         return status
     xs, vs, Xo, Vo, Mo = outs
     store = xs.shape[1] > 0
@@ -173,8 +182,36 @@ def _advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs, cost):
     return status
 
 
-#: wall time (s) aimed at by one compiled call: Ctrl-C acts between two calls
+#: wall time (s) aimed at by one compiled call
 SLICE_SECONDS = 0.2
+#: the main thread checks for Ctrl-C this often (s) while a compiled call runs
+WAIT_SECONDS = 0.05
+
+
+def _interruptible(fn, *args) -> None:
+    """``fn(*args)`` (a compiled call, which releases the GIL) in a daemon thread, the
+    main thread waiting in short joins: Ctrl-C raises ``KeyboardInterrupt`` within
+    :data:`WAIT_SECONDS` even inside one long step (one SDRE step of many agents takes
+    minutes).  The interrupted call then finishes in the background on the run's own
+    arrays, whose contents are never returned.  Off the main thread (which alone gets
+    signals) ``fn`` runs directly."""
+    if threading.current_thread() is not threading.main_thread():
+        fn(*args)
+        return
+    raised = []
+
+    def run():
+        try:
+            fn(*args)
+        except BaseException as e:  # noqa: BLE001 - re-raised in the caller's thread
+            raised.append(e)
+
+    worker = threading.Thread(target=run, name="replication-simulate", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(WAIT_SECONDS)
+    if raised:
+        raise raised[0]
 #: pair interactions of the first call, before its speed is measured
 FIRST_SLICE_WORK = 1e7
 
@@ -215,11 +252,37 @@ def _hook_failure(kernel, control, x, v) -> Optional[str]:
     return None
 
 
-def _raise_hook_error(kernel, control, x, v, exc):
-    found = _hook_failure(kernel, control, x, v)
-    raise HookError(found or f"the integrator for kernel {type(kernel).__name__} and control "
-                             f"{type(control).__name__} raised {type(exc).__name__} "
-                             f"({' '.join(str(exc).split())})") from None
+def _user_hooks(kernel, control) -> list:
+    """``kernel K (pair)``, ``control C (apply)``, ...: the hooks of the run not defined
+    in this package (a built-in hook does not raise), for messages."""
+    from .hooks import hook
+    found = []
+    for who, obj, names in (("kernel", kernel, ("pair",)), ("control", control,
+                                                             ("weight", "apply"))):
+        for name in names:
+            fn = hook(obj, name)
+            module = getattr(getattr(fn, "py_func", fn), "__module__", None) or ""
+            if fn is not None and not module.startswith("replication."):
+                found.append(f"{who} {type(obj).__name__} (hook {name!r})")
+    return found
+
+
+def _raise_hook_error(kernel, control, x, v, exc, states=()):
+    """Raise :class:`HookError` for the exception ``exc`` of a run from ``(x, v)``: the
+    hook that raises when run in Python at that state or at the others in ``states``
+    (e.g. where the compiled call stopped), else every hook that could have (a
+    compiled hook raising at a stage state that is never saved)."""
+    found = None
+    for xs, vs in ((x, v), *states):
+        found = found or _hook_failure(kernel, control, xs, vs)
+    if found is None:
+        where = _user_hooks(kernel, control) or [
+            f"kernel {type(kernel).__name__} or control {type(control).__name__}"]
+        found = (f"a hook of the {' or the '.join(where)} raised "
+                 f"{type(exc).__name__} ({' '.join(str(exc).split()) or 'no message'}) "
+                 f"inside the integrator; its parameters: control {control.describe()}, "
+                 f"kernel {kernel.describe()}")
+    raise HookError(found) from None
 
 
 def available_memory() -> int:
@@ -254,11 +317,21 @@ def check_memory(nbytes: float, what: str, advice: str = "use fewer agents (N) o
                          f"{_size(have)} available: {advice}")
 
 
-def result_bytes(B: int, N: int, d: int, kept: int, nsave: int) -> float:
+def result_bytes(B: int, N: int, d: int, kept: int, nsave: int,
+                 reads_kernel: bool = False) -> float:
     """Peak bytes of :func:`simulate`: ``kept`` saved states of x and v, the observables
     at ``nsave`` saves, and about ten copies of the state (input, working state, the
-    copy kept for error reports, the RK4 stages)."""
-    return 8.0 * B * (2 * kept * N * d + (2 + d) * nsave + 10 * N * d)
+    copy kept for error reports, the RK4 stages); for a control that reads the kernel
+    (``Control.reads_kernel``, e.g. SDRE), the ``N x N`` kernel matrix it is handed and
+    about three matrices of its own that size (SDRE: the balls, the Laplacian and its
+    eigenvectors), for each run evaluated at once (one per thread)."""
+    matrices = 4.0 * N * N * min(B, _threads()) if reads_kernel else 0.0
+    return 8.0 * (B * (2 * kept * N * d + (2 + d) * nsave + 10 * N * d) + matrices)
+
+
+def _threads() -> int:
+    import numba
+    return numba.get_num_threads()
 
 
 def _slices(kernel, control, codes, x, v, dt, nsave, save_every, outs, cost, keep, pair_work):
@@ -310,17 +383,18 @@ def _checked_advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs,
     x_start, v_start = x.copy(), v.copy()
     try:
         status = _advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs, cost)
-    except (KeyboardInterrupt, MemoryError, ValueError, NonFiniteStateError):
+    except (KeyboardInterrupt, MemoryError, HookError, NonFiniteStateError):
         raise
-    except Exception as e:  # noqa: BLE001 - raised inside a user's hook
-        _raise_hook_error(kernel, control, x_start, v_start, e)
+    except Exception as e:  # noqa: BLE001 - raised inside a hook, a ValueError too
+        # x, v: where the call stopped (the compiled steps update them in place)
+        _raise_hook_error(kernel, control, x_start, v_start, e, ((x, v),))
     grew = _overflowed(outs, status, save_every)
     if not (status >= 0).any():
         return
     b = int(np.argmax(status >= 0))
     t_bad = (step0 + int(status[b])) * dt
     too_large = (f"state became non-finite at t = {t_bad:g} (run {b}) with dt = {dt:g} and "
-                 f"control {_named(control)}: reduce the step size dt (RK4 needs dt times "
+                 f"control {stability.named(control)}: reduce the step size dt (RK4 needs dt times "
                  f"the largest rate of the dynamics below 2.785)")
     if grew:
         raise NonFiniteStateError(too_large)  # X or V overflowed: the run grew, no bad piece
@@ -330,21 +404,24 @@ def _checked_advance(kernel, control, codes, x, v, dt, nsteps, save_every, outs,
                         t_end=(int(status[b]) - 1) * dt, store="observables",
                         backend="numpy" if codes is None else "numba", progress=False)
         culprit = _blame(kernel, control, last.x_final[None], last.v_final[None], dt)
+    except UnstableRunError:  # the replay grew past the guard: the step, no faulty piece
+        raise NonFiniteStateError(too_large) from None
     except (KeyboardInterrupt, MemoryError, ValueError, NonFiniteStateError):
         raise
     except Exception as e:  # noqa: BLE001 - the hooks' Python source raised
         _raise_hook_error(kernel, control, x_start[b:b + 1], v_start[b:b + 1], e)
     if culprit is not None:
         raise NonFiniteStateError(f"state became non-finite at t = {t_bad:g} (run {b}) with "
-                                  f"dt = {dt:g} and control {_named(control)}: {culprit}")
+                                  f"dt = {dt:g} and control {stability.named(control)}: {culprit}")
     raise NonFiniteStateError(too_large)
 
 
-def _outputs(B, N, d, nsave, keep):
+def _outputs(B, N, d, nsave, keep, reads_kernel=False):
     """The zeroed output arrays ``(xs, vs, X, V, vbar)`` of :func:`simulate` (x and v only
     when ``keep``), refused first when they would not fit in memory."""
-    check_memory(result_bytes(B, N, d, nsave if keep else 0, nsave),
-                 f"simulate of {B} run(s), N = {N}, {nsave} saves",
+    check_memory(result_bytes(B, N, d, nsave if keep else 0, nsave, reads_kernel),
+                 f"simulate of {B} run(s), N = {N}, {nsave} saves"
+                 + (" (the control reads the N x N kernel matrix)" if reads_kernel else ""),
                  "use fewer runs or agents, a larger save_every, or store='observables'")
     xs = np.zeros((B, nsave if keep else 0, N, d))
     return xs, np.zeros_like(xs), np.zeros((B, nsave)), np.zeros((B, nsave)), \
@@ -394,20 +471,29 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
         inside the RK4 stages; ``u_i`` is the control's part of dv_i/dt.
 
     Runs in compiled slices of about :data:`~replication.engine.integrate.SLICE_SECONDS`
-    (the same steps, the same bits), so Ctrl-C raises ``KeyboardInterrupt`` within a slice
-    and nothing is returned.
+    (the same steps, the same bits), each waited for in short joins, so Ctrl-C raises
+    ``KeyboardInterrupt`` within a tenth of a second, even inside one long step, and
+    nothing is returned (``_interruptible``).
 
-    Raises ``ValueError`` on bad input or when the result would not fit in the
+    No unstable run is returned (:mod:`~replication.engine.stability`): a control that
+    declares its pull is refused, before anything runs, at a ``dt`` beyond RK4's
+    stability limit ``dt (pull + a(0)) <= Z_STABLE``; for one that declares none, a run
+    whose V at a saved step exceeds ``stability.GROWTH_LIMIT`` (1e12) times its start's
+    mean squared velocity raises :class:`UnstableRunError`.
+
+    Raises ``ValueError`` on bad input, at a ``dt`` beyond the stability limit (naming dt,
+    the pull and the largest stable dt) or when the result would not fit in the
     available memory (giving both numbers), :class:`~replication.engine.integrate.HookError`
     (naming the kernel or control and the hook) when a hook raises, and
     :class:`NonFiniteStateError` (naming ``dt`` or the piece that returned NaN or inf) if
-    the state blows up.
+    the state blows up, or its subclass :class:`UnstableRunError` if V grows unbounded.
     """
     control = _controls.Uncontrolled() if control is None else control
     kernel = _kernels.CuckerSmale(1.0) if kernel is None else kernel
     _validate.model(control, kernel)
     dt, t_end, save_every, nsteps = _validate.run_options(dt, t_end, save_every, store=store,
                                                           backend=backend, cost=cost)
+    stability.check_step(control, kernel, dt)
     x, v = _validate.state(x0, v0)
     batched = x.ndim == 3
     if not batched:
@@ -425,16 +511,18 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
 
     nsave = nsteps // save_every + 1
     keep = store == "all"
-    outs = _outputs(B, N, d, nsave, keep)
+    outs = _outputs(B, N, d, nsave, keep, bool(getattr(control, "reads_kernel", False)))
     xs, vs, Xo, Vo, Mo = outs
     integrals = np.zeros((B, 3))
     if progress is None:
         progress = B * nsteps * N * N > 2e9 and sys.stderr.isatty()
     slices = _slices(kernel, control, codes, x, v, dt, nsave, save_every, outs, integrals,
                      keep, B * N * N)
+    scale = stability.start_scale(v)
     _run(slices, B, nsteps, progress)
 
     t = np.arange(nsave) * (dt * save_every)
+    check_growth(control, scale, Vo, t, dt)
     unbatch = (lambda a: a) if batched else (lambda a: a[0])
     return Result(t=t, x=unbatch(xs) if keep else None, v=unbatch(vs) if keep else None,
                   X=unbatch(Xo), V=unbatch(Vo), vbar=unbatch(Mo), x_final=unbatch(x),
