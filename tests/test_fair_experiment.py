@@ -223,11 +223,15 @@ def test_region_grid_is_figure_8s_extent_coarser():
     assert set(c.radii) >= {0.5, 1.0, 2.0} and max(c.t_ends) >= 50
     assert set(c.gains) == {"paper", "tuned", "pull"}
     tuned = {(f, R): 1.5 for f in c.local_forms for R in c.radii}
+    tuned.update({("learned", R): C.PairwiseLocal(R, (1.0,), normalise="ball")
+                  for R in c.radii})
     for (form, kind, R, T), spec in c.panels(tuned):
         X0_max, V0_max = c.extent(R)
         assert math.isclose(spec.X0[-1], X0_max) and math.isclose(spec.V0[-1], V0_max)
         assert spec.spawn_key == (0, c.radii.index(R)) and spec.t_end == T
-        if form != "sdre":
+        if form == "learned":
+            assert spec.control is tuned["learned", R]
+        elif form != "sdre":
             assert spec.control.gamma == {"paper": 1.0, "tuned": 1.5, "pull": 2.0}[kind]
     assert sweep.SweepSpec  # the panels are ordinary sweeps
 

@@ -77,8 +77,9 @@ def test_a_log_writer_edit_changes_only_file_keys(before, monkeypatch):
 
 #: the experiments that run receding-horizon control (figure 11's and the equal-information
 #: comparison's MPC and MPC-local) and those whose config holds fair's (its tuned gains and
-#: its receding-horizon rows): the only ones an mpc.py edit may stale
-RECEDING_HORIZON = ["fair", "fair_regions", "fronts", "optimal"]
+#: its receding-horizon rows), and learned, which draws its members with optimal.members
+#: (a module that runs receding horizon): the only ones an mpc.py edit may stale
+RECEDING_HORIZON = ["fair", "fair_regions", "fronts", "learned", "optimal"]
 
 
 def test_an_mpc_edit_stales_only_the_optimal_control_logs(before, monkeypatch):

@@ -20,7 +20,8 @@ def builtins():
     kernels = [K.CuckerSmale(1.0), K.CuckerSmale(0.5), K.CuckerSmale(0.0), K.CuckerSmale(2.0)]
     controls = [C.Uncontrolled(), C.Total(1.0), C.Leader(0.5), C.Perturbed(1.0, 10.0, 1e-5),
                 C.Local(1.0), C.Local(1.0, form="symmetric"), C.Farthest(1.0),
-                C.Weighted(C.PsiEps(1.0)), C.Weighted(C.PsiRTheta(1.0, 2.0)), C.SDRE(0.25)]
+                C.Weighted(C.PsiEps(1.0)), C.Weighted(C.PsiRTheta(1.0, 2.0)), C.SDRE(0.25),
+                C.PairwiseLocal(1.0, (1.0,)), C.PairwiseLocal(1.0, (1.0,), normalise="ball")]
     return [(k, c) for k in kernels for c in controls]
 
 

@@ -123,6 +123,20 @@ def _ensure_one(name, quick, force, dask_address, say_stale, progress=None):
     ensure(name, quick=quick, force=force, dask_address=dask_address, progress=progress)
 
 
+def _in_dependency_order(names: Sequence[str]) -> list:
+    """``names`` in their order, except that an experiment comes after those of ``names``
+    whose logs it reads (``Experiment.after``)."""
+    out, todo = [], list(names)
+    while todo:
+        ready = [n for n in todo if not set(EXPERIMENTS[n].after) & set(todo)]
+        if not ready:
+            raise ValueError(f"experiments {', '.join(todo)} wait for each other "
+                             f"(Experiment.after is circular)")
+        out.append(ready[0])
+        todo.remove(ready[0])
+    return out
+
+
 def ensure_all(names: Sequence[str], *, jobs: int = 1, quick: bool = False,
                force: bool = False, dask_address: str | None = None,
                say: Callable[[str], None] = lambda line: None,
@@ -141,7 +155,7 @@ def ensure_all(names: Sequence[str], *, jobs: int = 1, quick: bool = False,
     jobs = min(_validate.integer("jobs", jobs, low=1), max(1, len(names)))  # no idle workers
     pending, running = list(names), {}
     if jobs == 1:
-        for name in pending:
+        for name in _in_dependency_order(pending):
             say(f"[data] {name}")
             _ensure_one(name, quick, force, dask_address, say_stale)
         return
