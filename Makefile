@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test test-thorough bench figures data verify docs clean clean-cache
+.PHONY: setup test test-thorough bench figures data verify cross-cpu docs clean clean-cache
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -48,6 +48,13 @@ docs: $(DOCS_STAMP)
 # (8 min 25 s on 2 quiet cores)
 verify: $(STAMP)
 	$(PY) -m replication verify
+
+# every experiment's quick logs recomputed under emulated CPUs (Debian's qemu-user:
+# Nehalem-v2, no AVX; Haswell-v4, AVX2 + FMA) and compared with the native ones, numba's
+# code compiled natively for each first (tools/cross_cpu.py); installs qemu-user as root
+# with apt-get, else skips in one line
+cross-cpu: $(STAMP)
+	$(PY) tools/cross_cpu.py --install
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis docs/api
