@@ -26,7 +26,10 @@ compared with it by ``replication verify``'s rule (``experiments/verify.py``: by
 where the numerics use only ``+ - * / sqrt``; where they call libm's ``pow``, labels
 equal and numbers within its tolerance, ``close``); a log that is not identical is
 reported with its first difference (row of a table, saved step of a run).  Exit code 0
-when every log verifies, 1 otherwise, 2 on bad usage.
+when every log verifies, 1 otherwise, 2 on bad usage.  (What ``close`` is for: glibc's
+``pow`` has an FMA and a non-FMA variant, picked by ``cpuid``, which differ in the last
+bit of a few results, 18 of 20,000 random arguments here; under ``Nehalem-v2`` the
+perturbed experiments' weights ``(1 + r^2)^-eps`` go through it.)
 
 Each recomputation runs in one process pinned to one core: a process it started
 (``map_members``'s pool) would run natively, outside the emulation, so starting one is
@@ -52,13 +55,17 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Optional
 
 PROG = "cross-cpu"
-#: emulated CPUs by default: no AVX at all, and AVX2 + FMA (the host's class)
+#: emulated CPUs by default: no AVX at all, and AVX2 + FMA (the class of the Zen 3 on
+#: which issue 29 found fair's logs differing)
 CPUS = ("Nehalem-v2", "Haswell-v4")
 QEMU = "qemu-x86_64"
-#: qemu's note that it leaves out a CPUID bit no user program reads (once per thread)
+#: numba's variables naming the CPU to compile for (set only for the native compile)
+_NUMBA_CPU = ("NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES")
+#: qemu's warning, once per thread, for each CPUID bit of the model its TCG does not
+#: emulate (spec-ctrl; AVX-512): the identify step reports what is emulated instead
 _QEMU_NOISE = "TCG doesn't support requested feature"
 
 
@@ -74,7 +81,7 @@ INSTALL = ["apt-get", "install", "-y", "-q", "qemu-user"]
 UPDATE = ["apt-get", "update", "-q"]
 
 
-def find_qemu(install: bool, run: Callable = subprocess.run) -> tuple[Optional[str], str]:
+def find_qemu(install: bool) -> tuple[Optional[str], str]:
     """(path of qemu-x86_64, or None and why not).  With ``install``, as root with
     apt-get on PATH, Debian's qemu-user is installed first."""
     found = shutil.which(QEMU)
@@ -89,10 +96,10 @@ def find_qemu(install: bool, run: Callable = subprocess.run) -> tuple[Optional[s
         return None, f"no {QEMU} on PATH, and no apt-get to install qemu-user with"
     say(f"{PROG}: installing qemu-user ({' '.join(INSTALL)})")
     env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
-    done = run(INSTALL, env=env, capture_output=True, text=True)
+    done = subprocess.run(INSTALL, env=env, capture_output=True, text=True)
     if done.returncode != 0:
-        run(UPDATE, env=env, capture_output=True, text=True)
-        done = run(INSTALL, env=env, capture_output=True, text=True)
+        subprocess.run(UPDATE, env=env, capture_output=True, text=True)
+        done = subprocess.run(INSTALL, env=env, capture_output=True, text=True)
     found = shutil.which(QEMU)
     if found:
         return found, ""
@@ -193,7 +200,7 @@ def run_cpu(cpu: str, ident: Identity, qemu: str, names, cache: Path, out: Path,
     folder = cache / cpu
     base = {**os.environ, "REPLICATION_CACHE_DIR": str(folder),
             "NUMBA_CACHE_DIR": str(folder / "numba")}
-    for var in ("NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES"):
+    for var in _NUMBA_CPU:
         base.pop(var, None)
     jobs = []
     for mode in ("native", "emulated"):
@@ -397,8 +404,11 @@ def _names(text: Optional[str]) -> list[str]:
 
 
 def _identify(cmd) -> Identity:
+    """The :class:`Identity` of a Python started by ``cmd`` (qemu and its options, or
+    nothing), as detected: numba's CPU variables of this environment left out."""
+    env = {k: v for k, v in os.environ.items() if k not in _NUMBA_CPU}
     done = subprocess.run(cmd + [sys.executable, str(Path(__file__).resolve()), "--identify"],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, env=env)
     if done.returncode != 0:
         text = _clean(done.stderr)
         raise ValueError(text.splitlines()[-1] if text else f"exit code {done.returncode}")
