@@ -126,6 +126,14 @@ def test_a_cpu_with_features_the_host_lacks_is_named():
     assert xc.missing_features(xc.Identity("nehalem", "+64bit,-avx,-avx2", ()), host) == []
 
 
+def test_the_canary_names_the_functions_whose_bits_moved():
+    host = xc.Identity("znver3", "", (), {"exp": "1", "log": "2", "log10": "3", "power": "4"})
+    low = xc.Identity("nehalem", "", (), {"exp": "9", "log": "2", "log10": "3", "power": "8"})
+    assert xc.probe_differences(low, host) == "numpy exp, power give other last bits than on the host"
+    assert xc.probe_differences(host, host) == "numpy exp, log, log10, power give the host's bits"
+    assert set(xc.probe()) == set(xc.PROBED) and xc.probe() == xc.probe()
+
+
 def test_a_child_may_not_start_a_process(monkeypatch):
     """Under qemu-user a started process runs natively: the recomputing child refuses."""
     monkeypatch.setattr(multiprocessing.process.BaseProcess, "start",
@@ -177,6 +185,7 @@ def test_the_pipeline_with_a_native_qemu_gives_the_reference(quick_data, bare_pa
     assert n and f"[Fake-v1 emulated] {n} of {n} logs identical" in out, out
     assert "[Fake-v1 emulated] leader:" in out and "(1/1)" in out
     assert "numba cache files written under emulation: 0" in out, out
+    assert "canary: numpy exp, log, log10, power give the host's bits" in out, out
     assert f"{2 * n} logs compared, {2 * n} identical, 0 close, 0 differ" in out, out
     assert len(list((tmp_path / "out" / "Fake-v1" / "emulated" / "data" / "quick")
                     .glob("leader-*.mcap"))) == n

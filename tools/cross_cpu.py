@@ -9,7 +9,10 @@ glibc and LLVM.  For each CPU (default :data:`CPUS`: ``Nehalem-v2``, SSE4.2 and 
 ``Haswell-v4``, AVX2 and FMA; qemu 7.2 emulates no AVX-512):
 
 1. **identify**: ``qemu-x86_64 -cpu CPU python`` reports the CPU name and features LLVM
-   detects there (what numba compiles for) and numpy's SIMD features;
+   detects there (what numba compiles for), numpy's SIMD features, and a canary
+   (:func:`probe`): whether numpy's ``exp``, ``log``, ``log10``, ``power`` give other
+   bits there than on the host, i.e. whether the CPU changes numerics that are not
+   portable (a CPU of the host's class, e.g. Haswell-v4 on a Zen 3, may not);
 2. **compile natively**: the quick experiments run natively with numba told that CPU
    (``NUMBA_CPU_NAME``, ``NUMBA_CPU_FEATURES``) and a cache folder of its own
    (``REPLICATION_CACHE_DIR``, ``NUMBA_CACHE_DIR``: ``<cache>/cross-cpu/CPU``), so
@@ -118,6 +121,8 @@ class Identity:
     llvm: str
     features: str
     numpy: tuple
+    #: function -> SHA-256 of numpy's results on :func:`probe_arguments` (the canary)
+    probe: dict = field(default_factory=dict, compare=False)
 
     @property
     def enabled(self) -> set:
@@ -130,14 +135,45 @@ class Identity:
                 + (f" (no {', '.join(lacks)})" if lacks else ""))
 
 
+#: numpy functions whose last bits depend on the CPU (SIMD paths, glibc's FMA variants)
+PROBED = ("exp", "log", "log10", "power")
+
+
+def probe() -> dict:
+    """SHA-256 of each :data:`PROBED` function on 200,000 seeded arguments: a canary
+    showing that the emulated CPU does change numerics which are not made portable
+    (under Nehalem-v2 numpy's exp differed from a Zen 3's on 140 of them, power on
+    150), so that identical logs mean portable code, not an emulation without effect."""
+    import hashlib
+
+    import numpy as np
+    a = np.random.default_rng(29).random(200_000) * 50.0 - 25.0
+    results = {"exp": np.exp(a), "log": np.log(np.abs(a) + 1e-3),
+               "log10": np.log10(np.abs(a) + 1e-3), "power": np.power(np.abs(a) + 1.0, -0.3)}
+    return {name: hashlib.sha256(results[name].tobytes()).hexdigest() for name in PROBED}
+
+
+def llvm_cpu() -> str:
+    """The CPU name numba compiles for here."""
+    import llvmlite.binding as ll
+    from numba.core import config
+    return config.CPU_NAME or ll.get_host_cpu_name()
+
+
 def identify() -> dict:
     """This process's CPU as the libraries see it (``--identify``)."""
-    import llvmlite.binding as ll
-    from numba.core import codegen, config
+    from numba.core import codegen
     from numpy._core._multiarray_umath import __cpu_features__ as have
-    return {"llvm": config.CPU_NAME or ll.get_host_cpu_name(),
+    return {"llvm": llvm_cpu(),
             "features": codegen.get_host_cpu_features(),
-            "numpy": sorted(k for k, on in have.items() if on)}
+            "numpy": sorted(k for k, on in have.items() if on), "probe": probe()}
+
+
+def probe_differences(emulated: Identity, host: Identity) -> str:
+    """Which probed functions give other bits on ``emulated`` than on ``host``."""
+    other = [f for f in PROBED if emulated.probe.get(f) != host.probe.get(f)]
+    return (f"numpy {', '.join(other)} give other last bits than on the host"
+            if other else f"numpy {', '.join(PROBED)} give the host's bits")
 
 
 def missing_features(emulated: Identity, host: Identity) -> list[str]:
@@ -238,8 +274,8 @@ def child(names, core: Optional[int], expect: Optional[str]) -> int:
     if core is not None:
         os.sched_setaffinity(0, {core})
     forbid_processes()
-    if expect is not None and identify()["llvm"] != expect:
-        raise SystemExit(f"{PROG}: LLVM sees CPU {identify()['llvm']!r} here, not "
+    if expect is not None and llvm_cpu() != expect:
+        raise SystemExit(f"{PROG}: LLVM sees CPU {llvm_cpu()!r} here, not "
                          f"{expect!r}: the emulation did not take")
     from replication import experiments
     for name in names:
@@ -413,7 +449,7 @@ def _identify(cmd) -> Identity:
         text = _clean(done.stderr)
         raise ValueError(text.splitlines()[-1] if text else f"exit code {done.returncode}")
     found = json.loads(done.stdout.strip().splitlines()[-1])
-    return Identity(found["llvm"], found["features"], tuple(found["numpy"]))
+    return Identity(found["llvm"], found["features"], tuple(found["numpy"]), found["probe"])
 
 
 def reference_logs(names) -> Path:
@@ -479,7 +515,7 @@ def _check(args) -> int:
                              f"models)") from None
     host = _identify([])
     say(f"{PROG}: host {host.describe()}; emulated CPUs {', '.join(cpus)}; "
-        f"{len(names)} experiments; load average {load[0]:.1f}")
+        f"{len(names)} experiment{'s' * (len(names) != 1)}; load average {load[0]:.1f}")
     runnable = {}
     for cpu, ident in emulated.items():
         lacks = missing_features(ident, host)
@@ -488,7 +524,7 @@ def _check(args) -> int:
                 f"which numba's code for {ident.llvm} may use (it is compiled and run "
                 f"natively before the emulation)")
             continue
-        say(f"[{cpu}] emulated: {ident.describe()}")
+        say(f"[{cpu}] emulated: {ident.describe()}; canary: {probe_differences(ident, host)}")
         runnable[cpu] = ident
     if not runnable:
         say(f"{PROG}: skipped: no emulated CPU can be checked on this host")
