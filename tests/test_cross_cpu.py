@@ -82,7 +82,7 @@ def test_as_root_installs_qemu_user_updating_the_lists_when_needed(bare_path, mo
     _tool(bare_path, "apt-get", f"""echo "$@" >> {log}
 case "$1" in
   update) : > {bare_path}/updated ;;
-  install) [ -e {bare_path}/updated ] || {{ echo "E: Unable to locate package qemu-user" >&2; exit 100; }}
+  install) [ -e {bare_path}/updated ] || {{ echo "E: no package qemu-user" >&2; exit 100; }}
            printf '#!/bin/sh\\n' > {bare_path}/qemu-x86_64; {CHMOD} +x {bare_path}/qemu-x86_64 ;;
 esac
 """)
@@ -129,7 +129,8 @@ def test_a_cpu_with_features_the_host_lacks_is_named():
 def test_the_canary_names_the_functions_whose_bits_moved():
     host = xc.Identity("znver3", "", (), {"exp": "1", "log": "2", "log10": "3", "power": "4"})
     low = xc.Identity("nehalem", "", (), {"exp": "9", "log": "2", "log10": "3", "power": "8"})
-    assert xc.probe_differences(low, host) == "numpy exp, power give other last bits than on the host"
+    assert xc.probe_differences(low, host) == ("numpy exp, power give other last bits than "
+                                               "on the host")
     assert xc.probe_differences(host, host) == "numpy exp, log, log10, power give the host's bits"
     assert set(xc.probe()) == set(xc.PROBED) and xc.probe() == xc.probe()
 

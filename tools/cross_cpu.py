@@ -107,8 +107,10 @@ def find_qemu(install: bool) -> tuple[Optional[str], str]:
     if found:
         return found, ""
     last = (done.stderr or done.stdout or "").strip().splitlines()
-    return None, (f"{' '.join(INSTALL)} failed ({last[-1] if last else f'exit code {done.returncode}'})"
-                  if done.returncode else f"qemu-user installed, but no {QEMU} on PATH")
+    if done.returncode == 0:
+        return None, f"qemu-user installed, but no {QEMU} on PATH"
+    return None, (f"{' '.join(INSTALL)} failed "
+                  f"({last[-1] if last else f'exit code {done.returncode}'})")
 
 
 # --------------------------------------------------------------------------- one CPU
@@ -246,8 +248,8 @@ def run_cpu(cpu: str, ident: Identity, qemu: str, names, cache: Path, out: Path,
             env.update(NUMBA_CPU_NAME=ident.llvm, NUMBA_CPU_FEATURES=ident.features)
         label = f"{cpu} {'native, code for ' + ident.llvm if mode == 'native' else mode}"
         before, start = cache_files(folder), time.monotonic()
-        job.steps, job.cpu_seconds = run_child(child_command(cpu, mode, qemu, names, core, ident.llvm), env,
-                              label, names)
+        cmd = child_command(cpu, mode, qemu, names, core, ident.llvm)
+        job.steps, job.cpu_seconds = run_child(cmd, env, label, names)
         job.seconds = time.monotonic() - start
         if mode == "emulated":
             job.compiled_under_emulation = cache_files(folder) - before
@@ -264,7 +266,7 @@ def forbid_processes() -> None:
 
     def start(self):
         raise RuntimeError("an experiment started a process, which would run natively "
-                           "outside the emulated CPU (pin it to one core)")
+                           "outside the emulated CPU (with one usable core none should)")
     multiprocessing.process.BaseProcess.start = start
 
 
