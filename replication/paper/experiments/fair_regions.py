@@ -19,26 +19,33 @@ at each gain kind of ``gains``:
 * ``"pull"``: 1/sqrt(nu), the gain at which SDRE-local pulls an agent whose ball holds
   no interaction (S = sqrt(L^2 + Pi/nu) - L with L = 0: ``engine/sdre.py``).
 
+Beside them, as context, the feedback learned from centralised SDRE (experiment
+``learned``, ``controls.PairwiseLocal`` at its fitted gain 1; read from
+``data/learned.mcap``, so the experiment also runs after ``learned``).
+
 The verdict of figure 13 compares SDRE-local with the matched gains (tuned, pull);
 the paper's gain is context.  Every controller of one radius draws the same initial
 conditions at every horizon (spawn key ``(0, k)`` for radius ``radii[k]``): paired
 comparisons.  One sweep log per panel, ``data/<name>-<form>-<gain>-R<R>-T<T>.mcap``
-(``data/<name>-sdre-R<R>-T<T>.mcap`` for SDRE-local), with the gain each run used in
-its ``gain`` column.
+(``data/<name>-sdre-R<R>-T<T>.mcap`` for SDRE-local, ``-learned-`` for the learned
+feedback), with the gain each run used in its ``gain`` column.
 
 Choices, and why:
 * The grid is coarser than figure 8's (``n_X x n_V = 12 x 12`` points, 10 runs each,
-  against 20 x 20 x 20), the same for all 21 panels of a horizon: an SDRE-local step
-  costs one eigendecomposition per distinct ball, hundreds of times a local-feedback
-  step, and the maps must fit the budget of `make data` on 2 cores.  These maps are a
+  against 20 x 20 x 20), the same for all 24 panels of a horizon: an SDRE-local step
+  costs a Chebyshev evaluation of its gain per distinct ball (``engine/sdre_chebyshev.py``),
+  some 40 times a local-feedback step at N = 20, and the maps must fit the budget of
+  `make data` on 2 cores.  These maps are a
   subset of figure 8's plane for that reason only.
 * Two horizons, ``t_ends = (10, 50)``.  T = 10 is the horizon of the ensembles of
   ``fair`` and of figure 11; it rewards speed (a run that merges slowly counts as no
   consensus, and the gains differ in speed), so the maps are consensus-within-T
   regions, smaller than figure 8's (T = 2000) for the local feedbacks.  T = 50 asks
   whether each verdict survives when slow consensus counts.  The early labels of
-  ``labels.py`` are proofs and apply to each control as it declares; a control that
-  declares nothing is integrated to T.  T = 2000 for SDRE-local would cost hours.
+  ``labels.py`` are proofs and apply to each control as it declares; SDRE-local's
+  only one ("inside every ball": centralised once the flock fits in every ball) fires
+  on few of these runs, whose flocks merge through chains of overlapping balls, so
+  most of its runs are integrated to T.  T = 2000 for SDRE-local would cost hours.
 * nu = 1/4, figure 11's price: the pull gain is then 2.
 """
 from __future__ import annotations
