@@ -34,7 +34,7 @@ def quick_data(tmp_path_factory):
     root = tmp_path_factory.mktemp("quick-data")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("REPLICATION_ROOT", str(root))
-        for name in experiments.EXPERIMENTS:
+        for name in experiments._in_dependency_order(list(experiments.EXPERIMENTS)):
             experiments.ensure(name, quick=True, progress=False)
     return root
 

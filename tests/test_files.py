@@ -106,9 +106,11 @@ def test_figures_save_goes_through_the_helper(tmp_path, monkeypatch):
 
 
 def test_make_clean_cache_removes_the_cache_folder(tmp_path):
+    from replication.engine.cache import MARKER
     cache = tmp_path / "rk4"
     (cache / "audit").mkdir(parents=True)
     (cache / "rk4_abc.py").write_text("x = 1\n")
+    (cache / MARKER).write_text("written by the package with its first file\n")
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     # every fallback of the Makefile's CACHE_DIR points into this test's folder too
     env = {k: v for k, v in os.environ.items() if k != "CACHE_DIR"}

@@ -99,6 +99,11 @@ ALLOWED = {
     ("engine/audit.py", "_state", "numpy.linalg"): _AUDIT,
     ("engine/audit.py", "_state", "** (pow)"): _AUDIT,
     ("engine/audit.py", "_violations", "@"): _AUDIT,
+    ("engine/stability.py", "check_step", "** (pow)"):
+        "rounds the largest stable dt down to 4 digits for the refusal's message; never "
+        "logged, decides no label",
+    ("engine/stability.py", "check_step", "math.log10"):
+        "the same rounding of the refusal's message",
     ("engine/sdre.py", "gain_matrix", "numpy.linalg"): _SDRE,
     ("engine/sdre.py", "gain_matrix", "@"): _SDRE,
     ("engine/sdre.py", "SDRE.u", "@"): _SDRE,
