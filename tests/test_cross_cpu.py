@@ -117,6 +117,11 @@ def test_bad_experiment_names_are_refused():
         xc._names("leader,nope")
     # an experiment comes with those whose logs it reads, in the registry's order
     assert xc._names("convergence") == ["regions2", "regions20", "convergence"]
+    # and each after those it reads, also when every experiment is checked
+    every = xc._names(None)
+    assert every.index("learned") < every.index("fair_regions") < len(every)
+    assert every.index("fair") < every.index("fronts") and every.index("learned") < \
+        every.index("fronts")
 
 
 def test_a_cpu_with_features_the_host_lacks_is_named():

@@ -424,10 +424,10 @@ def summary(jobs, outcomes, load: tuple, wall: float) -> tuple[str, bool]:
 
 def _names(text: Optional[str]) -> list[str]:
     """The experiments to check, with those they read (``Experiment.after``), in the
-    registry's order."""
-    from replication.paper.experiments import EXPERIMENTS
+    registry's order except that each comes after those it reads."""
+    from replication.paper.experiments import EXPERIMENTS, _in_dependency_order
     if not text:
-        return list(EXPERIMENTS)
+        return _in_dependency_order(list(EXPERIMENTS))
     wanted = [n for n in text.split(",") if n]
     unknown = [n for n in wanted if n not in EXPERIMENTS]
     if unknown or not wanted:
@@ -438,7 +438,7 @@ def _names(text: Optional[str]) -> list[str]:
         n = wanted.pop()
         todo.add(n)
         wanted += [m for m in EXPERIMENTS[n].after if m not in todo]
-    return [n for n in EXPERIMENTS if n in todo]
+    return _in_dependency_order([n for n in EXPERIMENTS if n in todo])
 
 
 def _identify(cmd) -> Identity:
