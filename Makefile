@@ -30,7 +30,7 @@ bench: $(STAMP)
 figures: $(STAMP)
 	$(PY) -m replication figures
 
-# two experiments at once: the cores one leaves idle (13 min 41 s for every log on 2 cores)
+# two experiments at once: the cores one leaves idle (19 min 5 s for every log on 2 quiet cores)
 data: $(STAMP)
 	$(PY) -m replication data --jobs 2
 
@@ -45,7 +45,7 @@ docs: $(DOCS_STAMP)
 	$(PY) docs/build.py
 
 # recompute a seeded sample of every recorded log and compare it with the committed data/
-# (8 min 25 s on 2 quiet cores)
+# (10 min 39 s on 2 cores beside another job)
 verify: $(STAMP)
 	$(PY) -m replication verify
 
