@@ -101,7 +101,7 @@ def accel(x, v, delta, inv_n, out, dim):
 
 @njit(inline="always", **_JIT)
 def _accel_pairs(x, v, delta, out, dim, form):
-    """The pair sums of :func:`accel` for one kernel ``form`` (:func:`_kernel`), a
+    """The pair sums of :func:`accel` for one kernel ``form`` (``_kernel``), a
     constant once inlined: the kernel's branch is resolved outside the loop (LLVM does
     not always unswitch it, and a loop with the ``pow`` branch in it stays scalar)."""
     D, N = len(dim), x.shape[1]
@@ -211,13 +211,13 @@ def vjp(x, v, mux, muv, delta, inv_n, g, dim):
     ``gv_i = mux_i + inv_n sum_j a_ij (mu_j - mu_i)``,
     ``gx_i = -inv_n sum_j 2 a'_ij c_ij (x_j - x_i)`` and
     ``c_ij = <mu_i - mu_j, v_j - v_i>`` (the pair's two terms of <muv, f>).
-    With ``a' = -delta b`` (:func:`_kernel`) the pair loop sums ``b_ij c'_ij (x_j - x_i)``,
+    With ``a' = -delta b`` (``_kernel``) the pair loop sums ``b_ij c'_ij (x_j - x_i)``,
     ``c'_ij = -c_ij``, and each agent's sum is scaled by ``-2 delta inv_n`` once: for
     delta = 1 the same bits as scaling every pair (a factor 2 and a sign are exact),
     and two operations fewer per pair.
     Components unrolled and partner j's values in locals, as in ``rk4_template``:
     a loop over k here kept LLVM from vectorising (15x slower, ``make bench``), and so
-    did the kernel's branch left in the loop at d = 3 (20x slower; :func:`_vjp_pairs`)."""
+    did the kernel's branch left in the loop at d = 3 (20x slower; ``_vjp_pairs``)."""
     if delta == 1.0:
         _vjp_pairs(x, v, muv, delta, g, dim, 1)
     elif delta == 0.0:

@@ -11,7 +11,7 @@ replication/engine/cache.py`` and ``replication cache --path`` print it.
 Removing is guarded (:func:`clean`), since the variable can name any folder
 (``REPLICATION_CACHE_DIR=.`` is the working folder): only a folder the package
 recognises is removed, one holding its marker file :data:`MARKER` and nothing but the
-entries the package writes (:func:`ours`).  The marker is written when the package
+entries the package writes (``ours``).  The marker is written when the package
 first uses a folder that holds nothing else (new, empty, or a cache of an earlier
 version), so a folder with other files in it is never marked, and never removed.  A
 symbolic link, a regular file or a FIFO at the folder's name is an error.

@@ -526,7 +526,7 @@ class Weighted(Control):
     ``u_i = (gamma/eta) sum_j psi(r_ij) (v_j - v_i)``, ``eta = max_i sum_k psi(r_ik)``.
 
     ``psi`` maps distances to ``[0, 1]``, non-increasing (requirement (i) of
-    section 5), e.g. :class:`PsiEps` or :class:`PsiRTheta` (compiled through their
+    section 5), e.g. :class:`replication.engine.psi.PsiEps` or :class:`replication.engine.psi.PsiRTheta` (compiled through their
     ``pair``); a plain numpy callable runs on the numpy integrator.
     Guarantees: convex, V non-increasing (Lemma bigv_growth with eq. maintrick).
     """

@@ -39,7 +39,7 @@ class UnstableRunError(NonFiniteStateError):
 
 
 def check_growth(control, scale, V, t, dt) -> None:
-    """Raise :class:`UnstableRunError` for the growth ``stability.growth_problem`` finds in
+    """Raise :class:`replication.engine.integrate.UnstableRunError` for the growth ``stability.growth_problem`` finds in
     the saved V (B, S) at times ``t`` of runs starting at mean squared velocity ``scale``."""
     problem = stability.growth_problem(control, scale, V, t, dt)
     if problem is not None:
@@ -479,14 +479,14 @@ def simulate(x0, v0, control=None, *, kernel=None, dt: float = 0.05, t_end: floa
     declares its pull is refused, before anything runs, at a ``dt`` beyond RK4's
     stability limit ``dt (pull + a(0)) <= Z_STABLE``; for one that declares none, a run
     whose V at a saved step exceeds ``stability.GROWTH_LIMIT`` (1e12) times its start's
-    mean squared velocity raises :class:`UnstableRunError`.
+    mean squared velocity raises :class:`replication.engine.integrate.UnstableRunError`.
 
     Raises ``ValueError`` on bad input, at a ``dt`` beyond the stability limit (naming dt,
     the pull and the largest stable dt) or when the result would not fit in the
     available memory (giving both numbers), :class:`~replication.engine.integrate.HookError`
     (naming the kernel or control and the hook) when a hook raises, and
     :class:`NonFiniteStateError` (naming ``dt`` or the piece that returned NaN or inf) if
-    the state blows up, or its subclass :class:`UnstableRunError` if V grows unbounded.
+    the state blows up, or its subclass :class:`replication.engine.integrate.UnstableRunError` if V grows unbounded.
     """
     control = _controls.Uncontrolled() if control is None else control
     kernel = _kernels.CuckerSmale(1.0) if kernel is None else kernel

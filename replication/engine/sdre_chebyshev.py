@@ -41,7 +41,7 @@ from 0.1 to 2); it grows like ``sqrt(nu b)`` for weak controls (``nu = 4``, ``b 
 49; ``nu = 1e6``: about 1600), where the eigendecomposition is cheaper:
 :func:`cheaper_than_eigh` decides, from operation counts.
 
-The nodes come from :func:`_sin_half_pi`, a Taylor series in IEEE arithmetic, not from
+The nodes come from ``_sin_half_pi``, a Taylor series in IEEE arithmetic, not from
 libm: the same bits on every CPU (numba compiles without fused multiply-add).
 """
 from __future__ import annotations
@@ -61,7 +61,7 @@ _WIDEN = 1.0 + 1e-12
 MAX_DEGREE = 4096
 
 
-#: ``1/(n (n - 1))`` for n = 25, 23, ..., 3: the Taylor factors of :func:`_sin_half_pi`
+#: ``1/(n (n - 1))`` for n = 25, 23, ..., 3: the Taylor factors of ``_sin_half_pi``
 _SIN_FACTORS = tuple(1.0 / (n * (n - 1)) for n in range(25, 1, -2))
 
 
