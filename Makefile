@@ -30,7 +30,8 @@ bench: $(STAMP)
 figures: $(STAMP)
 	$(PY) -m replication figures
 
-# two experiments at once: the cores one leaves idle (19 min 5 s for every log on 2 quiet cores)
+# two experiments at once, the longest chain first: the cores one leaves idle (12 min 46 s
+# for every log on 2 quiet cores, with --force)
 data: $(STAMP)
 	$(PY) -m replication data --jobs 2
 
@@ -45,9 +46,9 @@ docs: $(DOCS_STAMP)
 	$(PY) docs/build.py
 
 # recompute a seeded sample of every recorded log and compare it with the committed data/
-# (10 min 39 s on 2 cores beside another job)
+# (1 min 44 s on 2 cores, two experiments at once)
 verify: $(STAMP)
-	$(PY) -m replication verify
+	$(PY) -m replication verify --jobs 2
 
 # every experiment's quick logs recomputed under emulated CPUs (Debian's qemu-user:
 # Nehalem-v2, no AVX; Haswell-v4, AVX2 + FMA) and compared with the native ones, numba's

@@ -379,24 +379,40 @@ def early_labels(N=20_000):
           f"{seconds[True] / seconds[False]:.2f} (target <= 2)")
 
 
-def _sdre_rate(x, v, control, steps, repeats=2):
-    """Best-of-``repeats`` steps/s (compiled first on a small flock: same integrator)."""
-    rp.simulate(x[:1, :5], v[:1, :5], control, dt=0.05, t_end=0.1, save_every=2,
-                store="observables")
-    best = 0.0
-    for _ in range(repeats):
+def _calls(x, v, control, seconds=0.4):
+    """A call of ``simulate`` that lasts at least ``seconds``, and its steps: compiled
+    first by one step at the full size (a large N compiles the split integrator, a
+    small one the batch integrator), then the number of steps doubled until one call
+    lasts ``seconds`` (short calls measure the thread pool, not the control)."""
+    def once(steps):
         t0 = time.perf_counter()
         rp.simulate(x, v, control, dt=0.05, t_end=0.05 * steps, save_every=steps,
-                    store="observables")
-        best = max(best, x.shape[0] * steps / (time.perf_counter() - t0))
-    return best
+                    store="observables", progress=False)
+        return time.perf_counter() - t0
+    once(1)
+    steps = 1
+    while once(steps) < seconds:
+        steps *= 2
+    return once, steps
+
+
+def _paired_rates(x, v, control, baseline, rounds=4):
+    """Best steps/s of ``control`` and of ``baseline`` over ``rounds`` alternations of one
+    call each: on a shared machine whose second core comes and goes, both then see
+    its good spells (three calls of one, then three of the other, did not: the ratio
+    moved from 37 to 68 between runs)."""
+    calls = [_calls(x, v, c) for c in (control, baseline)]
+    best = [math.inf, math.inf]
+    for _ in range(rounds):
+        for k, (once, steps) in enumerate(calls):
+            best[k] = min(best[k], once(steps))
+    return [x.shape[0] * steps / t for (_, steps), t in zip(calls, best)]
 
 
 def _balls_note(x, control):
     """Distinct balls and their median size in the first run's initial state."""
-    from replication.engine.sdre import _balls
-    near, rep = _balls(np.ascontiguousarray(x[0].T), control.R ** 2)
-    sizes = near[rep == np.arange(len(rep))].sum(axis=1)
+    from replication.engine.sdre import ball_sizes
+    sizes = ball_sizes(x[0], control.R)
     return f"{len(sizes)} distinct balls of median {int(np.median(sizes))} agents"
 
 
@@ -410,12 +426,12 @@ def sdre_cost():
     overlap without being equal (the note gives how many distinct balls)."""
     print(f"\n{'N':>5} {'control':<22} {'steps/s':>10} {'Local(1) steps/s':>17} "
           f"{'Local/control':>14} {'target':>7}")
-    for n, (batch, steps) in {20: (100, 20), 100: (4, 4), 1000: (1, 1)}.items():
+    for n, batch in {20: 100, 100: 4, 1000: 1}.items():
         x, v = rp.initial_conditions(2, batch, n, 2, 0.5, 0.5)
-        local = rate(x, v, C.Local(1.0), 10 * steps, repeats=2)
         for name, control in (("SDRE(nu=0.25)", C.SDRE(0.25)),
                               ("SDRE(nu=0.25, R=1)", C.SDRE(0.25, R=1.0))):
-            got = _sdre_rate(x, v, control, steps, repeats=1 if n == 1000 else 2)
+            got, local = _paired_rates(x, v, control, C.Local(1.0),
+                                       rounds=2 if n == 1000 else 4)
             target = SDRE_TARGETS.get((n, control.R))
             note = "" if control.R is None else "  " + _balls_note(x, control)
             print(f"{n:>5} {name:<22} {got:>10.3g} {local:>17.3g} {local / got:>14.3g} "

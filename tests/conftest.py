@@ -20,18 +20,30 @@ import pytest
 
 def pytest_collection_modifyitems(items):
     """Under ``pytest -n`` (``make test``), every test that reads the quick data runs on
-    one worker, so the data are recorded once per session, not once per worker."""
+    one worker, so the data are recorded once per session, not once per worker; so do
+    those that read a module's ``quick_root`` (in ``test_experiments``, the quick data
+    written by the command line in another process: spread over workers, each worker
+    recorded it again, 18 s each)."""
     for item in items:
-        if "quick_data" in getattr(item, "fixturenames", ()):
+        if {"quick_data", "quick_root"} & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.xdist_group("quick_data"))
 
 
 @pytest.fixture(scope="session")
 def quick_data(tmp_path_factory):
-    """Every experiment's ``--quick`` logs, recorded once per test session.  Treat it
-    as read-only; a module that writes into a root takes :func:`quick_copy`."""
-    from replication import experiments
+    """Every experiment's ``--quick`` logs, brought up to date once per test session.
+    The root starts from the checkout's ``data/quick/`` (``make setup`` records it), so
+    ``ensure`` reuses each log whose keys match the code and recomputes the others, as
+    ``replication data`` would.  Treat it as read-only; a module that writes into a
+    root takes :func:`quick_copy`."""
+    from replication import experiments, paths
     root = tmp_path_factory.mktemp("quick-data")
+    recorded = paths.data_dir(quick=True)
+    if recorded.is_dir():
+        (root / "data" / "quick").mkdir(parents=True)
+        for log in recorded.glob("*.mcap"):   # logs only: no partial checkpoints
+            if log.is_file() and not log.is_symlink():
+                shutil.copy2(log, root / "data" / "quick" / log.name)
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("REPLICATION_ROOT", str(root))
         for name in experiments._in_dependency_order(list(experiments.EXPERIMENTS)):

@@ -39,3 +39,14 @@ def test_jobs_below_one_are_refused_by_name():
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 2 and len(done.stderr.splitlines()) == 1
     assert "--jobs" in done.stderr and ">= 1" in done.stderr
+
+
+def test_the_longest_chain_of_experiments_starts_first():
+    """``make data`` on 2 cores: ``fair`` (and ``learned``) feed ``fair_regions``, the
+    longest chain, so they start before the long independent sweeps; an experiment
+    still comes after those it reads."""
+    order = experiments.critical_first(list(experiments.EXPERIMENTS))
+    assert order[0] == "fair" and order.index("fair_regions") < order.index("regions20")
+    assert order.index("learned") < order.index("regions20")
+    small = experiments.critical_first(["leader", "convergence", "regions20"])
+    assert small.index("regions20") < small.index("leader")

@@ -197,3 +197,30 @@ def test_few_members_run_in_this_process_by_default():
     # fewer than MEMBERS_PER_PROCESS members per core: no pool (its start costs seconds)
     few = ensemble.MEMBERS_PER_PROCESS * ensemble.workers_default() - 1
     assert ensemble.map_members(_pid, range(few), progress=False) == [os.getpid()] * few
+
+
+def _fronts_learned(V_T, J, gains=(0.5, 1.0, 2.0), members=4):
+    """A fronts table: the learned feedback at R = 1 at three gains, on ``members``."""
+    return pd.DataFrame([{"N": 20, "family": "learned", "R": 1.0, "member": b, "J": J[b],
+                          "V_T": V_T[b], "role": "learned", "parameter": "gain", "value": g}
+                         for g in gains for b in range(members)])
+
+
+def test_the_learned_feedback_is_a_candidate_of_the_ensemble_verdicts():
+    """Issue 28: its rows at the fitted gain 1 (from ``fronts``, the same members) join
+    verdicts (a) and (b) as ``learned_R1``; its other gains do not."""
+    assert fig13.with_learned(_runs(), _fronts_learned([REACHED] * 4, [9.0] * 4)
+                              .assign(role="rival")).equals(_runs())
+    good = fig13.with_learned(_runs(), _fronts_learned([REACHED] * 4, [1.6] * 4))
+    learned = good[good.strategy == "learned_R1"]
+    assert len(learned) == 4 and set(learned.gain) == {1.0} and set(learned["info"]) == {"local"}
+    assert fig13.equal_consensus(good, 1e-5).status == R_
+    assert fig13.equal_cost(good).status == R_
+    # misses member 1 (every rival reaches it), and costs more than the tuned symmetric
+    bad = fig13.with_learned(_runs(), _fronts_learned([REACHED, MISSED, REACHED, REACHED],
+                                                      [2.5] * 4))
+    v = fig13.equal_consensus(bad, 1e-5)
+    assert v.measured["misses where a rival reaches", "learned,R=1,N=20"] == 1
+    assert v.status == P_
+    c = fig13.equal_cost(bad)
+    assert not c.measured["median below every rival", "learned,R=1,N=20"] and c.status == P_

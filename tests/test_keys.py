@@ -62,6 +62,39 @@ def test_the_closure_is_found_not_listed():
     assert keys.code_key("replication.controls") == keys.code_key("replication.engine.controls")
 
 
+SDRE_CODE = ("replication.engine.sdre", "replication.engine.sdre_chebyshev")
+
+
+def test_lazily_exported_controls_count_where_they_are_used():
+    """``controls.SDRE`` lives in ``sdre.py`` behind the module ``__getattr__`` of
+    ``controls``: the experiments that build it (``fair``, and through ``learned`` the
+    fronts and the matched-gain maps) are keyed by its code, one that does not (the
+    regions) is not, and so the quick logs of ``fair`` went stale when the SDRE code
+    changed (they were reused, numbers of the old code under the new key's name)."""
+    for name in ("fair", "fronts", "learned", "fair_regions"):
+        found = keys.module_closure([f"replication.paper.experiments.{name}"])
+        assert all(m in found for m in SDRE_CODE), name
+    found = keys.module_closure(["replication.paper.experiments.regions"])
+    assert not any(m in found for m in SDRE_CODE)
+    assert "replication.engine.pairwise" in keys.module_closure(
+        ["replication.paper.experiments.learned"])
+
+
+@pytest.mark.parametrize("source, uses", [
+    ("from replication import controls as C\n\ndef f():\n    return C.SDRE()\n", True),
+    ("import replication as rp\n\ndef f():\n    return rp.controls.SDRE()\n", True),
+    ("from replication.controls import SDRE\n", True),
+    ("import replication.controls as C\n\ndef f():\n    return C.Local(1.0)\n", False),
+])
+def test_a_user_module_is_keyed_by_the_lazy_control_it_names(tmp_path, monkeypatch,
+                                                              source, uses):
+    (tmp_path / "lazyuser.py").write_text(source)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    found = keys.module_closure(["lazyuser"])
+    assert "lazyuser" in found
+    assert all(m in found for m in SDRE_CODE) is uses
+
+
 def _user_package(folder, gain, helper="gainlib", module="usercontrol", cls="Pull",
                   extra=""):
     """A user control ``module.cls`` pulling every velocity to the mean with the gain

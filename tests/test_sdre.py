@@ -193,7 +193,8 @@ def test_compiled_hook_equals_the_numpy_specification_and_the_ball_riccati(d):
     for R in (0.0, 0.3, 1.5, 4.0, None):
         ctl = C.SDRE(nu=0.3, R=R)
         got, spec = compiled_u(ctl, CS, x, v), numpy_u(ctl, CS, x, v)
-        np.testing.assert_allclose(got, spec, rtol=0, atol=1e-13)
+        # issue 30: within 1e-12 relative (the truncation is proven below 1e-13 per ball)
+        assert np.linalg.norm(got - spec) <= 1e-12 * np.linalg.norm(spec)
         ref = ball_reference(x, v, CS(model.distances(x)), 0.3, math.inf if R is None else R)
         np.testing.assert_allclose(got, ref, rtol=0, atol=1e-10)
 

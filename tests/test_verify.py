@@ -110,3 +110,38 @@ def test_tolerance_and_bytes_classes(tmp_path):
     assert verify.libm_reason(experiments.EXPERIMENTS["perturbed"].config)
     assert verify.libm_reason(experiments.EXPERIMENTS["leader"].config) is None
     assert verify.libm_reason(experiments.EXPERIMENTS["regions20"].config) is None
+
+
+@pytest.mark.parametrize("name, column", [("fair", "J"), ("fair", "median_J"),
+                                          ("fronts", "V_T")])
+def test_ensembles_are_checked_on_seeded_members_and_a_changed_number_is_found(
+        in_root, capsys, name, column):
+    """``fair`` and ``fronts`` are sampled by member (issue 30: ``make verify`` in budget):
+    a number changed on a sampled member (every eligible one at ``--sample 1000``) or in
+    a gain search's evaluation is a mismatch of that log alone."""
+    exp = experiments.EXPERIMENTS[name]
+    paths = exp.module.paths(exp.quick, in_root)
+    path = paths[1] if column == "median_J" else paths[0]
+    original = path.read_bytes()
+    try:
+        frame = logs.load_sweep(str(path))
+        row = 0 if column == "median_J" else frame.index[frame.member == 0][-1]
+        frame.loc[row, column] = frame.loc[row, column] * (1 + 1e-6) + 1e-12
+        logs.write_sweep(str(path), frame, meta=frame.attrs["params"])
+        code, out = _table(capsys, name, "--sample", "1000")
+        assert code == 1
+        lines = [l for l in out.splitlines() if l.startswith(f"{name}: ")]
+        bad = [l for l in lines if "MISMATCH" in l]
+        assert len(bad) == 1 and path.name in bad[0], out
+        assert any("identical" in l for l in lines) or len(lines) == 1
+    finally:
+        path.write_bytes(original)
+
+
+def test_two_processes_give_the_same_table(in_root):
+    """``make verify`` checks two experiments at once; the rows are those of one process,
+    in the order asked."""
+    names = ["leader", "regions2", "local"]
+    one = verify.verify(names, quick=True, sample=1, recorded=in_root, jobs=1)
+    two = verify.verify(names, quick=True, sample=1, recorded=in_root, jobs=2)
+    assert one == two and [r.log.split(":")[0] for r in two][0] == "leader"

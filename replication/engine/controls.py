@@ -150,6 +150,12 @@ class Control:
         """The parameters passed to ``weight`` (default: ``params()``)."""
         return self.params()
 
+    def run_params(self, kernel) -> tuple:
+        """The parameters ``apply`` receives in a run with ``kernel`` (default:
+        ``params()``; a control that reads the kernel may add facts about it, as
+        ``SDRE`` adds ``Kernel.positive_definite``)."""
+        return self.params()
+
     def check_agents(self, N: int) -> None:
         """Raise ``ValueError`` if this control cannot act on ``N`` agents (default: any N)."""
 

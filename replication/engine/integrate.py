@@ -95,7 +95,7 @@ def _compiled(kernel, control, cost=False):
     what = f"{type(kernel).__name__} + {type(control).__name__}"
     return (integrator(pair, weight, apply, cost=cost, what=what,
                        reads_kernel=getattr(control, "reads_kernel", False)),
-            kernel.params(), control.weight_params(), control.params())
+            kernel.params(), control.weight_params(), control.run_params(kernel))
 
 
 def _slope(kernel, control, x, v):

@@ -45,10 +45,14 @@ class Kernel:
     function ``(r2, p) -> a(sqrt(r2))`` for one pair, ``p = self.params()``.
     ``cucker_smale_delta``: declare ``delta`` if the kernel *is*
     ``1/(1 + r^2)^delta`` (the proven early labels of ``labels.py`` need it).
+    ``positive_definite``: declare True only if every matrix ``[a(|x_i - x_j|)]`` is
+    positive semi-definite, for all points of every dimension (SDRE then uses a
+    spectrum enclosure about half as wide, ``sdre_chebyshev``).
     """
 
     pair = None
     cucker_smale_delta: Optional[float] = None
+    positive_definite = False
 
     def __new__(cls, *args, **kwargs):
         # checked when an instance is made: @dataclass decorates the class after it is made
@@ -104,9 +108,15 @@ class CuckerSmale(Kernel):
     ``delta <= 1/2`` gives unconditional consensus, ``delta > 1/2`` conditional
     (Theorem hhk).  The paper's numerics use ``delta = 1``.  delta = 1, 1/2 and 0
     have exact compiled forms (no libm ``pow``).
+
+    Positive definite (``positive_definite``): ``s -> (1 + s)^-delta`` is completely
+    monotone on ``s >= 0`` (``delta >= 0``), so by Schoenberg's theorem ``a(r)`` as a
+    function of ``r^2`` gives positive semi-definite matrices ``[a(|x_i - x_j|)]`` in
+    every dimension (H. Wendland, *Scattered Data Approximation*, Theorem 7.14).
     """
 
     delta: float = 1.0
+    positive_definite = True
 
     def __post_init__(self):
         object.__setattr__(self, "delta", _validate.number("delta", self.delta, low=0.0))

@@ -16,7 +16,12 @@ of the libraries that change numbers.
   names are taken from it: ``import a.b`` counts ``a.b``, not ``a``;
   ``from pkg import name`` counts the submodule ``pkg.name`` if there is one,
   follows the import that binds ``name`` in ``pkg`` if it is re-exported, and
-  counts ``pkg`` only if ``name`` is defined there.  The log writer
+  counts ``pkg`` only if ``name`` is defined there.  A module may export names
+  lazily, through a module ``__getattr__`` and a literal dict ``ELSEWHERE = {name:
+  submodule}`` (``controls.SDRE`` lives in ``sdre.py``): ``from pkg.mod import
+  name``, and an attribute ``alias.name`` (or ``alias.mod.name``) of a module
+  imported as ``alias``, then count that submodule, so an experiment that builds
+  ``controls.SDRE(...)`` is keyed by the SDRE code.  The log writer
   (:data:`WRITER`) and this module are not followed: they compute no number.
 * :func:`file_key` of a log adds the code of the writer, :data:`WRITER`.  A
   log whose numbers key is current but whose file key is not can be re-encoded
@@ -130,6 +135,12 @@ class ModuleInfo:
     fingerprint: str
     imports: tuple
     binds: dict
+    #: ``{name: submodule}`` of a literal ``ELSEWHERE`` dict: names exported lazily
+    lazy: dict = dataclasses.field(default_factory=dict)
+    #: ``(level, module, name or None, alias)`` of every import that binds an alias
+    aliases: tuple = ()
+    #: ``{alias: attributes}``: every ``alias.attribute`` (``alias.mod.attribute``) used
+    attributes: dict = dataclasses.field(default_factory=dict)
 
 
 def _top_statements(body):
@@ -185,14 +196,39 @@ def module_info(source: str) -> ModuleInfo:
     hit = _infos.get(h)
     if hit is None:
         tree = ast.parse(source)
-        imports = []
+        imports, aliases, attributes = [], [], {}
         for node in ast.walk(tree):
             if isinstance(node, ast.Import):
                 imports += [(0, a.name, ()) for a in node.names]
+                aliases += [(0, a.name, None, a.asname) if a.asname else
+                            (0, a.name.split(".")[0], None, a.name.split(".")[0])
+                            for a in node.names]
             elif isinstance(node, ast.ImportFrom):
                 imports.append((node.level, node.module or "", tuple(a.name for a in node.names)))
-        hit = _infos[h] = ModuleInfo(source_fingerprint(source), tuple(imports), _bindings(tree))
+                aliases += [(node.level, node.module or "", a.name, a.asname or a.name)
+                            for a in node.names if a.name != "*"]
+            elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
+                attributes.setdefault(node.value.id, set()).add(node.attr)
+            elif (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Attribute)
+                  and isinstance(node.value.value, ast.Name)):   # rp.controls.SDRE
+                attributes.setdefault(node.value.value.id, set()).add(
+                    f"{node.value.attr}.{node.attr}")
+        hit = _infos[h] = ModuleInfo(source_fingerprint(source), tuple(imports), _bindings(tree),
+                                     _lazy(tree), tuple(aliases),
+                                     {a: tuple(sorted(names)) for a, names in attributes.items()})
     return hit
+
+
+def _lazy(tree: ast.Module) -> dict:
+    """``{name: submodule}`` of a top-level ``ELSEWHERE = {...}`` of string literals."""
+    for s in tree.body:
+        if (isinstance(s, (ast.Assign, ast.AnnAssign)) and isinstance(s.value, ast.Dict)
+                and any(isinstance(t, ast.Name) and t.id == "ELSEWHERE"
+                        for t in getattr(s, "targets", [getattr(s, "target", None)]))):
+            pairs = [(k.value, v.value) for k, v in zip(s.value.keys, s.value.values)
+                     if isinstance(k, ast.Constant) and isinstance(v, ast.Constant)]
+            return {k: v for k, v in pairs if isinstance(k, str) and isinstance(v, str)}
+    return {}
 
 
 # --------------------------------------------------------------------------- what ran
@@ -370,8 +406,8 @@ class _Walk:
         real, info = self.of(base)
         binds = None if info is None else info.binds.get(name)
         if not binds:
-            return [real]
-        package = real if self.paths[real].endswith("__init__.py") else real.rpartition(".")[0]
+            return self.lazy(real, name) or [real]
+        package = self.package(real)
         out = []
         for level, module, attr in binds:
             target = _resolve(level, module, package)
@@ -379,14 +415,34 @@ class _Walk:
                 out += [target] if attr is None else self.taken(target, attr, depth + 1)
         return out
 
+    def lazy(self, module: str, name: str) -> list:
+        """The submodule a lazily exported ``module.name`` lives in (``ELSEWHERE``), or []."""
+        real, info = self.of(module)
+        if info is None or name not in info.lazy:
+            return []
+        return [f"{self.package(real)}.{info.lazy[name]}"]
+
+    def package(self, name: str) -> str:
+        """The package relative imports of module ``name`` resolve against."""
+        return name if self.paths[name].endswith("__init__.py") else name.rpartition(".")[0]
+
     def imports(self, name: str, info: ModuleInfo) -> list:
-        package = name if self.paths[name].endswith("__init__.py") else name.rpartition(".")[0]
+        package = self.package(name)
         out = []
         for level, module, names in info.imports:
             base = _resolve(level, module, package)
             if base is None:
                 continue
             out += [base] if not names else [m for n in names for m in self.taken(base, n)]
+        for level, module, imported, alias in info.aliases:   # alias.attr of a lazy module
+            base = _resolve(level, module, package) if alias in info.attributes else None
+            if base is None:
+                continue
+            for target in [base] if imported is None else self.taken(base, imported):
+                for attr in info.attributes[alias]:
+                    inner, _, last = attr.rpartition(".")
+                    for holder in self.taken(target, inner) if inner else [target]:
+                        out += self.lazy(holder, last)
         return out
 
 

@@ -251,11 +251,15 @@ def _kernel_matrix(x, kernel_params):
     symmetric."""
     N = x.shape[1]
     K, rows = np.empty((N, N)), np.zeros(N)
-    for i in range(N):
-        for j in range(N):
+    for i in range(N):   # each pair once: r_ji^2 = r_ij^2 bit for bit ((-d)^2 = d^2)
+        K[i, i] = kernel_pair(_squared_distance(x, i, i), kernel_params)
+        for j in range(i + 1, N):
             a = kernel_pair(_squared_distance(x, i, j), kernel_params)
             K[i, j] = a
-            rows[i] += a
+            K[j, i] = a
+    for j in range(N):   # rows[i] summed over j in order, elementwise over i (vectorised)
+        for i in range(N):
+            rows[i] += K[j, i]
     return K, rows
 
 

@@ -46,21 +46,24 @@ centralised control, so ``dV/dt <= -2 sqrt(a(D_x)^2 + 1/nu) V`` there: declared 
 Numerics.  ``S v = Pi g(L) Pi v`` exactly (``L`` commutes with ``Pi``), with ``g(l) =
 sqrt(l^2 + 1/nu) - l``: one matrix function applied to the deviations ``Pi v``.  It is
 evaluated without an eigendecomposition (issue 30, ``sdre_chebyshev``): a Chebyshev
-interpolant of ``g`` on the Gershgorin enclosure ``[0, 2 max_i L_ii]`` of the spectrum,
+interpolant of ``g`` on the Gershgorin enclosure ``[0, 2 max_i L_ii]`` of the spectrum
+(or ``[0, max_i (L_ii + a(0)/N)]`` for a positive definite kernel if narrower,
+``run_params``),
 of the least degree whose truncation error the Bernstein-ellipse bound proves below
 ``1e-13`` relative, applied by Clenshaw's recurrence (``K`` products with ``L``).
 Where every agent of a ball applies its row (centralised) the result is projected
 again, so ``S 1 = 0`` holds exactly and ``sum_i u_i`` is round-off; where fewer agents
 than spatial components own a ball, only their rows are formed (``r = p(L) e_i``,
-then ``u_i = -r^T Pi v``).  The balls of one stage share their interpolants (the
-enclosures are rounded up to a grid ``2^(j/4)``) and one set of work arrays; agents
+then ``u_i = -r^T Pi v``).  The enclosures are rounded up to a grid ``2^(j/4)`` whose
+interpolants are tabulated once per price (``sdre_chebyshev.table``, in the control's
+parameters), and the balls of one stage share one set of work arrays; agents
 whose balls hold the same members are solved once (as ``mpc._decide`` shares its
 solves); the result does not depend on the sharing.  Where the degree would make
 Clenshaw dearer than an eigendecomposition (weak controls, ``nu`` large against
 ``1/b^2``; tiny balls) the ball takes ``symeig``'s decomposition instead, with ``g``
 computed as ``(1/nu) / (sqrt(l^2 + 1/nu) + l)`` (no cancellation).  Only ``+ - * /``
 and ``sqrt`` run: the same bits on every x86-64 CPU and thread count.  Cost: ``K n^2
-d`` per distinct ball and stage, ``K`` from 5 to 25 at ``nu = 1/4`` (``make bench``,
+d`` per distinct ball and stage, ``K`` from 5 to 20 at ``nu = 1/4`` (``make bench``,
 section "sdre"); ``gain_matrix`` (LAPACK) is the tests' oracle.
 """
 from __future__ import annotations
@@ -73,7 +76,6 @@ import numpy as np
 from numba import njit
 
 from . import params as _params, validate as _validate
-from .rk4_steps import squared_distance
 from .controls import Control, Guarantees, Within
 from . import sdre_chebyshev as _cheb
 from .symeig import eigh_rows
@@ -83,174 +85,215 @@ _JIT = dict(cache=True)
 
 @njit(**_JIT)
 def _balls(x, R2):
-    """``near[i, j] = r_ij^2 <= R2`` (``r_ij^2`` summed in the pair loops' order) and the
-    representative ``rep[i]``: the first agent whose ball holds the same members."""
-    N = x.shape[1]
-    near = np.empty((N, N), np.bool_)
-    size, s1, s2 = np.zeros(N, np.int64), np.zeros(N, np.int64), np.zeros(N, np.int64)
+    """The balls as bit sets, ``mask[i, j >> 6]`` holding bit ``j & 63`` iff ``r_ij^2 <=
+    R2``, and the representative ``rep[i]``: the first agent whose ball holds the same
+    members (equal words).  ``r_ij^2`` is summed over the components in index order,
+    as ``rk4_steps.squared_distance`` sums it (so ``r_ji^2 = r_ij^2`` bit for bit), but
+    for all ``j > i`` at once (a vector loop)."""
+    D, N = x.shape
+    words = (N + 63) >> 6
+    mask = np.zeros((N, words), np.uint64)
+    r2 = np.empty(N)
+    one = np.uint64(1)
     for i in range(N):
-        for j in range(N):
-            near[i, j] = squared_distance(x, i, j) <= R2
-            if near[i, j]:
-                size[i] += 1
-                s1[i] += j
-                s2[i] += j * j
+        bit_i = one << np.uint64(i & 63)
+        mask[i, i >> 6] |= bit_i
+        for j in range(i + 1, N):
+            r2[j] = 0.0
+        for k in range(D):
+            xi = x[k, i]
+            for j in range(i + 1, N):
+                d = x[k, j] - xi
+                r2[j] += d * d
+        for j in range(i + 1, N):   # without branches: near or far is a coin toss
+            near = np.uint64(r2[j] <= R2)
+            mask[i, j >> 6] |= near << np.uint64(j & 63)
+            mask[j, i >> 6] |= near * bit_i
     rep = np.arange(N)
     for i in range(N):
         for j in range(i):
-            if rep[j] != j or size[j] != size[i] or s1[j] != s1[i] or s2[j] != s2[i]:
+            if rep[j] != j:
                 continue
             same = True
-            for k in range(N):
-                if near[i, k] != near[j, k]:
+            for w in range(words):
+                if mask[i, w] != mask[j, w]:
                     same = False
                     break
             if same:
                 rep[i] = j
                 break
-    return near, rep
+    return mask, rep
+
+
+def ball_sizes(x, R):
+    """The member counts of the distinct balls of radius ``R`` of positions ``x`` (N, d),
+    in the order of their first agents (``make bench``'s note)."""
+    mask, rep = _balls(np.ascontiguousarray(np.asarray(x, float).T), float(R) ** 2)
+    bits = np.unpackbits(mask[rep == np.arange(len(rep))].view(np.uint8), axis=1)
+    return bits.sum(axis=1)
 
 
 @njit(**_JIT)
-def _workspace(N, D):
-    """The arrays of one hook call, sized for the largest ball: the coefficient cache,
-    a flat ``N^2`` buffer (the scaled matrix of a ball), the diagonal, and six flat
-    ``D N`` buffers (``W``, ``y``, Clenshaw's three, and one more for ``_owner_rows``).  Flat, so that a ball's arrays
-    are contiguous reshaped prefixes (the compiled loops then vectorise)."""
-    return _cheb.new_cache(), np.empty(N * N), np.empty(N), np.empty((6, D * N))
+def _padded(n):
+    """``n`` rounded up to a multiple of 8: the row length a ball's loops run over.  They
+    then run in whole SIMD blocks, without the scalar remainder that made a ball of 13
+    cost more than one of 16 (``make bench``)."""
+    return (n + 7) & -8
 
 
 @njit(**_JIT)
-def _ball_feedback(v, A, members, owners, inv_n, inv_nu, acc, work):
-    """Add ``u = -S v`` of the ball ``members`` to ``acc`` for the agents ``owners[a]``:
-    ``y = g(L) Pi v`` by Chebyshev interpolation (``sdre_chebyshev``), or by the
-    eigendecomposition where that costs fewer operations (weak controls, tiny balls)."""
-    cache, flat, diag_all, vectors = work
+def _ball_feedback(v, A, members, owners, n, inv_n, inv_nu, psd, coef, degrees, acc,
+                   M, diag, selfs, work):
+    """Add ``u = -S v`` of the ball ``members[:n]`` to ``acc`` for the agents
+    ``members[a]`` with ``owners[a]``: ``y = g(L) Pi v`` by Chebyshev interpolation
+    (``sdre_chebyshev``), or by the eigendecomposition where that costs fewer
+    operations (weak controls, tiny balls).  ``psd``: the kernel is positive definite
+    (the narrower enclosure); ``(coef, degrees)``: the price's coefficient table
+    (``sdre_chebyshev.table``).  The work arrays are the hook call's, sized for the
+    whole flock and indexed, not sliced (a view per ball cost as much as its
+    arithmetic): ``M`` (N, m) the ball's matrix, ``work`` the slots of
+    ``sdre_chebyshev.apply_scaled`` (``W`` in slot 0, ``y`` in slot 1).  Rows are
+    padded with zeros to ``m = _padded(n)``; the zeros stay zeros through every
+    product, and every sum runs over the ``n`` members alone, so the padding changes
+    no bit."""
     D = v.shape[0]
-    n = members.shape[0]
-    diag = diag_all[:n]
-    W, y = vectors[0, :D * n].reshape((D, n)), vectors[1, :D * n].reshape((D, n))
-    # the off-diagonal of -L (kernel values / N, L symmetric: stored as rows of L^T)
-    # and its row sums, the diagonal of L, in one pass over the ball's kernel values
-    M = flat[:n * n].reshape((n, n))
-    top = 0.0
+    m = _padded(n)
+    # the ball's kernel values / N (symmetric, so M[a, e] = M[e, a]), the self terms set
+    # aside and zeroed, and the diagonal of L, each row sum over a in index order as a
+    # loop would give (adding the zeroed self term: s + 0 = s for s >= 0), but vectorised
+    # over e, while row a is in cache
+    for a in range(n):
+        ra = members[a]
+        for e in range(n):
+            M[a, e] = A[ra, members[e]] * inv_n
+        for e in range(n, m):
+            M[a, e] = 0.0
+        selfs[a] = M[a, a]
+        M[a, a] = 0.0
+        for e in range(n):
+            diag[e] = (diag[e] if a else 0.0) + M[a, e]
+    top = full = 0.0
     for e in range(n):
-        s = 0.0
-        row = members[e]
-        for a in range(n):
-            w = A[members[a], row] * inv_n
-            M[e, a] = w
-            if a != e:
-                s += w
-        diag[e] = s
-        top = max(top, s)
+        top = max(top, diag[e])
+        full = max(full, diag[e] + selfs[e])
     for c in range(D):
         mean = 0.0
         for a in range(n):
             mean += v[c, members[a]]
         mean /= n
         for a in range(n):
-            W[c, a] = v[c, members[a]] - mean
+            work[0, c, a] = v[c, members[a]] - mean
+        for a in range(n, m):
+            work[0, c, a] = 0.0
     if top == 0.0:   # L = 0 (every kernel value below the smallest normal): g(L) = g(0) I
         for c in range(D):
             for a in range(n):
-                y[c, a] = _cheb.g_of(0.0, inv_nu) * W[c, a]
+                work[1, c, a] = _cheb.g_of(0.0, inv_nu) * work[0, c, a]
     else:
-        b, K, coef = _cheb.lookup(cache, _cheb.widened(top), inv_nu)
+        bound = min(full, 2.0 * top) if psd else 2.0 * top
+        b, K, row = _cheb.lookup(coef, degrees, _cheb.widened(bound), inv_nu)
         if _cheb.cheaper_than_eigh(K, n, D):
-            # M becomes ((2/b) L - I)^T in place: L_ae = -A_ae / N off the diagonal
+            if row < 0:   # a level outside the table: computed
+                K, q = _cheb.interpolant(b, inv_nu)
+                coef = q.reshape((1, K + 1))
+                row = 0
+            # M becomes (2/b) L - I in place (symmetric): L_ae = -A_ae / N off the diagonal
             scale = 2.0 / b
-            for e in range(n):
-                for a in range(n):
-                    M[e, a] = scale * -M[e, a]
-                M[e, e] = scale * diag[e] - 1.0
+            for a in range(n):
+                for e in range(n):
+                    M[a, e] = scale * -M[a, e]
+                M[a, a] = scale * diag[a] - 1.0
             owned = 0
             for a in range(n):
                 owned += owners[a]
             if owned < D:   # one row of p(L) per owner: D times fewer products
-                _owner_rows(M, W, coef, owners, members, acc, vectors)
+                _owner_rows(M, work, coef, row, K, owners, members, n, m, acc)
                 return
-            _cheb.apply_scaled(M, W, coef, y, vectors[2, :D * n].reshape((D, n)),
-                               vectors[3, :D * n].reshape((D, n)),
-                               vectors[4, :D * n].reshape((D, n)))
+            _cheb.apply_scaled(M, work, coef, row, K, n, m)
         else:
-            for a in range(n):   # M becomes L (symmetric)
+            L = np.empty((n, n))
+            for a in range(n):
                 for e in range(n):
-                    M[a, e] = -M[a, e]
-                M[a, a] = diag[a]
-            _eigh_apply(M, W, inv_nu, y)
+                    L[a, e] = -M[a, e]
+                L[a, a] = diag[a]
+            _eigh_apply(L, work, inv_nu, n)
     for c in range(D):
         ybar = 0.0
         for a in range(n):
-            ybar += y[c, a]
+            ybar += work[1, c, a]
         ybar /= n
         for a in range(n):
             if owners[a]:
-                acc[c, members[a]] -= y[c, a] - ybar
+                acc[c, members[a]] -= work[1, c, a] - ybar
 
 
 @njit(**_JIT)
-def _owner_rows(Tt, W, coef, owners, members, acc, vectors):
+def _owner_rows(Tt, work, coef, row, K, owners, members, n, m, acc):
     """``u_a = -(p_K(L) W)_a`` for the owners ``a`` alone, each as ``r^T W`` with ``r =
     p_K(L) e_a`` (``L`` symmetric): one vector through Clenshaw's recurrence instead
     of ``D``.  The ball's mean of ``y`` is not subtracted: ``1^T p_K(L) W = p_K(0)
     1^T W = 0`` (``L 1 = 0``, ``W`` has mean 0), so it is round-off, and only the
     centralised control (every agent an owner) relies on the exact projection."""
-    D, n = W.shape
-    e, r = vectors[1, :n].reshape((1, n)), vectors[2, :n].reshape((1, n))
-    b1, b2, tb = (vectors[3, :n].reshape((1, n)), vectors[4, :n].reshape((1, n)),
-                  vectors[5, :n].reshape((1, n)))
+    D = work.shape[1]
     for a in range(n):
         if not owners[a]:
             continue
-        e[:] = 0.0
-        e[0, a] = 1.0
-        _cheb.apply_scaled(Tt, e, coef, r, b1, b2, tb)
+        _cheb.apply_row(Tt, work, coef, row, K, a, n, m)
         for c in range(D):
             s = 0.0
             for k in range(n):
-                s += r[0, k] * W[c, k]
+                s += work[1, 0, k] * work[0, c, k]
             acc[c, members[a]] -= s
 
 
 @njit(**_JIT)
-def _eigh_apply(L, W, inv_nu, out):
-    """``out = g(L) W`` through ``L = Z^T diag(lam) Z`` (``symeig``)."""
-    D, n = W.shape
+def _eigh_apply(L, work, inv_nu, n):
+    """``work[1, :, :n] = g(L) work[0, :, :n]`` through ``L = Z^T diag(lam) Z``
+    (``symeig``)."""
+    D = work.shape[1]
     lam, Z = eigh_rows(L)
     for c in range(D):
         for a in range(n):
-            out[c, a] = 0.0
+            work[1, c, a] = 0.0
         for k in range(n):
             s = 0.0
             for a in range(n):
-                s += Z[k, a] * W[c, a]
+                s += Z[k, a] * work[0, c, a]
             s *= _cheb.g_of(lam[k], inv_nu)
             for a in range(n):
-                out[c, a] += s * Z[k, a]
+                work[1, c, a] += s * Z[k, a]
 
 
 @njit(**_JIT)
 def _sdre_apply(x, v, A, rows, acc, p):
-    """``u_i = -(S_i v)_i`` of every agent (module docstring); ``A`` the kernel matrix."""
+    """``u_i = -(S_i v)_i`` of every agent (module docstring); ``A`` the kernel matrix.
+    The work arrays of every ball, sized for the flock, are allocated once per call."""
     D, N = v.shape
-    work = _workspace(N, D)
+    mp = _padded(N)
+    M, diag, selfs = np.empty((N, mp)), np.empty(N), np.empty(N)
+    work = np.empty((_cheb.SLOTS, D, mp))
+    # the table is shared by the batch's threads: read from p once, not per ball (each
+    # read counts a reference, an atomic add on a cache line the threads then contend for)
+    coef, degrees, psd, inv_n, inv_nu = p.coef, p.degrees, p.psd, 1.0 / N, 1.0 / p.nu
     if p.R2 == math.inf:   # one ball of everyone: no distances needed
-        _ball_feedback(v, A, np.arange(N), np.ones(N, np.bool_), 1.0 / N, 1.0 / p.nu, acc,
-                       work)
+        _ball_feedback(v, A, np.arange(N), np.ones(N, np.bool_), N, inv_n, inv_nu, psd,
+                       coef, degrees, acc, M, diag, selfs, work)
         return
-    near, rep = _balls(x, p.R2)
-    owners = np.empty(N, np.bool_)
+    mask, rep = _balls(x, p.R2)
+    owners, ball = np.empty(N, np.bool_), np.empty(N, np.int64)
     for i in range(N):
         if rep[i] != i:
             continue
-        members = np.flatnonzero(near[i])
-        n = members.shape[0]
+        n = 0
+        for j in range(N):   # the members in index order, into one buffer (no branch)
+            ball[n] = j
+            n += np.int64((mask[i, j >> 6] >> np.uint64(j & 63)) & np.uint64(1))
         if n < 2:
             continue  # alone: S_i = 0
         for a in range(n):
-            owners[a] = rep[members[a]] == i
-        _ball_feedback(v, A, members, owners[:n], 1.0 / N, 1.0 / p.nu, acc, work)
+            owners[a] = rep[ball[a]] == i
+        _ball_feedback(v, A, ball, owners, n, inv_n, inv_nu, psd, coef, degrees, acc, M,
+                       diag, selfs, work)
 
 
 def gain_matrix(L: np.ndarray, nu: float) -> np.ndarray:
@@ -319,7 +362,16 @@ class SDRE(Control):
                           symmetric_pairs=True, pull=pull)
 
     def params(self):
-        return _params.named(nu=self.nu, R2=math.inf if self.R is None else self.R * self.R)
+        return self.run_params(None)
+
+    def run_params(self, kernel):
+        # psd: the kernel's matrices are positive semi-definite (Kernel.positive_definite),
+        # so the spectrum enclosure of sdre_chebyshev may be halved; unknown (None): not.
+        # coef, degrees: the interpolants of every enclosure level, once per price
+        coef, degrees = _cheb.table(1.0 / self.nu)
+        return _params.named(nu=self.nu, R2=math.inf if self.R is None else self.R * self.R,
+                             psd=bool(getattr(kernel, "positive_definite", False)),
+                             coef=coef, degrees=degrees)
 
     def u(self, x, v, r, a=None):
         if a is None:

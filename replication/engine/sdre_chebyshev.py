@@ -4,8 +4,17 @@ with ``L`` and ``+ - * / sqrt`` only, no eigendecomposition (issue 30).
 
 Enclosure.  ``L`` is the kernel's graph Laplacian of a ball (``sdre.py``): symmetric,
 ``L_ii = sum_{j != i} |L_ij|``, so by Gershgorin every eigenvalue lies in
-``[0, b]``, ``b = 2 max_i L_ii`` (widened by ``1e-12`` relative for the rounding of the
-computed diagonal).  ``b`` is at most ``2 a(0) (n - 1)/N``.
+``[0, b]``, ``b = 2 max_i L_ii``, at most ``2 a(0) (n - 1)/N``.  For a positive
+definite kernel (``Kernel.positive_definite``) half of that suffices: with ``A =
+[a(r_ij)]`` (self included, positive semi-definite) ``L = (1/N) (diag(A 1) - A) <=
+(1/N) diag(A 1)`` in the Loewner order, so ``b = max_i (1/N) (A 1)_i = max_i (L_ii +
+a(0)/N)``, and the lesser of the two bounds is taken.  On the flocks of ``make bench``
+it is within 1 % of ``lambda_max(L)``, and the degree falls by a fifth; where the
+interactions are weak against ``a(0)`` (steep kernels, sparse balls) Gershgorin's is
+the lesser.  Either bound is widened by ``1e-12`` relative for the
+rounding of the computed sums and kernel values (``n eps`` relative, below it for
+``n < 2000``; beyond, the interpolant is evaluated a few ulps outside ``[-1, 1]``,
+where ``T_k`` grows by a factor ``1 + O(k^2 n eps)``).
 
 Interpolant.  With ``l = (b/2)(1 + t)``, ``p_K(t) = sum_{k=0}^K c_k T_k(t)``
 interpolates ``f(t) = g(l)`` in the ``K + 1`` Chebyshev points of the second kind
@@ -29,14 +38,23 @@ ATAP Theorem 8.2 then bounds the interpolant:
     max_{[0, b]} |g - p_K| <= 4 M rho^{-K} / (rho - 1).
 
 ``g`` decreases on ``[0, inf)`` (``g' = l / sqrt(l^2 + c) - 1 < 0``), so on the
-deviation subspace ``g(L) >= g(b) I`` and ``||(p_K(L) - g(L)) w|| <= (4 M rho^{-K} /
-(rho - 1)) ||w|| <= tau ||g(L) w||`` once ``4 M rho^{-K} / (rho - 1) <= tau g(b)``.
-:func:`degree` returns the least such ``K`` for ``tau = TOLERANCE = 1e-13``: the
-truncation error is below ``1e-13`` relative, in the 2-norm of each spatial component.
-Rounding comes on top (Clenshaw's recurrence is stable on ``[-1, 1]``; measured
+deviation subspace ``g(L) >= g(b) I`` and ``||(q(L) - g(L)) w|| <= max_{[0, b]} |g -
+q| ||w|| <= tau ||g(L) w||`` for any polynomial ``q`` with ``max_{[0, b]} |g - q| <=
+tau g(b)``.  The budget ``tau g(b)``, ``tau = TOLERANCE = 1e-13``, is spent in two
+halves.  :func:`degree` returns the least ``K`` with ``4 M rho^{-K} / (rho - 1) <=
+(tau/2) g(b)``: the interpolant ``p_K`` is within half of it.  The bound is loose
+(its ``M`` and ``rho`` are those of the worst point of the ellipse), and the
+computed coefficients decay faster, so :func:`interpolant` then drops the trailing
+terms: ``q = sum_{k <= K'} c_k T_k`` for the least ``K'`` with ``sum_{k > K'} |c_k|
+<= (tau/2) g(b)``, and ``|p_K - q| <= sum_{k > K'} |c_k|`` on ``[-1, 1]`` since
+``|T_k| <= 1`` there.  So ``|g - q| <= tau g(b)``: the truncation error of ``q(L) w``
+is below ``1e-13`` relative, in the 2-norm of each spatial component, with ``K'``
+products instead of ``K`` (at ``nu = 1/4``: 11 instead of 14 on ``[0, 0.8]``).
+Rounding comes on top, that of the coefficients too (about ``K eps`` of ``max
+|g|``, below ``1e-14``; Clenshaw's recurrence is stable on ``[-1, 1]``; measured
 against the eigendecomposition in ``tests/test_sdre.py``: below ``1e-12``).
 
-Sizes: at ``nu = 1/4`` the degree is 5 to 25 for the balls of ``make bench`` (``b``
+Sizes: at ``nu = 1/4`` the degree ``K'`` is 5 to 20 for the balls of ``make bench`` (``b``
 from 0.1 to 2); it grows like ``sqrt(nu b)`` for weak controls (``nu = 4``, ``b = 2``:
 49; ``nu = 1e6``: about 1600), where the eigendecomposition is cheaper:
 :func:`cheaper_than_eigh` decides, from operation counts.
@@ -55,7 +73,7 @@ _JIT = dict(cache=True, boundscheck=False)
 
 #: relative truncation error of ``p_K(L) w`` (module docstring)
 TOLERANCE = 1e-13
-#: widening of the Gershgorin bound for the rounding of the computed diagonal
+#: widening of the spectrum bound for the rounding of the computed sums
 _WIDEN = 1.0 + 1e-12
 #: the degree beyond which the search stops (the eigendecomposition is then used)
 MAX_DEGREE = 4096
@@ -85,7 +103,7 @@ def g_of(lam, c):
 
 @njit(**_JIT)
 def degree(b, c):
-    """The least ``K`` with ``4 M rho^{-K} / (rho - 1) <= TOLERANCE g(b)`` for the
+    """The least ``K`` with ``4 M rho^{-K} / (rho - 1) <= (TOLERANCE / 2) g(b)`` for the
     spectrum enclosure ``[0, b]`` and ``c = 1/nu`` (module docstring), or
     ``MAX_DEGREE + 1`` if none up to ``MAX_DEGREE``; 0 for ``b = 0`` (``L = 0``)."""
     if b <= 0.0:
@@ -95,7 +113,7 @@ def degree(b, c):
     rho = A + math.sqrt(A * A - 1.0)
     m = 0.5 * b * (1.0 + A)
     M = math.sqrt(m * m + c) + m
-    target = TOLERANCE * g_of(b, c)
+    target = 0.5 * TOLERANCE * g_of(b, c)
     bound = 4.0 * M / (rho - 1.0)
     for K in range(1, MAX_DEGREE + 1):
         bound /= rho
@@ -135,71 +153,113 @@ def coefficients(b, c, K):
 
 
 @njit(**_JIT)
-def widened(top):
-    """``b = 2 max_i L_ii`` from ``top = max_i L_ii``, widened (module docstring,
+def interpolant(b, c):
+    """``(K', q)``: the coefficients ``q = c_0 ... c_K'`` of the interpolant of degree
+    :func:`degree` on ``[0, b]``, its trailing terms dropped while their absolute sum
+    stays within ``(TOLERANCE / 2) g(b)`` (module docstring): ``sum_k q_k T_k`` is
+    within ``TOLERANCE g(b)`` of ``g``."""
+    coef = coefficients(b, c, degree(b, c))
+    budget = 0.5 * TOLERANCE * g_of(b, c)
+    K = coef.shape[0] - 1
+    tail = 0.0   # sum_{k > K} |c_k|, from the top
+    while K > 0 and tail + abs(coef[K]) <= budget:
+        tail += abs(coef[K])
+        K -= 1
+    return K, coef[:K + 1].copy()
+
+
+@njit(**_JIT)
+def widened(bound):
+    """The enclosure ``[0, b]`` from a bound of the spectrum, ``2 max_i L_ii`` or, for a
+    positive definite kernel, ``max_i (L_ii + a(0)/N)``: widened (module docstring,
     "Enclosure")."""
-    return 2.0 * top * _WIDEN
+    return bound * _WIDEN
 
 
-def enclosure(L: np.ndarray) -> float:
-    """:func:`widened` of a Laplacian's largest diagonal entry."""
-    return widened(float(np.diag(L).max()))
+def enclosure(L: np.ndarray, self_term: float = None) -> float:
+    """:func:`widened` of a Laplacian's Gershgorin bound, or, given ``self_term =
+    a(0)/N`` of a positive definite kernel, of ``max_i L_ii + a(0)/N``."""
+    top = float(np.diag(L).max())
+    return widened(2.0 * top if self_term is None else min(2.0 * top, top + self_term))
 
 
 def apply(L: np.ndarray, W: np.ndarray, b: float, coef: np.ndarray, out: np.ndarray):
     """``out = p_K(L) W`` (``W`` of shape (D, n)) for a Laplacian ``L`` with spectrum
     in ``[0, b]``: :func:`apply_scaled` of ``((2/b) L - I)^T``."""
-    T = np.ascontiguousarray(((2.0 / b) * L - np.eye(len(L))).T)
-    W = np.ascontiguousarray(W)
-    apply_scaled(T, W, np.asarray(coef, float), out, *(np.empty_like(W) for _ in range(3)))
+    n = len(L)
+    T = np.ascontiguousarray(((2.0 / b) * L - np.eye(n)).T)
+    work = np.empty((SLOTS,) + np.shape(W))
+    work[0] = W
+    coef = np.asarray(coef, float)
+    apply_scaled(T, work, coef.reshape(1, -1), 0, len(coef) - 1, n, n)
+    out[...] = work[1]
 
 
 #: the enclosure grid ``2^(j/4)``: the mantissas of one octave, rounded up
 _QUARTERS = (0.5946035575013605, 0.7071067811865476, 0.8408964152537145, 1.0)
-#: coefficient sets kept per hook call (distinct grid levels), and their largest degree
-_SLOTS, _CACHED_DEGREE = 16, 64
+#: the octaves ``2^e``, ``_E_LOW <= e < _E_HIGH``, of :func:`table`, and its largest degree
+_E_LOW, _E_HIGH, _TABLED_DEGREE = -64, 8, 64
+
+
+@njit(**_JIT)
+def _grid(b):
+    """``(q, e)`` of the least grid point ``_QUARTERS[q] 2^e >= b > 0``."""
+    m, e = math.frexp(b)
+    for q in range(3):
+        if m <= _QUARTERS[q]:
+            return q, e
+    return 3, e
 
 
 @njit(**_JIT)
 def level(b):
     """The least point of the grid ``{q 2^e : q in _QUARTERS}`` that is ``>= b > 0``: the
-    enclosure ``[0, level(b)]`` holds ``[0, b]``, and the balls of one stage share a few
-    levels, hence their coefficients (:func:`lookup`)."""
-    m, e = math.frexp(b)
-    for q in _QUARTERS:
-        if m <= q:
-            return math.ldexp(q, e)
-    return math.ldexp(1.0, e)
+    enclosure ``[0, level(b)]`` holds ``[0, b]``, and the balls of a run share a few
+    levels, hence their coefficients (:func:`table`)."""
+    q, e = _grid(b)
+    return math.ldexp(_QUARTERS[q], e)
 
 
 @njit(**_JIT)
-def new_cache():
-    """Empty coefficient cache of one hook call: ``(table, levels, degrees, used)``."""
-    return (np.zeros((_SLOTS, _CACHED_DEGREE + 1)), np.zeros(_SLOTS),
-            np.zeros(_SLOTS, np.int64), np.zeros(1, np.int64))
+def _table(c):
+    rows = 4 * (_E_HIGH - _E_LOW)
+    coef, degrees = np.zeros((rows, _TABLED_DEGREE + 1)), np.full(rows, -1, np.int64)
+    for row in range(rows):
+        top = math.ldexp(_QUARTERS[row % 4], _E_LOW + row // 4)
+        if degree(top, c) <= _TABLED_DEGREE:
+            K, q = interpolant(top, c)
+            degrees[row] = K
+            coef[row, :K + 1] = q
+    return coef, degrees
+
+
+_TABLES: dict = {}
+
+
+def table(c: float):
+    """``(coefficients, degrees)`` of the interpolants of ``g`` (``c = 1/nu``) on every
+    grid level ``[0, q 2^e]`` with ``2^-64 <= 2^e < 2^8`` and degree at most 64 (the
+    others: degree -1), computed once per price and process and handed to the hook in
+    the control's parameters (``SDRE.run_params``): no coefficients are computed in a
+    step.  Read-only, so the threads of a batch share it."""
+    if c not in _TABLES:
+        _TABLES[c] = _table(float(c))
+    return _TABLES[c]
 
 
 @njit(**_JIT)
-def lookup(cache, b, c):
-    """``(level, K, coefficients)`` for a spectrum in ``[0, b]``, ``b > 0``: the
-    interpolant on ``[0, level(b)]``, computed once per level and call where ``K <=
-    _CACHED_DEGREE`` and a slot is free.  A degree beyond ``MAX_DEGREE`` comes with
-    empty coefficients (the caller takes the eigendecomposition)."""
-    table, levels, degrees, used = cache
-    top = level(b)
-    for s in range(used[0]):
-        if levels[s] == top:
-            return top, degrees[s], table[s, :degrees[s] + 1]
-    K = degree(top, c)
-    if K > MAX_DEGREE:
-        return top, K, np.zeros(0)
-    coef = coefficients(top, c, K)
-    if K <= _CACHED_DEGREE and used[0] < _SLOTS:
-        s = used[0]
-        levels[s], degrees[s] = top, K
-        table[s, :K + 1] = coef
-        used[0] += 1
-    return top, K, coef
+def lookup(coef, degrees, b, c):
+    """``(level, K, row)`` for a spectrum in ``[0, b]``, ``b > 0``: the truncated
+    interpolant of degree ``K`` on ``[0, level(b)]`` is row ``row`` of the
+    :func:`table` ``(coef, degrees)``, or, if ``row < 0``, not in it: ``K`` is then
+    :func:`degree`, a bound of its degree (compute it with :func:`interpolant`; a
+    degree beyond ``MAX_DEGREE`` means: take the eigendecomposition)."""
+    q, e = _grid(b)
+    top = math.ldexp(_QUARTERS[q], e)
+    row = 4 * (e - _E_LOW) + q
+    if 0 <= row < degrees.shape[0] and degrees[row] >= 0:
+        return top, degrees[row], row
+    return top, degree(top, c), -1
 
 
 @njit(**_JIT)
@@ -211,58 +271,155 @@ def cheaper_than_eigh(K, n, D):
     return K <= MAX_DEGREE and 2 * K * D * n * n + K * K <= 9 * n * n * n + 4 * D * n * n
 
 
+#: the slots of the work array of :func:`apply_scaled` and :func:`apply_row`: ``W``, the
+#: result, Clenshaw's ``B_{k+1}``, ``B_{k+2}`` and ``T B_{k+1}``
+SLOTS = 5
+
+
 @njit(**_JIT)
-def apply_scaled(T, W, coef, out, b1, b2, tb):
-    """``out = p_K(L) W`` for ``W`` (D, n), component-major, by Clenshaw's recurrence,
-    given ``T = ((2/b) L - I)^T`` (the transpose: the products below then run over
-    contiguous rows): ``B_k = c_k W + 2 T B_{k+1} - B_{k+2}``, ``p_K(L) W = c_0 W +
-    T B_1 - B_2``.  ``b1``, ``b2``, ``tb``: work arrays of ``W``'s shape."""
-    D, n = W.shape
-    K = coef.shape[0] - 1
-    b1[:] = 0.0
-    b2[:] = 0.0
-    for k in range(K, 0, -1):
-        _matvec(T, b1, tb)
-        for c in range(D):
-            for a in range(n):
-                new = coef[k] * W[c, a] + 2.0 * tb[c, a] - b2[c, a]
-                b2[c, a] = b1[c, a]
-                b1[c, a] = new
-    if K == 0:
-        tb[:] = 0.0
-    else:
-        _matvec(T, b1, tb)
+def apply_scaled(T, work, coef, row, K, n, m):
+    """``work[1] = p_K(L) work[0]`` for ``work[0]`` (D, n) component-major, by Clenshaw's
+    recurrence, given ``T = ((2/b) L - I)^T`` (the transpose: the products below then
+    run over contiguous rows) and the coefficients ``coef[row, :K + 1]``: ``B_k = c_k W
+    + 2 T B_{k+1} - B_{k+2}``, ``p_K(L) W = c_0 W + T B_1 - B_2``.  ``work`` is
+    ``(SLOTS, D, m')``, ``m' >= m >= n``: columns ``n <= a < m`` are zero padding (zero
+    rows of ``T`` too), which keeps the compiled loops in whole SIMD blocks and changes
+    no bit (every sum runs over ``e < n``).  The slots, not the arrays, swap: no views,
+    so no reference counting in the loop."""
+    D = work.shape[1]
+    p1, p2 = 2, 3   # the slots of B_{k+1} and B_{k+2}
     for c in range(D):
-        for a in range(n):
-            out[c, a] = coef[0] * W[c, a] + tb[c, a] - b2[c, a]
+        for a in range(m):
+            work[2, c, a] = 0.0
+            work[3, c, a] = 0.0
+    for k in range(K, 0, -1):
+        _matvec(T, work, p1, 4, n, m)
+        ck = coef[row, k]
+        for c in range(D):   # B_k into the slot of B_{k+2}, then the slots swap
+            for a in range(m):
+                work[p2, c, a] = ck * work[0, c, a] + 2.0 * work[4, c, a] - work[p2, c, a]
+        p1, p2 = p2, p1
+    if K == 0:
+        for c in range(D):
+            for a in range(m):
+                work[4, c, a] = 0.0
+    else:
+        _matvec(T, work, p1, 4, n, m)
+    c0 = coef[row, 0]
+    for c in range(D):
+        for a in range(m):
+            work[1, c, a] = c0 * work[0, c, a] + work[4, c, a] - work[p2, c, a]
 
 
 @njit(**_JIT)
-def _matvec(Tt, X, out):
-    """``out[c] = T X[c]`` from ``Tt = T^T``: for each ``e``, ``out[c] += Tt[e] X[c, e]``.
-    Every entry is summed over ``e`` in index order, as a row-by-row dot product would
-    be, but the innermost loop is elementwise, so the compiler's SIMD lanes each do the
-    same IEEE operations: the same bits at every vector width.  The components go
-    through one pass over each row of ``Tt`` (d = 1, 2, 3 written out)."""
-    D, n = X.shape
-    out[:] = 0.0
-    if D == 1:
-        for e in range(n):
-            x0 = X[0, e]
-            for a in range(n):
-                out[0, a] += Tt[e, a] * x0
-    elif D == 2:
-        for e in range(n):
-            x0, x1 = X[0, e], X[1, e]
-            for a in range(n):
-                t = Tt[e, a]
-                out[0, a] += t * x0
-                out[1, a] += t * x1
+def apply_row(T, work, coef, row, K, a, n, m):
+    """``work[1, 0] = p_K(L) e_a``: :func:`apply_scaled` for the one vector ``e_a``, in
+    component 0 of the slots 1 to 4 (slot 0 is left alone), the products of
+    ``_matvec1`` in the loop body (balls of a few agents: the calls and the unit
+    vector's zeros cost as much as the arithmetic).  Away from ``a`` the recurrence is
+    ``B_k = 2 T B_{k+1} - B_{k+2}``, at ``a`` it adds ``c_k`` first, as
+    :func:`apply_scaled` does."""
+    p1, p2 = 2, 3
+    for i in range(m):
+        work[2, 0, i] = 0.0
+        work[3, 0, i] = 0.0
+    for k in range(K, 0, -1):
+        _matvec1(T, work, p1, n, m)
+        at = (coef[row, k] + 2.0 * work[4, 0, a]) - work[p2, 0, a]
+        for i in range(m):   # B_k into the slot of B_{k+2}, then the slots swap
+            work[p2, 0, i] = 2.0 * work[4, 0, i] - work[p2, 0, i]
+        work[p2, 0, a] = at
+        p1, p2 = p2, p1
+    if K == 0:
+        for i in range(m):
+            work[4, 0, i] = 0.0
     else:
-        for e in range(n):
-            x0, x1, x2 = X[0, e], X[1, e], X[2, e]
-            for a in range(n):
+        _matvec1(T, work, p1, n, m)
+    for i in range(m):
+        work[1, 0, i] = work[4, 0, i] - work[p2, 0, i]
+    work[1, 0, a] = (coef[row, 0] + work[4, 0, a]) - work[p2, 0, a]
+
+
+@njit(**_JIT)
+def _matvec1(Tt, work, src, n, m):
+    """``work[4, 0] = T work[src, 0]`` for one vector, as ``_matvec`` with ``D = 1``."""
+    for a in range(m):
+        work[4, 0, a] = 0.0
+    e = 0
+    while e + 4 <= n:
+        x0, x1 = work[src, 0, e], work[src, 0, e + 1]
+        x2, x3 = work[src, 0, e + 2], work[src, 0, e + 3]
+        for a in range(m):
+            work[4, 0, a] = (work[4, 0, a] + Tt[e, a] * x0 + Tt[e + 1, a] * x1
+                             + Tt[e + 2, a] * x2 + Tt[e + 3, a] * x3)
+        e += 4
+    while e < n:
+        x0 = work[src, 0, e]
+        for a in range(m):
+            work[4, 0, a] += Tt[e, a] * x0
+        e += 1
+
+
+@njit(**_JIT)
+def _matvec(Tt, work, src, dst, n, m):
+    """``work[dst, c] = T work[src, c]`` from ``Tt = T^T`` (rows ``e < n``, columns ``a <
+    m``): for each ``e``, ``out[c] += Tt[e] X[c, e]``.  Every entry is summed over ``e``
+    in index order, as a row-by-row dot product would be, but the innermost loop is
+    elementwise, so the compiler's SIMD lanes each do the same IEEE operations: the
+    same bits at every vector width.  The components go through one pass over each row
+    of ``Tt`` (d = 1, 2, 3 written out), and consecutive rows are taken together (four
+    for one component, two for more): one load and store of ``out`` per group instead
+    of per row, the additions still in the order of ``e`` (left to right), so the same
+    bits as one row at a time.  Balls of 10 to 20 agents are too short for the vector
+    loop alone (``make bench``: 1.3 to 1.5x)."""
+    D = work.shape[1]
+    for c in range(D):
+        for a in range(m):
+            work[dst, c, a] = 0.0
+    e = 0
+    if D == 1:
+        while e + 4 <= n:
+            x0, x1 = work[src, 0, e], work[src, 0, e + 1]
+            x2, x3 = work[src, 0, e + 2], work[src, 0, e + 3]
+            for a in range(m):
+                work[dst, 0, a] = (work[dst, 0, a] + Tt[e, a] * x0 + Tt[e + 1, a] * x1
+                                   + Tt[e + 2, a] * x2 + Tt[e + 3, a] * x3)
+            e += 4
+        while e < n:
+            x0 = work[src, 0, e]
+            for a in range(m):
+                work[dst, 0, a] += Tt[e, a] * x0
+            e += 1
+    elif D == 2:
+        while e + 2 <= n:
+            x0, x1 = work[src, 0, e], work[src, 0, e + 1]
+            y0, y1 = work[src, 1, e], work[src, 1, e + 1]
+            for a in range(m):
+                t0, t1 = Tt[e, a], Tt[e + 1, a]
+                work[dst, 0, a] = work[dst, 0, a] + t0 * x0 + t1 * x1
+                work[dst, 1, a] = work[dst, 1, a] + t0 * y0 + t1 * y1
+            e += 2
+        if e < n:
+            x0, y0 = work[src, 0, e], work[src, 1, e]
+            for a in range(m):
                 t = Tt[e, a]
-                out[0, a] += t * x0
-                out[1, a] += t * x1
-                out[2, a] += t * x2
+                work[dst, 0, a] += t * x0
+                work[dst, 1, a] += t * y0
+    else:
+        while e + 2 <= n:
+            x0, x1 = work[src, 0, e], work[src, 0, e + 1]
+            y0, y1 = work[src, 1, e], work[src, 1, e + 1]
+            z0, z1 = work[src, 2, e], work[src, 2, e + 1]
+            for a in range(m):
+                t0, t1 = Tt[e, a], Tt[e + 1, a]
+                work[dst, 0, a] = work[dst, 0, a] + t0 * x0 + t1 * x1
+                work[dst, 1, a] = work[dst, 1, a] + t0 * y0 + t1 * y1
+                work[dst, 2, a] = work[dst, 2, a] + t0 * z0 + t1 * z1
+            e += 2
+        if e < n:
+            x0, y0, z0 = work[src, 0, e], work[src, 1, e], work[src, 2, e]
+            for a in range(m):
+                t = Tt[e, a]
+                work[dst, 0, a] += t * x0
+                work[dst, 1, a] += t * y0
+                work[dst, 2, a] += t * z0

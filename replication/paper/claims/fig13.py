@@ -3,8 +3,10 @@ decentralised control from an optimality principle, at equal information.
 
 Verdicts from the ``fair`` experiment's table (one row per cohort, strategy and
 member, ``experiments/fair.py``), per cohort N and radius R, for each
-optimality-based decentralised control (SDRE-local, MPC-local) against the local
-feedbacks of the same radius, both forms, at the paper's gain and at the tuned one:
+optimality-based decentralised control (SDRE-local, MPC-local, and the feedback
+learned from centralised SDRE at its fitted gain 1, whose rows on the same members
+``fronts`` records: :func:`with_learned`) against the local feedbacks of the same
+radius, both forms, at the paper's gain and at the tuned one:
 (a) it reaches consensus wherever one of them does, (b) it costs less, on the median
 and on every member, (c) the share of the gap to the centralised optimum it closes.
 Centralised strategies are judged against the centralised feedbacks only.  Figure
@@ -20,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from .. import checks, experiments, paths
-from ..experiments import fair_regions as _fr, fronts as _fronts
+from ..experiments import fair as _fair_exp, fair_regions as _fr, fronts as _fronts
 from . import Check, Claim, Figure, Section
 from ._fair import consensus_cover, cost_less, gap_share, wide
 from ._regions import grid
@@ -28,7 +30,9 @@ from ._text import fmt, pct, table
 from .fig08 import contour_area, contour_pair
 from .fig14 import FRONTS, SOME, fronts_dominate, learned_present
 
-CANDIDATES = ("sdre_local", "mpc_local")
+CANDIDATES = ("sdre_local", "mpc_local", "learned")
+#: the learned feedback's fitted gain (``controls.PairwiseLocal``: phi as fitted)
+LEARNED_GAIN = 1.0
 RIVAL_FAMILIES = ("local_mean", "local_symmetric")
 CENTRAL_CANDIDATES = ("sdre", "mpc")
 CENTRAL_RIVALS = ("total", "leader", "perturbed")
@@ -230,8 +234,24 @@ def horizons_agree(by_T: dict) -> checks.Verdict:
                           "is the same at T = " + ", ".join(f"{T:g}" for T in by_T))
 
 
+def with_learned(runs: pd.DataFrame, fronts: pd.DataFrame,
+                 gain: float = LEARNED_GAIN) -> pd.DataFrame:
+    """``fair``'s table with the learned feedback's rows at ``gain`` appended, as a
+    decentralised strategy ``learned_R<R>`` of each radius: ``fronts`` ran it on
+    ``fair``'s members of its cohort (same recipe, seed and horizon) and recorded the
+    same columns.  Without learned rows in ``fronts``, ``runs`` unchanged."""
+    rows = fronts[(fronts.role == _fronts.LEARNED)
+                  & np.isclose(fronts.value, gain, rtol=1e-12, atol=0)].copy()
+    if rows.empty:
+        return runs
+    rows["strategy"] = [_fair_exp.label(f, float(R)) for f, R in zip(rows.family, rows.R)]
+    rows["info"], rows["gain_kind"], rows["gain"] = _fair_exp.LOCAL, "", rows.value
+    return pd.concat([runs, rows[[c for c in runs.columns if c in rows.columns]]],
+                     ignore_index=True)
+
+
 def _runs(ctx):
-    return ctx.data(experiments.FAIR)["runs"]
+    return with_learned(ctx.data(experiments.FAIR)["runs"], ctx.data(experiments.FRONTS))
 
 
 EQUAL_CONSENSUS = Check(

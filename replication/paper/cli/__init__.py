@@ -243,7 +243,7 @@ def _register_data(sub) -> None:
     p.set_defaults(func=run_data, resumes=True)
 
 
-def _jobs(asked: int, experiments: int) -> int:
+def _jobs(asked: int, experiments: int, command: str = "data") -> int:
     """``--jobs``, capped at the experiments and at the cores this process may use (a
     process per experiment beyond them only competes for the same cores); one note on
     stderr when capped."""
@@ -251,7 +251,7 @@ def _jobs(asked: int, experiments: int) -> int:
     cores = len(allowed())
     cap = max(1, min(experiments, cores))
     if asked > cap:
-        print(f"{PROG} data: note: --jobs {asked} capped at {cap} (the "
+        print(f"{PROG} {command}: note: --jobs {asked} capped at {cap} (the "
               f"{experiments} experiments, the {cores} cores this process may use)",
               file=sys.stderr)
     return min(asked, cap)
@@ -396,6 +396,10 @@ def _register_verify(sub) -> None:
     p.add_argument("--sample", type=_int_from(1), default=3,
                    help="grid points re-run per sweep panel")
     p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the sample")
+    p.add_argument("--jobs", type=_int_from(1), default=1, metavar="J",
+                   help="experiments checked at once, each in its own process (make verify: "
+                        "2); the same table for any J; capped at the cores this process "
+                        "may use")
     p.set_defaults(func=run_verify)
 
 
@@ -406,7 +410,8 @@ def run_verify(args) -> int:
         raise UsageError(f"unknown experiment {unknown[0]!r}; valid: {', '.join(EXPERIMENTS)}")
     from ..experiments import data_dir
     with verify.committed_logs(data_dir(args.quick)) as (recorded, note):
-        rows = verify.verify(args.names or list(EXPERIMENTS), quick=args.quick,
-                             sample=args.sample, seed=args.seed, recorded=recorded)
+        names = args.names or list(EXPERIMENTS)
+        rows = verify.verify(names, quick=args.quick, sample=args.sample, seed=args.seed,
+                             recorded=recorded, jobs=_jobs(args.jobs, len(names), "verify"))
     print(verify.format_table(rows, note))
     return 0 if all(r.ok for r in rows) else 1

@@ -43,6 +43,9 @@ class Experiment:
     verify: Optional[Callable] = None
     #: experiments whose recorded logs this one reads (``ensure_all`` runs them first)
     after: tuple = ()
+    #: about how long ``make data`` takes over it (s, 2 cores): orders the parallel
+    #: schedule (:func:`critical_first`), never what is computed
+    seconds: float = 10.0
 
     def pick(self, quick: bool = False, seed: int | None = None):
         cfg = self.quick if quick else self.config
@@ -61,9 +64,9 @@ LEADER = Experiment("leader", trajectories, leader.CONFIG, leader.QUICK)
 PERTURBED = Experiment("perturbed", trajectories, perturbed.CONFIG, perturbed.QUICK)
 LOCAL = Experiment("local", trajectories, local.CONFIG, local.QUICK)
 REGIONS2 = Experiment("regions2", regions, regions.TWO, regions.TWO_QUICK,
-                      verify=_verify.regions_sample)
+                      verify=_verify.regions_sample, seconds=46)
 REGIONS20 = Experiment("regions20", regions, regions.MANY, regions.MANY_QUICK,
-                       verify=_verify.regions_sample)
+                       verify=_verify.regions_sample, seconds=614)
 LEADER_ENSEMBLE = Experiment("leader_ensemble", ensembles, ensembles.LEADER,
                              ensembles.LEADER_QUICK)
 LOCAL_ENSEMBLE = Experiment("local_ensemble", ensembles, ensembles.LOCAL, ensembles.LOCAL_QUICK)
@@ -71,16 +74,19 @@ COVER = Experiment("cover", cover, cover.COVER, cover.QUICK)
 PERTURBED_STRONG = Experiment("perturbed_strong", trajectories, perturbed_strong.CONFIG,
                               perturbed_strong.QUICK)
 CONVERGENCE = Experiment("convergence", convergence, convergence.CONVERGENCE, convergence.QUICK,
-                         after=("regions2", "regions20"))
-WORSTCASE = Experiment("worstcase", worstcase, worstcase.CONFIG, worstcase.QUICK)
+                         after=("regions2", "regions20"), seconds=25)
+WORSTCASE = Experiment("worstcase", worstcase, worstcase.CONFIG, worstcase.QUICK, seconds=39)
 GROWTH = Experiment("growth", growth, growth.CONFIG, growth.QUICK)
 OPTIMAL = Experiment("optimal", optimal, optimal.CONFIG, optimal.QUICK,
                      verify=_verify.solver_check)
-FAIR = Experiment("fair", fair, fair.CONFIG, fair.QUICK)
+FAIR = Experiment("fair", fair, fair.CONFIG, fair.QUICK, verify=_verify.fair_sample,
+                  seconds=251)
 FAIR_REGIONS = Experiment("fair_regions", fair_regions, fair_regions.CONFIG, fair_regions.QUICK,
-                          verify=_verify.panels_sample, after=("fair", "learned"))
+                          verify=_verify.panels_sample, after=("fair", "learned"),
+                          seconds=737)
 LEARNED = Experiment("learned", learned, learned.CONFIG, learned.QUICK)
-FRONTS = Experiment("fronts", fronts, fronts.CONFIG, fronts.QUICK, after=("fair", "learned"))
+FRONTS = Experiment("fronts", fronts, fronts.CONFIG, fronts.QUICK, after=("fair", "learned"),
+                    verify=_verify.fronts_sample, seconds=112)
 
 #: name -> experiment, in the order the command line and the report list them
 EXPERIMENTS = {e.name: e for e in (LEADER, PERTURBED, LOCAL, REGIONS2, REGIONS20, LEADER_ENSEMBLE,
@@ -137,6 +143,24 @@ def _in_dependency_order(names: Sequence[str]) -> list:
     return out
 
 
+def critical_first(names: Sequence[str]) -> list:
+    """``names`` by the length of the longest chain of ``Experiment.after`` each one
+    starts (its own ``seconds`` plus the longest chain of those of ``names`` that read
+    it), longest first, ties in the order of ``names``: list scheduling, so that the
+    chain ``fair`` -> ``fair_regions`` starts at once instead of after the short ones."""
+    chain: dict = {}
+
+    def length(n):
+        if chain.get(n, 0.0) is None:
+            raise ValueError(f"experiment {n} waits for itself (Experiment.after is circular)")
+        if n not in chain:
+            chain[n] = None
+            readers = [m for m in names if n in EXPERIMENTS[m].after]
+            chain[n] = EXPERIMENTS[n].seconds + max((length(m) for m in readers), default=0.0)
+        return chain[n]
+    return sorted(names, key=lambda n: -length(n))
+
+
 def ensure_all(names: Sequence[str], *, jobs: int = 1, quick: bool = False,
                force: bool = False, dask_address: str | None = None,
                say: Callable[[str], None] = lambda line: None,
@@ -144,8 +168,8 @@ def ensure_all(names: Sequence[str], *, jobs: int = 1, quick: bool = False,
     """:func:`ensure` every experiment of ``names``, ``jobs`` at a time.
 
     ``jobs`` > 1 runs experiments in that many processes (``spawn``), an experiment
-    only once those it reads (``Experiment.after``) are done, in the order of
-    ``names`` otherwise.  An experiment's logs are a function of its config and code
+    only once those it reads (``Experiment.after``) are done, the longest chains first
+    otherwise (:func:`critical_first`).  An experiment's logs are a function of its config and code
     alone, so they get the same bytes whatever runs beside them; what parallel
     experiments buy is the cores one leaves idle (its Python-side labels, the last
     runs of a sweep chunk, the serial parts of an ensemble).  ``say`` gets one line as
@@ -153,7 +177,7 @@ def ensure_all(names: Sequence[str], *, jobs: int = 1, quick: bool = False,
     (module-level, so that a worker can run it) reports what is reused or recomputed.
     """
     jobs = min(_validate.integer("jobs", jobs, low=1), max(1, len(names)))  # no idle workers
-    pending, running = list(names), {}
+    pending, running = critical_first(names), {}
     if jobs == 1:
         for name in _in_dependency_order(pending):
             say(f"[data] {name}")

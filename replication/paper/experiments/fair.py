@@ -249,16 +249,23 @@ def _opt_member(args):
     return tr.V, tr.JV, tr.u2, float(sol.history[0])
 
 
-def _cohort_runs(c, cohort, gains, dask_address, progress):
-    """Every strategy on the members of one cohort: the table rows."""
+def _cohort_runs(c, cohort, gains, dask_address, progress, members=None):
+    """Every strategy on the members of one cohort: the table rows.  ``members``: only
+    those (``verify``'s sample; a member's rows are the same bits alone or in the whole
+    cohort, the runs being independent)."""
     x0, v0, X0, V0, inside = _members(cohort)
+
+    def keep(sub):
+        return sub if members is None else sub[np.isin(sub, members)]
     rows, best = [], {}  # best: member -> (J, control) among centralised feedbacks
     fixed = [(f, i, R, kind, g, make(g)) for f, i, R, make in c.families()
              for kind, g in ((PAPER, 1.0), (TUNED, gains[f, R]))]
     fixed += [(f, i, R, "", math.nan, ctl) for f, i, R, ctl in c.sdre()]
     for family, info, R, kind, g, control in fixed:
-        sub = cohort.subset(cohort.sdre_local_members) if family == "sdre_local" else \
-            np.arange(cohort.size)
+        sub = keep(cohort.subset(cohort.sdre_local_members) if family == "sdre_local" else
+                   np.arange(cohort.size))
+        if not sub.size:
+            continue
         V, JV, u2 = _feedback_runs(c, control, x0[sub], v0[sub])
         for k, b in enumerate(sub):
             rows.append(_row(c, cohort, family, info, R, kind, g, b, V[k], JV[k], u2[k]))
@@ -268,7 +275,8 @@ def _cohort_runs(c, cohort, gains, dask_address, progress):
             if info == CENTRAL and kind and J < best.get(b, (math.inf,))[0]:
                 best[b] = (J, control)
     for family, info, R, controller in c.receding():
-        sub = cohort.subset(cohort.mpc_local_members if info == LOCAL else cohort.mpc_members)
+        sub = keep(cohort.subset(cohort.mpc_local_members if info == LOCAL else
+                                 cohort.mpc_members))
         if not sub.size:
             continue
         out = map_members(_mpc_member, [(controller, x0[b], v0[b], c.t_end) for b in sub],
@@ -276,7 +284,7 @@ def _cohort_runs(c, cohort, gains, dask_address, progress):
                           desc=f"{label(family, R)} N={cohort.N}")
         rows += [_row(c, cohort, family, info, R, "", math.nan, b, *res)
                  for b, res in zip(sub, out)]
-    sub = cohort.subset(cohort.opt_members)
+    sub = keep(cohort.subset(cohort.opt_members))
     out = map_members(_opt_member, [(c.problem(), x0[b], v0[b], best[b][1], c.iterations)
                                     for b in sub],
                       dask_address=dask_address, progress=progress, desc=f"optimum N={cohort.N}")
@@ -301,12 +309,44 @@ def run(c: FairConfig, data_dir: Path, *, force: bool = False, dask_address: str
         gains, trows = _cohort_tuning(c, cohort)
         tuning += trows
         rows += _cohort_runs(c, cohort, gains, dask_address, progress)
-    frame = pd.DataFrame(rows)
-    frame["J_start"] = frame.get("J_start", pd.Series(math.nan, index=frame.index))
     meta = {"experiment": c.name, **log_meta(c)}
-    logs.write_sweep(str(out[0]), frame, meta=meta)
+    logs.write_sweep(str(out[0]), _frame(rows), meta=meta)
     logs.write_sweep(str(out[1]), pd.DataFrame(tuning), meta=meta)
     return out
+
+
+def _frame(rows) -> pd.DataFrame:
+    frame = pd.DataFrame(rows)
+    frame["J_start"] = frame.get("J_start", pd.Series(math.nan, index=frame.index))
+    return frame
+
+
+def recompute(c: FairConfig, data_dir: Path, members: dict) -> pd.DataFrame:
+    """The rows of the runs log (``paths(c)[0]``) of the members ``members`` ({cohort N:
+    member indices}), recomputed with the gains of the tuning log recorded in
+    ``data_dir``, in the log's order (``verify``'s sampled check)."""
+    tuning = logs.load_sweep(str(paths(c, data_dir)[1]))
+    out = []
+    for cohort in c.cohorts:
+        chosen = tuning[(tuning.N == cohort.N) & tuning.chosen.astype(bool)]
+        gains = {(f, R): float(chosen.gain[(chosen.family == f) & _same_R(chosen.R, R)].iloc[0])
+                 for f, _, R, _ in c.families()}   # keyed by the config's R (NaN: itself)
+        out += _cohort_runs(c, cohort, gains, None, False, np.asarray(members[cohort.N]))
+    return _frame(out)
+
+
+def evaluate(c: FairConfig, N: int, family: str, R: float, gain: float) -> float:
+    """One evaluation of a gain search: the median J of ``family`` (radius R, NaN for the
+    centralised ones) at ``gain`` on the tuning members of cohort N."""
+    cohort = next(k for k in c.cohorts if k.N == N)
+    x, v, *_ = _members(cohort.tuning())
+    (make,) = [mk for f, _, Rk, mk in c.families() if f == family and _same_R(Rk, R)]
+    return _median_J(c, make, x, v, gain)
+
+
+def _same_R(a, b):
+    """Radius equality with NaN (the centralised strategies) equal to itself."""
+    return (a == b) | (np.isnan(a) & np.isnan(b))
 
 
 def load(c: FairConfig, data_dir: Path) -> dict:

@@ -182,11 +182,15 @@ def _copied(c, recorded, R, controller, sub):
     return rows if list(rows.member) == list(sub) else None
 
 
-def _family_rows(c, family, x0, v0, recorded, data_dir, dask_address, progress):
+def _family_rows(c, family, x0, v0, recorded, data_dir, dask_address, progress, members=None):
     cohort = c.cohort()
     sub = cohort.subset(getattr(cohort, family.subset)) if family.subset \
         else np.arange(cohort.size)
+    if members is not None:   # verify's sample: a member's rows are its own
+        sub = sub[np.isin(sub, members)]
     rows = []
+    if not sub.size:
+        return rows
     for R in c.radii:
         for value in family.values:
             ctl = family.make(c, R, value, data_dir)
@@ -218,6 +222,15 @@ def run(c: FrontsConfig, data_dir: Path, *, force: bool = False,
     out = paths(c, data_dir)
     if not force and up_to_date(out, c):
         return out
+    frame = _frame(c, data_dir, dask_address, progress)
+    Path(data_dir).mkdir(parents=True, exist_ok=True)
+    logs.write_sweep(str(out[0]), frame, meta={"experiment": c.name, **log_meta(c)})
+    return out
+
+
+def _frame(c, data_dir, dask_address=None, progress=None, members=None) -> pd.DataFrame:
+    """The log's table: every family at every value and radius, on every member or on
+    ``members`` alone (:func:`recompute`)."""
     x0, v0, X0, V0, inside = fair._members(c.cohort())
     cache = {}
 
@@ -228,13 +241,19 @@ def run(c: FrontsConfig, data_dir: Path, *, force: bool = False,
 
     rows = []
     for family in c.families:
-        rows += _family_rows(c, family, x0, v0, recorded, data_dir, dask_address, progress)
+        rows += _family_rows(c, family, x0, v0, recorded, data_dir, dask_address, progress,
+                             members)
     frame = pd.DataFrame(rows).drop(columns=["gain", "gain_kind", "strategy", "info"])
     b = frame.member.to_numpy()
     frame["X0"], frame["V0"], frame["inside"] = X0[b], V0[b], inside[b]
-    Path(data_dir).mkdir(parents=True, exist_ok=True)
-    logs.write_sweep(str(out[0]), frame, meta={"experiment": c.name, **log_meta(c)})
-    return out
+    return frame
+
+
+def recompute(c: FrontsConfig, data_dir: Path, members) -> pd.DataFrame:
+    """The rows of the log for ``members`` alone, recomputed, in the log's order
+    (``verify``'s sampled check; the logs of ``fair`` and ``learned`` are read from
+    ``data_dir``)."""
+    return _frame(c, data_dir, progress=False, members=np.asarray(members))
 
 
 def load(c: FrontsConfig, data_dir: Path) -> pd.DataFrame:

@@ -128,7 +128,7 @@ def controls_at(control, kernel, x, v) -> np.ndarray:
             W = np.zeros((d, N))
             for j in range(N):  # the pair loop's order
                 W = W + w[s, :, j] * (vt[:, j:j + 1] - vt)
-        apply(xt, vt, W, w[s].sum(axis=1), acc, control.params())
+        apply(xt, vt, W, w[s].sum(axis=1), acc, control.run_params(kernel))
         out[s] = acc.T
     return out
 
@@ -266,7 +266,7 @@ def control(R: float, gain: float = 1.0, normalise: Optional[str] = None, *,
     """The learned feedback of radius ``R`` (times ``gain``) from the recorded log of the
     paper preset (``quick``: of the ``--quick`` one); ``normalise`` as in
     :func:`from_table`."""
-    from . import data_dir
+    from ..paths import data_dir   # not the package's: it imports every experiment
     cfg = QUICK if quick else CONFIG
     path = paths(cfg, data_dir(quick))[0]
     if not path.is_file():

@@ -20,7 +20,10 @@ How each log is checked:
   of every panel, the inside-region runs and the plain-RK4 validation runs of
   one seeded panel, and compare those rows value by value, bit for bit;
   other experiments of sweep panels (:func:`panels_sample`, figure 13's) re-run
-  ``sample`` seeded grid points of every panel.
+  ``sample`` seeded grid points of every panel;
+* the ensembles of ``fair`` and ``fronts`` (:func:`fair_sample`, :func:`fronts_sample`)
+  re-run ``sample`` seeded members with every strategy, and ``sample`` evaluations of
+  each gain search.
 
 A log recorded with other inputs (config, numerics version or runner code,
 see ``_common.config_hash``) is reported ``stale``: compare after ``make data``.
@@ -359,6 +362,80 @@ def panels_sample(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
             for path, spec, extra in exp.module.sweep_panels(config, data_dir)]
 
 
+def _pick(rng, eligible, sample: int) -> np.ndarray:
+    """``sample`` seeded members of ``eligible``, in order."""
+    return np.sort(rng.choice(eligible, min(sample, len(eligible)), replace=False))
+
+
+def _shared(cohort, counts) -> np.ndarray:
+    """The members every strategy of ``cohort`` runs on: the subset of the smallest of
+    the positive member ``counts`` (subsets are nested), else all."""
+    counts = [n for n in counts if n > 0]
+    return cohort.subset(min(counts)) if counts else np.arange(cohort.size)
+
+
+def _member_row(path: Path, old: pd.DataFrame, new: pd.DataFrame, total: int, what: str,
+                libm) -> Row:
+    result, detail = compare_frames(old.reset_index(drop=True), new, libm)
+    return Row(path.name, f"{len(new)} of {total} rows ({what})", result, detail)
+
+
+def fair_sample(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
+    """Sampled check of ``fair``: ``sample`` seeded members of each cohort, drawn from
+    those that every strategy runs on (``Cohort.subset`` of the smallest count), every
+    strategy recomputed on them at the tuned gains recorded beside (``fair.recompute``);
+    and ``sample`` seeded evaluations of each gain search re-evaluated."""
+    from . import fair
+    runs_path, tuning_path = (Path(p) for p in fair.paths(config, data_dir))
+    bad = [_recorded(p, config) for p in (runs_path, tuning_path)]
+    if any(bad):
+        return [b or Row(p.name, "-", "MISMATCH", "not checked: the other log of the pair "
+                                                  "cannot be compared")
+                for b, p in zip(bad, (runs_path, tuning_path))]
+    libm = libm_reason(config)
+    runs, tuning = logs.load_sweep(str(runs_path)), logs.load_sweep(str(tuning_path))
+    members = {}
+    for k in config.cohorts:
+        members[k.N] = _pick(rng, _shared(k, (k.mpc_members, k.mpc_local_members,
+                                              k.opt_members, k.sdre_local_members)), sample)
+    new = fair.recompute(config, data_dir, members)
+    mine = np.zeros(len(runs), bool)
+    for N, ms in members.items():
+        mine |= ((runs.N == N) & runs.member.isin(ms)).to_numpy()
+    out = [_member_row(runs_path, runs[mine], new[list(runs.columns)], len(runs),
+                       "members " + ", ".join(f"{[int(m) for m in ms]} of N = {N}"
+                                              for N, ms in members.items()), libm)]
+    picked = []
+    for _, search in tuning.groupby(["N", "family", "R"], sort=False, dropna=False):
+        picked += list(search.index[_pick(rng, np.arange(len(search)), sample)])
+    old = tuning.loc[picked]
+    new = old.copy()
+    new["median_J"] = [fair.evaluate(config, int(r.N), r.family, float(r.R), float(r.gain))
+                       for r in old.itertuples()]
+    out.append(_member_row(tuning_path, old, new.reset_index(drop=True), len(tuning),
+                           f"{sample} evaluation(s) of each gain search", libm))
+    return out
+
+
+def fronts_sample(exp, config, data_dir: Path, sample: int, rng) -> list[Row]:
+    """Sampled check of ``fronts``: ``sample`` seeded members of those every family runs
+    on (the receding horizon's subset), every family at every value and radius
+    recomputed on them (``fronts.recompute``, reading ``fair``'s and ``learned``'s
+    recorded logs beside)."""
+    from . import fronts
+    (path,) = (Path(p) for p in fronts.paths(config, data_dir))
+    bad = _recorded(path, config)
+    if bad is not None:
+        return [bad]
+    frame = logs.load_sweep(str(path))
+    k = config.cohort()
+    members = _pick(rng, _shared(k, [getattr(k, f.subset) for f in config.families
+                                     if f.subset]), sample)
+    new = fronts.recompute(config, data_dir, members)
+    return [_member_row(path, frame[frame.member.isin(members)], new[list(frame.columns)],
+                        len(frame), f"members {[int(m) for m in members]}", libm_reason(config))]
+
+
 def _inside_rows(config, form, R, spec, panel, frame, sample):
     from . import regions
     new = regions._inside(config, form, R, spec)
@@ -435,31 +512,54 @@ def committed_logs(data_dir: Path):
 
 
 def verify(names, *, quick: bool = False, sample: int = 1, seed: int = 0,
-           progress: Optional[bool] = None, recorded: Optional[Path] = None) -> list[Row]:
-    """Check the recorded logs of the experiments ``names``; one :class:`Row` per log.
-    ``recorded``: the folder of the recorded logs (default: the committed ones,
-    :func:`committed_logs`); ``progress``: a bar over the experiments on stderr
-    (default: on a terminal)."""
+           progress: Optional[bool] = None, recorded: Optional[Path] = None,
+           jobs: int = 1) -> list[Row]:
+    """Check the recorded logs of the experiments ``names``; one :class:`Row` per log, in
+    the order of ``names``.  ``recorded``: the folder of the recorded logs (default:
+    the committed ones, :func:`committed_logs`); ``progress``: a bar over the
+    experiments on stderr (default: on a terminal); ``jobs``: experiments checked at
+    once, each in its own process (the rows do not depend on it: each experiment's
+    sample is seeded by its name)."""
     from . import data_dir
     if recorded is None:
         with committed_logs(data_dir(quick)) as (folder, _):
             return verify(names, quick=quick, sample=sample, seed=seed, progress=progress,
-                          recorded=folder)
+                          recorded=folder, jobs=jobs)
     import sys
     from tqdm import tqdm
-    from . import EXPERIMENTS
-    rows = []
-    bar = tqdm(names, unit="experiment", desc="verify",
+    from . import critical_first
+    bar = tqdm(total=len(names), unit="experiment", desc="verify",
                disable=(not sys.stderr.isatty()) if progress is None else not progress)
-    for name in bar:
-        bar.set_postfix_str(name)
-        exp = EXPERIMENTS[name]
-        config = exp.pick(quick)
-        rng = np.random.default_rng([seed, sum(map(ord, name))])
-        check = exp.verify or recompute_all
-        rows += [replace(r, log=f"{name}: {r.log}") for r in
-                 check(exp, config, Path(recorded), sample, rng)]
-    return rows
+    args = [(name, quick, sample, seed, str(recorded)) for name in names]
+    found = {}
+    if jobs == 1:
+        for a in args:
+            bar.set_postfix_str(a[0])
+            found[a[0]] = _check(a)
+            bar.update()
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+        order = {n: k for k, n in enumerate(critical_first(list(names)))}  # longest first
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {pool.submit(_check, a): a[0] for a in sorted(args, key=lambda a: order[a[0]])}
+            for fut in as_completed(futures):
+                found[futures[fut]] = fut.result()
+                bar.update()
+    bar.close()
+    return [row for name in names for row in found[name]]
+
+
+def _check(args) -> list[Row]:
+    """The rows of one experiment (module-level: a worker process runs it)."""
+    name, quick, sample, seed, recorded = args
+    from . import EXPERIMENTS
+    exp = EXPERIMENTS[name]
+    config = exp.pick(quick)
+    rng = np.random.default_rng([seed, sum(map(ord, name))])
+    check = exp.verify or recompute_all
+    return [replace(r, log=f"{name}: {r.log}") for r in
+            check(exp, config, Path(recorded), sample, rng)]
 
 
 def rules_text() -> str:
