@@ -120,11 +120,16 @@ def test_user_hooks_run_compiled():
 
 @pytest.mark.parametrize("d", [1, 2, 3])
 def test_user_rewrites_are_bit_identical_to_builtins(d):
+    """Rewrites of the built-ins give their bits: every hook a user's at once (kernel
+    pair, control weight and apply) in every d, and the kernel alone and the control
+    alone at d = 2, which tell which hook broke (each pair compiles its own integrator,
+    seconds each on a fresh clone)."""
     x0, v0 = initial_conditions(4, 3, 7, d, 0.8, 0.6)
     kw = dict(dt=0.05, t_end=2.0)
-    pairs = [((MyCS1(), C.Total(0.7)), (K.CuckerSmale(1.0), C.Total(0.7))),
-             ((K.CuckerSmale(1.0), MyTotal(0.7)), (K.CuckerSmale(1.0), C.Total(0.7))),
-             ((MyCS1(), MyLocal(0.9, 1.3)), (K.CuckerSmale(1.0), C.Local(0.9, 1.3)))]
+    pairs = [((MyCS1(), MyLocal(0.9, 1.3)), (K.CuckerSmale(1.0), C.Local(0.9, 1.3)))]
+    if d == 2:
+        pairs += [((MyCS1(), C.Total(0.7)), (K.CuckerSmale(1.0), C.Total(0.7))),
+                  ((K.CuckerSmale(1.0), MyTotal(0.7)), (K.CuckerSmale(1.0), C.Total(0.7)))]
     for (k1, c1), (k2, c2) in pairs:
         a = simulate(x0, v0, c1, kernel=k1, **kw)
         b = simulate(x0, v0, c2, kernel=k2, **kw)

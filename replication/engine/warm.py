@@ -1,7 +1,8 @@
 """Ahead-of-time compilation: :func:`warm` (``make setup``) compiles the integrator of
-every built-in (kernel, control) pair, for d = 1, 2, 3, into the on-disk caches, so a
-fresh clone's first ``simulate`` and its tests load machine code instead of compiling it
-(numba takes seconds per specialisation)."""
+every built-in (kernel, control) pair, and the exact adjoint of ``optimal`` (one
+specialisation per d: its components are unrolled), for d = 1, 2, 3, into the on-disk
+caches, so a fresh clone's first ``simulate`` or ``optimal.solve`` and its tests load
+machine code instead of compiling it (numba takes seconds per specialisation)."""
 from __future__ import annotations
 
 import multiprocessing
@@ -33,10 +34,19 @@ def _warm_one(index, dims):
                  progress=False)
 
 
+def _warm_adjoint(dims):
+    from . import optimal
+    problem = optimal.Problem(nu=0.25, t_end=0.1, dt=0.05)
+    for d in dims:
+        x = np.linspace(0.0, 1.0, 2 * d).reshape(2, d)
+        optimal.smooth_gradient(problem, x, -x, np.zeros(problem.shape(2, d)))
+
+
 def warm(dims=(1, 2, 3), workers=None) -> int:
-    """Compile the integrators of :func:`builtins` for every d in ``dims`` into the
-    on-disk caches (``make setup`` runs this), ``workers`` processes at a time
-    (default: the CPU count); returns how many (kernel, control) pairs were warmed.
+    """Compile the integrators of :func:`builtins` and the adjoint of ``optimal`` for
+    every d in ``dims`` into the on-disk caches (``make setup`` runs this), ``workers``
+    processes at a time (default: the CPU count); returns how many (kernel, control)
+    pairs were warmed.
 
     numba compiles one specialisation per (kernel, control, d), seconds each; done
     once here, the first ``simulate`` of a built-in and the tests load them.  The
@@ -47,5 +57,7 @@ def warm(dims=(1, 2, 3), workers=None) -> int:
     workers = workers or os.cpu_count() or 1
     # spawn: numba's threads do not survive a fork
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        adjoint = pool.submit(_warm_adjoint, tuple(dims))   # first: the longest task
         list(pool.map(_warm_one, range(n), [tuple(dims)] * n))
+        adjoint.result()
     return n
